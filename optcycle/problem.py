@@ -1,0 +1,281 @@
+"""The problem file: schema, validation and loading.
+
+A problem file is YAML. It is validated once, at load, into frozen pydantic models: unknown
+keys are rejected and every error names the key path, the bad value, what is allowed and the
+line in the file. Units are SI (kg, m, s, N) except angles, which are in degrees in the file
+(keys ending in ``_deg`` / ``_degps``) and in radians everywhere inside optcycle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+PLATE_PARAMS: tuple[str, ...] = ("dt1", "dx1", "dt2", "dx2", "dy2", "alpha")
+"""Plate parameters of one cycle, in the order used everywhere (s, m, s, m, m, m)."""
+
+STATE_NAMES: tuple[str, ...] = ("theta", "dtheta", "X")
+"""The Poincare-section state just after a landing: rad, rad/s, m."""
+
+
+class ProblemError(ValueError):
+    """A problem file that cannot be used; the message is one readable line."""
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class ObjectSpec(_Frozen):
+    """The passive disk. SI units."""
+
+    m: float = Field(gt=0, description="mass, kg")
+    r: float = Field(gt=0, description="radius, m")
+    rc: float = Field(ge=0, description="centre of mass offset from the geometric centre (the article's r'), m")
+    I: float | None = Field(default=None, gt=0, description="inertia about the centre of mass, kg m^2; default m r^2 / 2")
+    mu: float = Field(default=0.8, gt=0, description="friction coefficient used to check no-slip")
+    g: float = Field(default=9.81, gt=0, description="gravity, m/s^2")
+
+    @model_validator(mode="after")
+    def _rc_inside(self) -> "ObjectSpec":
+        if self.rc >= self.r:
+            raise ValueError(f"rc = {self.rc} must be smaller than r = {self.r} (the centre of mass lies inside the disk)")
+        return self
+
+    @property
+    def inertia(self) -> float:
+        """Inertia about G, kg m^2 (the default ``m r^2 / 2`` when the file gives none)."""
+        return self.I if self.I is not None else 0.5 * self.m * self.r**2
+
+
+class PlateSpec(_Frozen):
+    """Plate parameters of one cycle (MODEL.md sections 2-3). SI units."""
+
+    dt1: float = Field(gt=0, description="rolling duration, s")
+    dx1: float = Field(description="rolling stroke, m")
+    dt2: float = Field(gt=0, description="hop duration, s")
+    dx2: float = Field(description="hop horizontal stroke, m")
+    dy2: float = Field(gt=0, description="hop vertical stroke, m")
+    alpha: float = Field(default=0.0, description="flight-phase offset of the plate under the object (Eq. 35), m")
+    y1: float = Field(default=0.7, description="plate height at the Poincare section, m")
+    X0: float = Field(default=0.0, description="plate's initial horizontal position, m")
+
+    def values(self) -> tuple[float, ...]:
+        return tuple(getattr(self, k) for k in PLATE_PARAMS)
+
+
+Interval = tuple[float, float]
+
+
+class BoundsSpec(_Frozen):
+    """Design bounds ``[min, max]`` of the plate parameters; a parameter without bounds is fixed."""
+
+    dt1: Interval | None = None
+    dx1: Interval | None = None
+    dt2: Interval | None = None
+    dx2: Interval | None = None
+    dy2: Interval | None = None
+    alpha: Interval | None = None
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "BoundsSpec":
+        for k in PLATE_PARAMS:
+            b = getattr(self, k)
+            if b is not None and not b[0] < b[1]:
+                raise ValueError(f"bounds.{k} = {list(b)}: need min < max")
+        return self
+
+
+class LimitsSpec(_Frozen):
+    """What the plate and the orbit may do (MODEL.md section 6). SI units."""
+
+    stroke: float = Field(default=0.3, gt=0, description="largest horizontal travel of one plate motion, m")
+    speed: float = Field(default=4.0, gt=0, description="largest plate speed, m/s")
+    accel: float = Field(default=400.0, gt=0, description="largest plate acceleration, m/s^2")
+    apex: float = Field(default=1.0, gt=0, description="largest flight height of the disk's lowest point above y1, m")
+    n_min: float = Field(default=0.05, gt=0, lt=1, description="friction cone checked where N >= n_min m g")
+
+
+class StateSpec(_Frozen):
+    """A section state: inclination and its rate in degrees, contact position in metres."""
+
+    theta_deg: float = Field(default=0.0, gt=-90, lt=90, description="inclination, deg, in (-90, 90)")
+    dtheta_degps: float = Field(default=0.0, description="inclination rate, deg/s")
+    X: float = Field(default=0.0, description="contact point position, m")
+
+    def vector(self) -> tuple[float, float, float]:
+        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
+
+
+class TargetSpec(_Frozen):
+    theta_deg: float = Field(gt=-90, lt=90, description="commanded inclination, deg, in (-90, 90)")
+    X: float = Field(default=0.0, description="commanded position of the contact point, m")
+
+    @property
+    def theta(self) -> float:
+        return math.radians(self.theta_deg)
+
+
+class FeedbackSpec(_Frozen):
+    """Event feedback p_k = p* + K (s_k - s*) on the named plate parameters."""
+
+    parameters: tuple[Literal["dt1", "dx1", "dt2", "dx2", "dy2"], ...] = ("dx1", "dx2")
+    max_correction: float = Field(
+        default=0.02, gt=0,
+        description="bound on |K_ij| * scale_j: correction of parameter i (m or s) per unit scaled error of state j")
+
+    @field_validator("parameters")
+    @classmethod
+    def _nonempty_unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        if not v:
+            raise ValueError("list at least one plate parameter, or write `feedback: null` for open loop")
+        if len(set(v)) != len(v):
+            raise ValueError(f"{list(v)} names a parameter twice")
+        return v
+
+
+class ScalesSpec(_Frozen):
+    """Typical sizes of state errors: they scale the monodromy for the non-normality and gain terms."""
+
+    theta_deg: float = Field(default=2.0, gt=0)
+    dtheta_degps: float = Field(default=60.0, gt=0)
+    X: float = Field(default=0.002, gt=0, description="m")
+
+    def vector(self) -> tuple[float, float, float]:
+        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
+
+
+class DesignSpec(_Frozen):
+    """The stability objective and the solver (MODEL.md section 6)."""
+
+    objective: Literal["jury", "smoothed", "bound"] = "jury"
+    margin: float = Field(default=1e-3, gt=0, lt=0.5, description="strictness of the Jury / Schur-Cohn inequalities")
+    rho_max: float = Field(default=0.5, gt=0, description="spectral-radius bound for objective 'bound'")
+    smoothing: float = Field(default=0.01, gt=0, description="epsilon of the smoothed spectral radius")
+    nonnormality: float = Field(default=1e-3, ge=0, description="weight of |M|_F^2 in scaled coordinates")
+    gain_weight: float = Field(default=1e-4, ge=0, description="weight of the scaled gain |K S|^2")
+    accel_weight: float = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
+    max_iter: int = Field(default=300, gt=0)
+    tol: float = Field(default=1e-10, gt=0)
+    multistarts: int = Field(default=4, ge=1, description="starting points tried when the first does not solve")
+    scales: ScalesSpec = ScalesSpec()
+
+
+class PhaseGrid(_Frozen):
+    nodes: int = Field(default=2, ge=1, le=50, description="multiple-shooting intervals")
+    steps: int = Field(default=40, ge=1, le=2000, description="RK4 steps per interval")
+
+
+class DiscretisationSpec(_Frozen):
+    roll: PhaseGrid = PhaseGrid(nodes=4, steps=40)
+    hop: PhaseGrid = PhaseGrid(nodes=2, steps=40)
+
+
+class SimulationSpec(_Frozen):
+    rtol: float = Field(default=1e-12, gt=0, lt=1e-3)
+    atol: float = Field(default=1e-13, gt=0, lt=1e-3)
+    cycles: int = Field(default=30, ge=1, le=10000)
+
+
+class Problem(_Frozen):
+    """A whole problem file."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="used for the results folder")
+    model: Literal["paper", "rigid"] = "paper"
+    object: ObjectSpec
+    plate: PlateSpec
+    bounds: BoundsSpec = BoundsSpec()
+    limits: LimitsSpec = LimitsSpec()
+    initial: StateSpec = StateSpec()
+    target: TargetSpec
+    feedback: FeedbackSpec | None = None
+    design: DesignSpec = DesignSpec()
+    discretisation: DiscretisationSpec = DiscretisationSpec()
+    simulation: SimulationSpec = SimulationSpec()
+
+    def with_changes(self, **changes: Any) -> "Problem":
+        """A copy with top-level fields replaced, validated again."""
+        data = self.model_dump()
+        data.update({k: (v.model_dump() if isinstance(v, BaseModel) else v) for k, v in changes.items()})
+        return Problem.model_validate(data)
+
+
+@dataclass(frozen=True)
+class Loaded:
+    problem: Problem
+    path: Path
+
+
+def default_problem_path() -> Path:
+    """The shipped paper problem."""
+    return Path(str(resources.files("optcycle.problems") / "paper.yaml"))
+
+
+def _line_of(root: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:
+    """1-based line of the deepest node along a key path in a composed YAML tree."""
+    node, line = root, None
+    for key in loc:
+        if isinstance(node, yaml.MappingNode):
+            nxt = None
+            for k, v in node.value:
+                if k.value == str(key):
+                    nxt, line = v, k.start_mark.line + 1
+                    break
+            node = nxt
+        elif isinstance(node, yaml.SequenceNode) and isinstance(key, int) and key < len(node.value):
+            node = node.value[key]
+            line = node.start_mark.line + 1
+        else:
+            break
+    return line
+
+
+def _describe(err: dict[str, Any]) -> str:
+    loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and x.startswith("function-")))
+    path = ".".join(str(x) for x in loc) or "(top level)"
+    kind, msg = err["type"], err["msg"]
+    if kind == "extra_forbidden":
+        return f"unknown key '{path}'"
+    if kind == "missing":
+        return f"missing key '{path}'"
+    value = err.get("input")
+    msg = msg.removeprefix("Value error, ")
+    return f"{path} = {value!r}: {msg}"
+
+
+def parse_problem(text: str, source: str = "<string>") -> Problem:
+    """Validate problem-file text; raise :class:`ProblemError` with one readable line."""
+    try:
+        root = yaml.compose(text)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1})" if mark is not None else ""
+        raise ProblemError(f"{source}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(data, dict):
+        raise ProblemError(f"{source}: expected a mapping of keys (name, model, object, plate, ...), got {type(data).__name__}")
+    try:
+        return Problem.model_validate(data)
+    except ValidationError as exc:
+        errs = exc.errors()
+        first = errs[0]
+        line = _line_of(root, tuple(first["loc"]))
+        where = f" (line {line})" if line else ""
+        more = f" [and {len(errs) - 1} more]" if len(errs) > 1 else ""
+        raise ProblemError(f"{source}{where}: {_describe(first)}{more}") from None
+
+
+def load_problem(path: str | Path | None = None) -> Problem:
+    """Load and validate a problem file; ``None`` loads the shipped paper problem."""
+    p = Path(path) if path is not None else default_problem_path()
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ProblemError(f"{p}: cannot read the problem file ({exc.strerror})") from None
+    return parse_problem(text, str(p))
