@@ -207,7 +207,8 @@ class Simulator:
             viol.append(f"the disk hits the plate early in flight (gap {min_clear:.3g} m)")
         apex = float((cy[:, 1] - dyn.r - cyc.y1).max())
         if abs(y_land[0]) >= math.pi / 2:
-            viol.append(f"landing at theta = {math.degrees(y_land[0]):.1f} deg: the collision map needs |theta| < 90 deg")
+            raise PhaseError(f"collision: the disk lands at theta = {math.degrees(y_land[0]):.1f} deg; "
+                             "the collision map needs |theta| < 90 deg")
 
         s1 = np.asarray(cyc.section_after(y_land)).ravel()
         rec = CycleRecord(s0=s0, plate=p, s1=s1, t_liftoff=t_lo, t_flight=t_fl, dt3=dt3, dx3=dx3,

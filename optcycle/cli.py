@@ -1,0 +1,205 @@
+"""The ``optcycle`` command: parse, call, print. No physics here.
+
+Exit codes: 0 success; 2 bad input; 3 solved but verification failed; 4 no cycle found or the
+solver failed; 1 an internal error (reported in one line; ``--debug`` shows the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import report
+from .problem import Problem, ProblemError, default_problem_path, load_problem
+
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_UNVERIFIED, EXIT_NO_CYCLE = 0, 1, 2, 3, 4
+
+
+class CliError(Exception):
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def _load(args: argparse.Namespace) -> Problem:
+    problem = load_problem(args.problem)
+    changes: dict[str, Any] = {}
+    if getattr(args, "model", None):
+        changes["model"] = args.model
+    target = problem.target.model_dump()
+    if getattr(args, "theta", None) is not None:
+        target["theta_deg"] = args.theta
+    if getattr(args, "x", None) is not None:
+        target["X"] = args.x
+    if target != problem.target.model_dump():
+        changes["target"] = target
+    if getattr(args, "open_loop", False):
+        changes["feedback"] = None
+    return problem.with_changes(**changes) if changes else problem
+
+
+def _emit(args: argparse.Namespace, text: str, data: dict[str, Any]) -> None:
+    if args.json:
+        print(json.dumps(data, indent=2))
+    elif not getattr(args, "quiet", False):
+        print(text)
+
+
+# --- verbs ----------------------------------------------------------------------------------------
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    pb = _load(args)
+    fb = "none (open loop)" if pb.feedback is None else ", ".join(pb.feedback.parameters)
+    text = (f"{args.problem or default_problem_path()}: valid\n"
+            f"  name {pb.name}   model {pb.model}   I = {pb.object.inertia:.4g} kg m^2"
+            f"{' (default m r^2/2)' if pb.object.I is None else ''}   mu {pb.object.mu:g}\n"
+            f"  target theta {pb.target.theta_deg:g} deg, X {pb.target.X:g} m   feedback: {fb}")
+    _emit(args, text, {"valid": True, "problem": pb.model_dump(mode="json")})
+    return EXIT_OK
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .cycle import Cycle, plate_of
+    from .simulate import Simulator
+
+    pb = _load(args)
+    sim = Simulator(Cycle(pb))
+    s0 = np.array(pb.initial.vector())
+    n = args.cycles or pb.simulation.cycles
+    run = sim.run(s0, plate_of(pb), n, progress=_progress(args, n))
+    rows = []
+    for k, rec in enumerate(run.records, 1):
+        rows.append([str(k), f"{math.degrees(rec.s1[0]):+.5f}", f"{math.degrees(rec.s1[1]):+.4f}",
+                     f"{rec.s1[2]:+.6f}", f"{rec.t_liftoff:.6f}", f"{rec.t_flight:.6f}",
+                     "; ".join(rec.violations) or "ok"])
+    text = "\n".join([
+        f"optcycle simulate: {pb.name} (model {pb.model}), open loop from the initial state, {n} cycles",
+        "  plate  " + report.plate_line(plate_of(pb)),
+        "  start  " + report.state_line(s0),
+        report.table(rows, ["k", "theta deg", "dtheta deg/s", "X m", "t_liftoff s", "t_flight s", "checks"]),
+    ] + ([f"  stopped: {run.stopped}"] if run.stopped else []))
+    data = {"problem": pb.name, "model": pb.model, "states": run.states.tolist(), "stopped": run.stopped,
+            "cycles": [{"t_liftoff": r.t_liftoff, "t_flight": r.t_flight, "dt3": r.dt3,
+                        "min_normal_force": r.min_normal_force, "max_friction_ratio": r.max_friction_ratio,
+                        "slip_window_s": r.slip_window_s, "min_clearance": r.min_clearance,
+                        "violations": r.violations} for r in run.records]}
+    _emit(args, text, data)
+    return EXIT_OK
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from .analysis import AnalysisError, analyze
+
+    pb = _load(args)
+    try:
+        a = analyze(pb)
+    except AnalysisError as exc:
+        raise CliError(f"analyze: {exc}", EXIT_NO_CYCLE) from None
+    fp, rec = a.fixed_point, a.fixed_point.record
+    theta = fp.s[0]
+    rho = float(np.max(np.abs(a.multipliers[np.abs(a.multipliers - 1) > 1e-9]))) if a.multipliers.size else 0.0
+    text = "\n".join([
+        f"optcycle analyze: {pb.name} (model {a.model}, I = {pb.object.inertia:.4g} kg m^2"
+        f"{', default m r^2/2' if pb.object.I is None else ''}), open loop",
+        "  plate        " + report.plate_line(a.plate),
+        "  fixed point  " + report.state_line(fp.s) + f"   residual {fp.residual:.1e}",
+        f"  drift        X moves {fp.drift:+.6f} m per cycle (open loop the position is neutral: "
+        "translation invariance)",
+        "  events       " + report.events_line(rec),
+        "  multipliers",
+        report.multiplier_rows([("    AD", a.multipliers), ("    FD", a.fd_multipliers)]),
+        "  monodromy M = dP/ds over (theta rad, dtheta rad/s, X m)",
+        report.side_by_side(a.M_ad, a.M_fd),
+        f"  |M_AD - M_FD| / |M_FD| = {a.agreement:.2e} (scaled coordinates)",
+        f"  det A(theta, dtheta) = {np.linalg.det(a.M_ad[:2, :2]):.10f}   cos^2(theta*) = {math.cos(theta) ** 2:.10f}"
+        f"   lower bound on rho: sqrt|det A| = {a.det_bound:.6f}",
+        f"  stability    spectral radius of the (theta, dtheta) modes {rho:.6g}: "
+        + ("STABLE" if rho < 1 else "UNSTABLE"),
+        "  physics checks at the fixed point",
+        report.physics_rows(rec, pb.object.mu, pb.limits.n_min),
+    ])
+    data = {
+        "problem": pb.name, "model": a.model, "plate": dict(zip(("dt1", "dx1", "dt2", "dx2", "dy2", "alpha"), a.plate)),
+        "fixed_point": dict(zip(("theta", "dtheta", "X"), fp.s.tolist())), "residual": fp.residual,
+        "drift": fp.drift,
+        "events": {"t_liftoff": rec.t_liftoff, "t_flight": rec.t_flight, "dt3": rec.dt3},
+        "multipliers": [{"re": z.real, "im": z.imag} for z in a.multipliers],
+        "fd_multipliers": [{"re": z.real, "im": z.imag} for z in a.fd_multipliers],
+        "monodromy": a.M_ad.tolist(), "fd_monodromy": a.M_fd.tolist(), "agreement": a.agreement,
+        "det": float(np.linalg.det(a.M_ad[:2, :2])), "cos2_theta": math.cos(theta) ** 2,
+        "spectral_radius": rho, "stable": rho < 1,
+        "physics": {"min_normal_force": rec.min_normal_force, "roll_friction_ratio": rec.roll_friction_ratio,
+                    "max_friction_ratio": rec.max_friction_ratio, "slip_window_s": rec.slip_window_s,
+                    "min_clearance": rec.min_clearance, "apex": rec.apex,
+                    "liftoff_gap_accel": rec.liftoff_gap_accel, "violations": rec.violations},
+    }
+    _emit(args, text, data)
+    return EXIT_OK
+
+
+def _progress(args: argparse.Namespace, total: int):
+    if args.json or getattr(args, "quiet", False) or total < 10 or not sys.stderr.isatty():
+        return None
+
+    def show(k: int) -> None:
+        sys.stderr.write(f"\r  simulating cycle {k}/{total}")
+        if k == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show
+
+
+# --- parser ----------------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="optcycle", description=__doc__.splitlines()[0] if __doc__ else None)
+    ap.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    sub = ap.add_subparsers(dest="verb", required=True, metavar="VERB")
+
+    def verb(name: str, fn, helptext: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=helptext, description=helptext)
+        p.add_argument("problem", nargs="?", default=None, help="problem file (default: the shipped paper problem)")
+        p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+        p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+        p.set_defaults(fn=fn)
+        return p
+
+    verb("validate", cmd_validate, "check a problem file and show what it asks for")
+    s = verb("simulate", cmd_simulate, "simulate cycles from the problem's initial state (open loop)")
+    s.add_argument("--cycles", type=int, default=None, help="number of cycles (default: the problem's)")
+    s.add_argument("--model", choices=["paper", "rigid"], default=None)
+    a = verb("analyze", cmd_analyze, "fixed point, both Jacobians and multipliers of the problem's plate parameters")
+    a.add_argument("--model", choices=["paper", "rigid"], default=None)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return args.fn(args)
+    except ProblemError as exc:
+        print(f"optcycle: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except CliError as exc:
+        print(f"optcycle: error: {exc}", file=sys.stderr)
+        return exc.code
+    except KeyboardInterrupt:
+        print("optcycle: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # one readable line, never a traceback unless asked
+        if args.debug:
+            raise
+        print(f"optcycle: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+              file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
