@@ -18,7 +18,7 @@ from scipy.optimize import root
 
 from .cycle import Cycle, FeedbackLaw, Plate
 from .problem import PLATE_PARAMS, Problem
-from .simulate import CycleRecord, Simulator
+from .simulate import CycleRecord, PhaseError, Simulator
 from .transcription import Grid, Transcription
 
 FD_STEP = np.array([1e-5, 1e-4, 1e-5])
@@ -55,14 +55,17 @@ def find_fixed_point(sim: Simulator, p: Plate, guess, law: FeedbackLaw | None = 
 
     def F(z):
         s = np.concatenate([z, guess[n:]])
-        return closed_loop_map(sim, s, law, p).s1[:n] - z
+        try:
+            return closed_loop_map(sim, s, law, p).s1[:n] - z
+        except PhaseError:        # a trial point whose cycle cannot go on: push Newton away
+            return np.full(n, 1e3)
 
-    try:
-        sol = root(F, guess[:n], method="hybr", tol=tol)
-    except Exception as exc:  # a phase error inside the solve
-        raise AnalysisError(f"no fixed point near the guess: {exc}") from None
+    sol = root(F, guess[:n], method="hybr", tol=tol)
     s = np.concatenate([sol.x, guess[n:]])
-    rec = closed_loop_map(sim, s, law, p)
+    try:
+        rec = closed_loop_map(sim, s, law, p)
+    except PhaseError as exc:
+        raise AnalysisError(f"no fixed point near the guess: {exc}") from None
     res = float(np.max(np.abs(rec.s1[:n] - s[:n])))
     if not np.isfinite(res) or res > 1e-8:
         raise AnalysisError(f"no fixed point near the guess (residual {res:.2e}; {sol.message})")
@@ -101,16 +104,10 @@ class ShootingJacobian:
         self.gap_jac = ca.Function("gap_jac", [self.tr.s, self.tr.p, self.tr.w],
                                    [self.tr.gaps, ca.jacobian(self.tr.gaps, self.tr.w)])
 
-    def initial_w(self, rec: CycleRecord) -> np.ndarray:
-        roll, hop, _ = rec.dense
-        tr_roll, tr_hop = self.tr.node_times(float(rec.plate.dt1), rec.t_liftoff)
-        nodes = [roll(t) for t in tr_roll] + [hop(t) for t in tr_hop]
-        return np.concatenate(nodes + [[rec.t_liftoff, rec.t_flight]])
-
     def close(self, rec: CycleRecord, iters: int = 20) -> np.ndarray:
         """Solve the shooting equations at ``(rec.s0, rec.plate)`` by Newton, from the simulator's orbit."""
         s, p = rec.s0, np.array(rec.plate, float)
-        w = self.initial_w(rec)
+        w = self.tr.initial_w(rec)
         for _ in range(iters):
             g, J = self.gap_jac(s, p, w)
             g = np.asarray(g).ravel()

@@ -157,7 +157,14 @@ class DesignSpec(_Frozen):
     objective: Literal["jury", "smoothed", "bound"] = "jury"
     margin: float = Field(default=1e-3, gt=0, lt=0.5, description="strictness of the Jury / Schur-Cohn inequalities")
     rho_max: float = Field(default=0.5, gt=0, description="spectral-radius bound for objective 'bound'")
+    rho_floor: float = Field(
+        default=0.1, gt=0, lt=1,
+        description="smallest radius sought: below it the design spends its freedom on normality and small gains "
+                    "(deadbeat maps are ill-conditioned and have tiny basins)")
     smoothing: float = Field(default=0.01, gt=0, description="epsilon of the smoothed spectral radius")
+    friction_margin: float = Field(
+        default=0.1, ge=0, lt=1,
+        description="the NLP keeps |f| <= (1 - margin) mu N, so that the orbit and small perturbations of it do not slip")
     nonnormality: float = Field(default=1e-3, ge=0, description="weight of |M|_F^2 in scaled coordinates")
     gain_weight: float = Field(default=1e-4, ge=0, description="weight of the scaled gain |K S|^2")
     accel_weight: float = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
@@ -168,13 +175,15 @@ class DesignSpec(_Frozen):
 
 
 class PhaseGrid(_Frozen):
-    nodes: int = Field(default=2, ge=1, le=50, description="multiple-shooting intervals")
-    steps: int = Field(default=40, ge=1, le=2000, description="RK4 steps per interval")
+    nodes: int = Field(default=1, ge=1, le=50, description="multiple-shooting intervals")
+    steps: int = Field(default=4, ge=1, le=500, description="steps of the 8th-order Runge-Kutta method per interval")
 
 
 class DiscretisationSpec(_Frozen):
-    roll: PhaseGrid = PhaseGrid(nodes=4, steps=40)
-    hop: PhaseGrid = PhaseGrid(nodes=2, steps=40)
+    """Shooting grid of the contact phases (the flight is integrated exactly in one step)."""
+
+    roll: PhaseGrid = PhaseGrid(nodes=2, steps=4)
+    hop: PhaseGrid = PhaseGrid(nodes=1, steps=4)
 
 
 class SimulationSpec(_Frozen):

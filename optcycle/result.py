@@ -42,6 +42,7 @@ class Verification:
     liftoff_gap_accel: float               # m/s^2
     drift: float                           # m per cycle of the orbit itself (zero for a cycle)
     failures: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)       # e.g. slip during the perturbed transient
 
 
 @dataclass

@@ -51,6 +51,7 @@ class CycleRecord:
     s1: np.ndarray
     t_liftoff: float
     t_flight: float
+    t_nmin: float                    # hop time where N falls to n_min (friction checked until then)
     dt3: float
     dx3: float
     min_normal_force: float          # N, over both contact phases
@@ -159,7 +160,9 @@ class Simulator:
 
         # the friction cone is checked down to N = n_min: include that instant exactly
         t_n = self._hop_root(hop, pl_h, t_h, N_h - n_min)
-        N_n, f_n = self._forces(hop.sol(np.array([t_n])), np.array([t_n]), pl_h) if t_n is not None else ([], [])
+        if t_n is None:
+            raise PhaseError(f"hop: the normal force is below n_min = {n_min:.3g} N from the start")
+        N_n, f_n = self._forces(hop.sol(np.array([t_n])), np.array([t_n]), pl_h)
         N_all = np.concatenate([N_r, N_h[:-1], N_n])
         f_all = np.concatenate([f_r, f_h[:-1], f_n])
         if N_all.min() < 0:
@@ -211,7 +214,7 @@ class Simulator:
                              "the collision map needs |theta| < 90 deg")
 
         s1 = np.asarray(cyc.section_after(y_land)).ravel()
-        rec = CycleRecord(s0=s0, plate=p, s1=s1, t_liftoff=t_lo, t_flight=t_fl, dt3=dt3, dx3=dx3,
+        rec = CycleRecord(s0=s0, plate=p, s1=s1, t_liftoff=t_lo, t_flight=t_fl, t_nmin=t_n, dt3=dt3, dx3=dx3,
                           min_normal_force=float(N_all.min()), max_friction_ratio=max_ratio,
                           roll_friction_ratio=roll_ratio, slip_window_s=slip_window,
                           min_clearance=min_clear, apex=apex, liftoff_gap_accel=gap_acc, violations=viol,

@@ -1,14 +1,17 @@
 """Multiple shooting of one cycle, and its monodromy with event-time sensitivities.
 
 The cycle map ``P(s; p)`` is written as a square system of shooting equations in the inner
-unknowns ``w`` (the node states of the roll and the hop, the lift-off time and the flight time):
+unknowns ``w`` (the node states of the roll and the hop, and the event times ``tau = (t_nmin,
+t_liftoff, t_flight)``):
 
-- roll: ``n_roll`` intervals over ``[0, dt1]``, each ``steps`` RK4 steps;
-- hop: ``n_hop`` intervals over ``[0, t_liftoff]``, ending on the lift-off guard ``N = 0``;
+- roll: ``n_roll`` intervals over ``[0, dt1]``, each ``steps`` steps of an explicit 8th-order
+  Runge-Kutta method (fixed steps; the simulator's adaptive integration is the independent check);
+- hop: ``n_hop`` intervals over ``[0, t_nmin]``, ending where ``N = n_min`` (the friction cone is
+  enforced up to there), then one interval to ``t_liftoff``, ending on the lift-off guard ``N = 0``;
 - flight: one RK4 step of length ``t_flight`` (exact: the flight field is ballistic), ending on the
   landing guard; then the collision map gives ``s_next``.
 
-``gaps(s, p, w) = 0`` closes the shooting gaps and the two guards. The derivatives of ``s_next``
+``gaps(s, p, w) = 0`` closes the shooting gaps and the three guards. The derivatives of ``s_next``
 with respect to ``s`` and ``p`` *through* the closed shooting system, with the event times
 moving with the state (the implicit-function form of the saltation terms), are built by the
 chain rule from node to node: ``M = dP/ds`` (3 x 3) and ``B = dP/dp`` (3 x 6). The same object
@@ -20,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from .cycle import Cycle, Plate
 from .physics.plate import quintic
@@ -33,22 +37,39 @@ FLIGHT_SAMPLES = 8
 class Grid:
     roll: PhaseGrid
     hop: PhaseGrid
-    samples_per_interval: int = 8
 
 
-def _rk4(ode, q, t0, h, steps: int, pl, every: int):
-    """``steps`` RK4 steps of ``ode(q, t, pl)``; returns the end state and samples every ``every`` steps."""
+def _tableau() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Butcher tableau of the 8th-order Dormand-Prince method (DOP853's 12-stage solution)."""
+    from scipy.integrate._ivp import dop853_coefficients as d
+    n = d.N_STAGES
+    return d.A[:n, :n], d.B, d.C[:n]
+
+
+TABLEAU = _tableau()
+
+
+def _rk(ode, q, t0, h, steps: int, pl):
+    """``steps`` fixed steps of the explicit 8th-order Runge-Kutta method on ``ode(q, t, pl)``.
+
+    Returns the end state and samples ``(state, time)`` at every step's start and at its stages
+    (the stage values approximate the solution at the stage times; they serve the validity
+    constraints, which the simulator then checks on the exact solution)."""
+    A, b, c = TABLEAU
     samples = []
-    t = t0
     for i in range(steps):
-        k1 = ode(q, t, pl)
-        k2 = ode(q + h / 2 * k1, t + h / 2, pl)
-        k3 = ode(q + h / 2 * k2, t + h / 2, pl)
-        k4 = ode(q + h * k3, t + h, pl)
-        q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        t = t + h
-        if (i + 1) % every == 0 and i + 1 < steps:
-            samples.append((q, t))
+        t = t0 + i * h
+        ks = []
+        for j in range(len(b)):
+            qj = q
+            for l in range(j):
+                if A[j, l] != 0.0:
+                    qj = qj + (h * A[j, l]) * ks[l]
+            ks.append(ode(qj, t + c[j] * h, pl))
+            if 0.0 < c[j] < 1.0:
+                samples.append((qj, t + c[j] * h))
+        samples.append((q, t))
+        q = q + h * sum(float(b[j]) * ks[j] for j in range(len(b)) if b[j] != 0.0)
     return q, samples
 
 
@@ -72,38 +93,46 @@ class Transcription:
         ode = cycle.ode
         s, pv = ca.SX.sym("s", 3), ca.SX.sym("p", 6)
         p = Plate(*ca.vertsplit(pv))
-        t_lo, t_fl = ca.SX.sym("t_liftoff"), ca.SX.sym("t_flight")
-        roll_nodes = [ca.SX.sym(f"roll{i + 1}", 2) for i in range(grid.roll.nodes)]
-        hop_nodes = [ca.SX.sym(f"hop{i + 1}", 2) for i in range(grid.hop.nodes)]
-        self.s, self.p, self.t_lo, self.t_fl = s, pv, t_lo, t_fl
+        t_n, t_lo, t_fl = ca.SX.sym("t_nmin"), ca.SX.sym("t_liftoff"), ca.SX.sym("t_flight")
+        self.s, self.p, self.tau = s, pv, ca.vertcat(t_n, t_lo, t_fl)
+        n_min = cycle.n_min
 
         # --- shooting gaps and contact samples -------------------------------------------------
-        gaps, node_maps = [], []              # node_maps: (node symbol, expression it must equal)
-        N_samples, f_samples = [], []
+        # roll over [0, dt1]; hop until N = n_min (where the friction cone stops being checked);
+        # its tail until lift-off (N = 0)
+        phases = (("roll", grid.roll, 0.0, p.dt1), ("hop", grid.hop, 0.0, t_n), ("tail", PhaseGrid(nodes=1, steps=max(2, grid.hop.steps // 2)), t_n, t_lo - t_n))
+        gaps, guards, node_maps, nodes_all = [], [], [], []   # node_maps: (node symbol, its expression)
+        self.samples: dict[str, tuple[ca.SX, ca.SX]] = {}
         q = s[:2]
-        for phase, nodes, T, g in (("roll", roll_nodes, p.dt1, grid.roll), ("hop", hop_nodes, t_lo, grid.hop)):
-            pl = ca.vertcat(*Cycle.phase_plate_args(phase, p))
+        for phase, g, t0, T in phases:
+            pl = ca.vertcat(*Cycle.phase_plate_args("roll" if phase == "roll" else "hop", p))
             h_int = T / g.nodes
-            every = max(1, g.steps // grid.samples_per_interval)
-            for i, node in enumerate(nodes):
-                q_end, samples = _rk4(ode, q, i * h_int, h_int / g.steps, g.steps, pl, every)
+            Ns, fs = [], []
+            for i in range(g.nodes):
+                node = ca.SX.sym(f"{phase}{i + 1}", 2)
+                q_end, samples = _rk(ode, q, t0 + i * h_int, h_int / g.steps, g.steps, pl)
                 gaps.append(node - q_end)
                 node_maps.append((node, q_end))
-                for qs, ts in [(q, i * h_int)] + samples:
+                nodes_all.append(node)
+                for qs, ts in samples + ([(node, t0 + T)] if i == g.nodes - 1 else []):
                     N, f = cycle.forces(qs, ts, pl)
-                    N_samples.append(N)
-                    f_samples.append(f)
+                    Ns.append(N)
+                    fs.append(f)
                 q = node
+            self.samples[phase] = (ca.vertcat(*Ns), ca.vertcat(*fs))
+            if phase == "hop":
+                guards.append(cycle.forces(q, t_n, pl)[0] - n_min)
         q_lo = q
         pl_hop = ca.vertcat(*Cycle.phase_plate_args("hop", p))
         N_lo = cycle.forces(q_lo, t_lo, pl_hop)[0]
+        self.q_lo = q_lo
 
         # --- flight and collision ------------------------------------------------------------------
         y_lo = cycle.liftoff_state(s, q_lo, t_lo, p)
         y_land = _rk4_step(cycle.flight, y_lo, t_fl)
         land = cycle.landing_gap(y_land)
         s_next = cycle.section_after(y_land)
-        gaps += [N_lo, land]
+        guards += [N_lo, land]
 
         dt3 = t_lo + t_fl - p.dt2
         c_lo, cv_lo, _ = cycle.centre_rates(y_lo)
@@ -116,24 +145,23 @@ class Transcription:
             clear.append(cy - (p.dy2 - quintic(sigma, dt3, p.dy2)[0]))
             heights.append(cy)
 
-        self.w = ca.vertcat(*roll_nodes, *hop_nodes, t_lo, t_fl)
-        self.gaps = ca.vertcat(*gaps)
+        self.w = ca.vertcat(*nodes_all, self.tau)
+        self.gaps = ca.vertcat(*gaps, *guards)
         self.s_next = s_next
-        self.N_samples, self.f_samples = ca.vertcat(*N_samples), ca.vertcat(*f_samples)
-        self.N_liftoff_side = N_lo
         self.clearance = ca.vertcat(*clear)
         self.heights = ca.vertcat(*heights)
         self.dt3, self.dx3 = dt3, dx3
-        self.roll_nodes, self.hop_nodes = roll_nodes, hop_nodes
-        self.M, self.B = self._sensitivities(node_maps, ca.vertcat(N_lo, land), s_next)
+        self.y_lo = y_lo
+        self.n_nodes = len(nodes_all)
+        self.M, self.B = self._sensitivities(node_maps, ca.vertcat(*guards), s_next)
 
     def _sensitivities(self, node_maps, guards, s_next):
         """``dP/ds`` and ``dP/dp`` through the closed shooting system, event times included."""
-        base = ca.vertcat(self.s, self.p, self.t_lo, self.t_fl)         # independent directions
-        nb = base.numel()
+        nt = self.tau.numel()
+        nb = 9 + nt                                                    # directions: s, p, tau
         seeds = {"s": (self.s, ca.horzcat(ca.SX.eye(3), ca.SX(3, nb - 3))),
-                 "p": (self.p, ca.horzcat(ca.SX(6, 3), ca.SX.eye(6), ca.SX(6, 2))),
-                 "t": (ca.vertcat(self.t_lo, self.t_fl), ca.horzcat(ca.SX(2, 9), ca.SX.eye(2)))}
+                 "p": (self.p, ca.horzcat(ca.SX(6, 3), ca.SX.eye(6), ca.SX(6, nt))),
+                 "t": (self.tau, ca.horzcat(ca.SX(nt, 9), ca.SX.eye(nt)))}
         D_nodes: list[tuple[ca.SX, ca.SX]] = []
 
         def total(expr):
@@ -157,11 +185,18 @@ class Transcription:
                            [self.gaps, self.s_next, self.M, self.B, self.dtau],
                            ["s", "p", "w"], ["gaps", "s_next", "M", "B", "dtau"])
 
-    def node_times(self, dt1: float, t_lo: float) -> tuple[list[float], list[float]]:
-        """Times (from each phase's start) of the roll and hop nodes, for initial guesses."""
+    def node_times(self, dt1: float, t_n: float, t_lo: float) -> list[tuple[str, float]]:
+        """(phase, time from the phase's start) of every node, in the order of ``w``."""
         g = self.grid
-        return ([dt1 * (i + 1) / g.roll.nodes for i in range(g.roll.nodes)],
-                [t_lo * (i + 1) / g.hop.nodes for i in range(g.hop.nodes)])
+        return ([("roll", dt1 * (i + 1) / g.roll.nodes) for i in range(g.roll.nodes)]
+                + [("hop", t_n * (i + 1) / g.hop.nodes) for i in range(g.hop.nodes)] + [("hop", t_lo)])
+
+    def initial_w(self, rec) -> np.ndarray:
+        """``w`` from a simulated cycle (a :class:`optcycle.simulate.CycleRecord` with dense output)."""
+        dense = dict(zip(("roll", "hop"), rec.dense[:2]))
+        times = self.node_times(float(rec.plate.dt1), rec.t_nmin, rec.t_liftoff)
+        nodes = [dense[phase](t) for phase, t in times]
+        return np.concatenate(nodes + [[rec.t_nmin, rec.t_liftoff, rec.t_flight]])
 
 
 __all__ = ["Grid", "Transcription", "FLIGHT_SAMPLES"]

@@ -1,0 +1,148 @@
+"""Smooth stability objectives on a monodromy matrix (MODEL.md section 6).
+
+- :func:`charpoly`: coefficients of ``det(zI - M)`` (Faddeev-LeVerrier, any dimension).
+- :func:`schur_cohn`: the Schur-Cohn recursion, in a strict and lifted form. All roots of a monic
+  polynomial lie in ``|z| < gamma`` iff every reflection coefficient ``k_j`` of the polynomial of
+  ``z / gamma`` satisfies ``|k_j| < 1``. The ``k_j`` are lifted as variables, tied to the
+  coefficients by the polynomial equations ``k_j a_n^(j) - a_0^(j) = 0``, and bounded by
+  ``|k_j| <= 1 - margin``: a compact subset of the open stable set, so the roots are strictly
+  inside (with non-strict bounds boundary root sets are admitted). For degree 2 and 3 this is
+  equivalent to the Jury conditions (tested).
+- :func:`smoothed_radius`: the smoothed spectral radius of Diehl, Mombaur & Noll (IEEE TAC 2009)
+  in its Stein-equation form: ``gamma`` such that ``P - (M/gamma)^T P (M/gamma) = I`` has a
+  positive definite solution (``P = L L^T``) with ``eps tr(P) <= 1``. ``tr(P)`` grows without bound
+  as ``gamma`` approaches the spectral radius and grows with non-normality, so minimising
+  ``gamma`` penalises both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy.linalg import solve_discrete_lyapunov
+
+
+def charpoly(M: ca.SX) -> list[ca.SX]:
+    """Coefficients ``[c_0, ..., c_{n-1}]`` of ``det(zI - M) = z^n + c_{n-1} z^{n-1} + ... + c_0``."""
+    n = M.shape[0]
+    c = [None] * n
+    Mk = ca.SX.zeros(n, n)
+    ck = 1.0                                   # c_n
+    for k in range(1, n + 1):
+        Mk = ca.mtimes(M, Mk) + ck * ca.SX.eye(n)
+        ck = -ca.trace(ca.mtimes(M, Mk)) / k
+        c[n - k] = ck
+    return c
+
+
+def jury_margins(c: np.ndarray) -> np.ndarray:
+    """The Jury inequalities (must be > 0) of a monic polynomial of degree 2 or 3, numerically."""
+    c = np.asarray(c, float)
+    if c.size == 2:
+        b0, b1 = c
+        return np.array([1 - b0, 1 + b0 - b1, 1 + b0 + b1])
+    if c.size == 3:
+        b0, b1, b2 = c
+        return np.array([1 + b2 + b1 + b0, 1 - b2 + b1 - b0, 1 - abs(b0),
+                         1 - b0**2 - abs(b0 * b2 - b1)])
+    raise ValueError("Jury conditions written out for degree 2 and 3 only")
+
+
+def reflection_coefficients(c) -> list:
+    """Schur-Cohn reflection coefficients of the monic polynomial with low-order coefficients ``c``
+    (numbers or CasADi expressions)."""
+    a = list(c) + [1.0]
+    ks = []
+    while len(a) > 1:
+        n = len(a) - 1
+        k = a[0] / a[n]
+        ks.append(k)
+        a = [a[i + 1] - k * a[n - 1 - i] for i in range(n)]
+    return ks
+
+
+@dataclass
+class Lifted:
+    """Variables, equality constraints and bounds that a stability formulation adds to the NLP."""
+
+    variables: list[tuple[str, ca.SX, float, float, float]] = field(default_factory=list)  # name, sym, lb, ub, x0
+    equalities: list[ca.SX] = field(default_factory=list)
+    inequalities: list[tuple[ca.SX, float, float]] = field(default_factory=list)
+
+    def var(self, name: str, lb: float, ub: float, x0: float) -> ca.SX:
+        v = ca.SX.sym(name)
+        self.variables.append((name, v, lb, ub, x0))
+        return v
+
+
+def schur_cohn(M: ca.SX, gamma: ca.SX, margin: float, M0: np.ndarray, gamma0: float) -> Lifted:
+    """Strict lifted Schur-Cohn conditions that all eigenvalues of ``M`` lie in ``|z| < gamma``.
+
+    ``M0``, ``gamma0`` are numbers used for the initial values of the lifted variables.
+    """
+    n = M.shape[0]
+    out = Lifted()
+    c_expr = charpoly(M)
+    c0 = np.real(np.poly(np.asarray(M0)))[::-1][:n]          # low-order first
+    cs = [out.var(f"charpoly{i}", -ca.inf, ca.inf, float(c0[i])) for i in range(n)]
+    out.equalities += [cs[i] - c_expr[i] for i in range(n)]
+    # polynomial in w = z / gamma, multiplied through by nothing: coefficients c_i / gamma^(n-i)
+    a = [cs[i] / gamma ** (n - i) for i in range(n)] + [1.0]
+    a0 = [float(c0[i]) / gamma0 ** (n - i) for i in range(n)] + [1.0]
+    bound = 1.0 - margin
+    while len(a) > 1:
+        m = len(a) - 1
+        k_init = float(np.clip(a0[0] / a0[m], -bound, bound))
+        k = out.var(f"reflection{n - m}", -bound, bound, k_init)
+        out.equalities.append(k * a[m] - a[0])
+        a = [a[i + 1] - k * a[m - 1 - i] for i in range(m)]
+        a0 = [a0[i + 1] - k_init * a0[m - 1 - i] for i in range(m)]
+    return out
+
+
+def smoothed_radius(M: ca.SX, gamma: ca.SX, eps: float, M0: np.ndarray, gamma0: float) -> Lifted:
+    """Stein-equation form of the smoothed spectral radius: ``P = L L^T``, ``P - X^T P X = I``,
+    ``X = M / gamma``, ``eps tr(P) <= 1``."""
+    n = M.shape[0]
+    out = Lifted()
+    X0 = np.asarray(M0) / gamma0
+    P0 = _stein(X0)
+    try:
+        L0 = np.linalg.cholesky(P0)
+    except np.linalg.LinAlgError:
+        L0 = np.eye(n)
+    L = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(i + 1):
+            lb = 1e-6 if i == j else -ca.inf
+            L[i, j] = out.var(f"stein_L{i}{j}", lb, ca.inf, float(L0[i, j]))
+    P = ca.mtimes(L, L.T)
+    X = M / gamma
+    R = P - ca.mtimes([X.T, P, X]) - ca.SX.eye(n)
+    out.equalities += [R[i, j] for i in range(n) for j in range(i + 1)]
+    out.inequalities.append((eps * ca.trace(P), -ca.inf, 1.0))
+    return out
+
+
+def _stein(X: np.ndarray) -> np.ndarray:
+    """The Stein solution ``P`` of ``P - X^T P X = I`` for a stable ``X``; the identity otherwise."""
+    if np.max(np.abs(np.linalg.eigvals(X))) >= 1:
+        return np.eye(X.shape[0])
+    return solve_discrete_lyapunov(X.T, np.eye(X.shape[0]))
+
+
+def smoothed_radius_value(M: np.ndarray, eps: float) -> float:
+    """Numerical smoothed spectral radius (bisection on ``gamma``), for reporting and tests."""
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+    lo, hi = rho, max(rho, 1e-12) * 2 + 1.0
+    n = M.shape[0]
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        P = solve_discrete_lyapunov((M / mid).T, np.eye(n))
+        if eps * np.trace(P) <= 1.0 and np.all(np.linalg.eigvalsh(0.5 * (P + P.T)) > 0):
+            hi = mid
+        else:
+            lo = mid
+    return hi

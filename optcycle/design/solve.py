@@ -1,0 +1,176 @@
+"""Design a cycle end to end: initial guess, NLP (with a homotopy in the target when needed),
+verification, result.
+
+Initial guess: the open-loop fixed point of the problem's own plate parameters, found by Newton on
+the simulator, and its simulated orbit for the shooting nodes; for feedback designs a discrete
+LQR gain on the scaled ``(A, B)`` of that orbit. The NLP is first solved at the target directly;
+if IPOPT fails there, the target inclination is approached from the guess's own inclination by
+warm-started solves (steps halved on failure), so an unreachable target ends with the nearest
+target that was reached.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..analysis import AnalysisError, find_fixed_point
+from ..cycle import FeedbackLaw, Plate
+from ..problem import PLATE_PARAMS, STATE_NAMES, Problem
+from ..result import Result, complex_list
+from ..simulate import Simulator
+from ..verify import Design, verify
+from .guess import free_parameters
+from .nlp import CycleNLP, Solution, Start
+
+STEP = math.radians(2.5)
+MIN_STEP = math.radians(0.05)
+GUESS_ANGLES_DEG = (5.0, 0.0, 10.0, 15.0, 20.0, -5.0)
+
+
+class DesignError(RuntimeError):
+    """No stable cycle found: the solver failed or the target cannot be reached."""
+
+
+@dataclass
+class Designer:
+    """A built NLP and simulator for one problem, reusable across targets (warm starts)."""
+
+    problem: Problem
+    nlp: CycleNLP
+    sim: Simulator
+    last: Solution | None = None
+
+    @classmethod
+    def build(cls, problem: Problem, model: str | None = None, open_loop: bool | None = None) -> "Designer":
+        if len(free_parameters(problem)) == 0:
+            raise DesignError("no plate parameter has design bounds: add `bounds:` to the problem file")
+        nlp = CycleNLP(problem, model, open_loop)
+        return cls(problem, nlp, Simulator(nlp.cycle))
+
+    # --- starts -----------------------------------------------------------------------------
+    def guess(self, theta_target: float) -> tuple[Start, float]:
+        p = Plate(*self.problem.plate.values())
+        X = self.problem.target.X
+        errors = []
+        for th in [theta_target] + [math.radians(a) for a in GUESS_ANGLES_DEG]:
+            try:
+                fp = find_fixed_point(self.sim, p, (th, 0.0, X))
+                break
+            except AnalysisError as exc:
+                errors.append(str(exc))
+        else:
+            raise DesignError("no starting orbit: the problem's plate parameters have no open-loop fixed point "
+                              f"near the tried inclinations ({errors[0]})")
+        w = self.nlp.tr.initial_w(fp.record)
+        return Start(p, fp.s, w, how="open-loop fixed point of the problem's plate parameters"), float(fp.s[0])
+
+    # --- solve ------------------------------------------------------------------------------
+    def solve(self, theta: float, X: float, warm: Solution | None = None) -> tuple[Solution, str]:
+        """Solve at ``(theta, X)``; returns the solution and how it was started."""
+        if warm is not None:
+            sol = self.nlp.solve(warm.x, (theta, X), lam=(warm.lam_x, warm.lam_g))
+            if sol.success:
+                return sol, "warm start"
+        start, theta0 = self.guess(theta)
+        sol = self.nlp.solve(start, (theta, X))
+        if sol.success:
+            return sol, start.how
+        # homotopy in the inclination from the guess's own fixed point
+        sol = self.nlp.solve(start, (theta0, X))
+        if not sol.success:
+            raise DesignError(f"IPOPT failed at the starting orbit (theta = {math.degrees(theta0):.3g} deg): "
+                              f"{_status(sol.status)}")
+        reached, step = theta0, math.copysign(STEP, theta - theta0)
+        while reached != theta:
+            nxt = theta if abs(theta - reached) <= abs(step) else reached + step
+            trial = self.nlp.solve(sol.x, (nxt, X), lam=(sol.lam_x, sol.lam_g))
+            if trial.success:
+                sol, reached = trial, nxt
+                step = math.copysign(min(abs(step) * 1.5, STEP * 2), step)
+            else:
+                step /= 2
+                if abs(step) < MIN_STEP:
+                    raise DesignError(
+                        f"target theta = {math.degrees(theta):.4g} deg not reached ({_status(trial.status)}); "
+                        f"nearest target reached: theta = {math.degrees(reached):.4g} deg", )
+        return sol, f"{start.how}, then a homotopy in theta from {math.degrees(theta0):.3g} deg"
+
+    def design(self, theta: float | None = None, X: float | None = None, warm: Solution | None = None,
+               verify_cycles: int | None = None, progress=None) -> Result:
+        pb = self.problem
+        theta = pb.target.theta if theta is None else theta
+        X = pb.target.X if X is None else X
+        t0 = time.perf_counter()
+        sol, how = self.solve(theta, X, warm)
+        wall = time.perf_counter() - t0
+        self.last = sol
+        return self.result(sol, how, wall, (theta, X), verify_cycles or pb.simulation.cycles, progress)
+
+    # --- result -----------------------------------------------------------------------------
+    def result(self, sol: Solution, how: str, wall: float, target: tuple[float, float], cycles: int,
+               progress=None) -> Result:
+        pb, nlp = self.problem, self.nlp
+        v = sol.values
+        p = Plate(*v["p"])
+        s = np.asarray(v["s"], float)
+        law = None
+        feedback = None
+        M_claim = sol.M
+        if not nlp.open_loop:
+            K = np.asarray(v["K"], float).reshape(len(nlp.fb_params), 3)
+            law = FeedbackLaw(nlp.fb_params, K, s, p)
+            feedback = {"parameters": list(nlp.fb_params), "state": list(STATE_NAMES), "K": K.tolist()}
+            M_claim = sol.M + sol.B @ K
+        ev_all = _sorted(np.linalg.eigvals(M_claim))
+        designed = ev_all if law is not None else _sorted(np.linalg.eigvals(sol.M[:2, :2]))
+        rho = float(np.max(np.abs(designed)))
+        ver = verify(pb, self.sim, Design(p, s, law, M_claim, 3 if law is not None else 2), cycles, progress)
+        rec_w = v["w"]
+        t_lo, t_fl = float(rec_w[-2]), float(rec_w[-1])
+        det = float(np.linalg.det(sol.M[:2, :2]))
+        bound = {"sqrt_abs_det": math.sqrt(abs(det))}
+        if nlp.cycle.model == "paper":
+            bound["abs_cos_theta"] = abs(math.cos(s[0]))
+        obj = pb.object
+        return Result(
+            name=pb.name, model=nlp.cycle.model,
+            object={"m": obj.m, "r": obj.r, "rc": obj.rc, "I": obj.inertia, "g": obj.g, "mu": obj.mu},
+            plate={**dict(zip(PLATE_PARAMS, map(float, p))), "y1": pb.plate.y1},
+            feedback=feedback,
+            fixed_point=dict(zip(STATE_NAMES, map(float, s))),
+            target={"theta": float(target[0]), "X": float(target[1])},
+            events={"t_liftoff": t_lo, "t_flight": t_fl, "dt3": t_lo + t_fl - float(p.dt2)},
+            multipliers=complex_list(ev_all), spectral_radius=rho, monodromy=np.asarray(M_claim).tolist(),
+            solver={"status": sol.status, "iterations": sol.iterations, "wall_s": wall, "start": how,
+                    "objective": pb.design.objective, "ipopt_wall_s": sol.wall_s},
+            verification=ver, objective=pb.design.objective, bound=bound,
+            problem=pb.model_copy(update={"model": nlp.cycle.model,
+                                          "feedback": pb.feedback if law is not None else None,
+                                          "target": pb.target.model_copy(update={
+                                              "theta_deg": math.degrees(target[0]), "X": target[1]})}
+                                  ).model_dump(mode="json"),
+        )
+
+
+def _sorted(ev: np.ndarray) -> np.ndarray:
+    return ev[np.argsort(-np.abs(ev), kind="stable")]
+
+
+def _status(status: str) -> str:
+    words = {"Infeasible_Problem_Detected": "IPOPT found the constraints infeasible",
+             "Maximum_Iterations_Exceeded": "IPOPT reached its iteration limit",
+             "Restoration_Failed": "IPOPT's restoration phase failed (locally infeasible)",
+             "Solve_Succeeded": "solved", "Solved_To_Acceptable_Level": "solved to an acceptable level",
+             "Invalid_Number_Detected": "IPOPT met an invalid number (NaN/Inf) in the model",
+             "Search_Direction_Becomes_Too_Small": "IPOPT's search direction became too small"}
+    return words.get(status, status.replace("_", " ").lower())
+
+
+def design_cycle(problem: Problem, model: str | None = None, open_loop: bool | None = None,
+                 progress=None) -> Result:
+    """Design and verify a cycle for ``problem`` at its target (the main job)."""
+    return Designer.build(problem, model, open_loop).design(progress=progress)

@@ -1,0 +1,69 @@
+"""The article's and MODEL.md's formulas typed in plain Python: the references the tests compare to.
+
+Nothing here calls optcycle. Functions that return ``(value, scale)`` give with the value the sum of
+the absolute values of its terms, the honest scale for a relative rounding tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+
+def p_pos(t, T, D):
+    """The plate primitive p(t, T, D) = D (10 s^3 - 15 s^4 + 6 s^5), s = t / T (MODEL.md section 2)."""
+    s = t / T
+    return D * (10 * s**3 - 15 * s**4 + 6 * s**5)
+
+
+def p_vel(t, T, D):
+    s = t / T
+    return D / T * (30 * s**2 - 60 * s**3 + 30 * s**4)
+
+
+def p_acc(t, T, D):
+    s = t / T
+    return D / T**2 * (60 * s - 180 * s**2 + 120 * s**3)
+
+
+def eq7(th, Xdd, m, r, rc, I, g):
+    """Article Eq. 7 (roll), with its two terms for the error scale."""
+    terms = (-m * g * rc * math.sin(th), (rc * math.cos(th) - r) * m * Xdd)
+    return sum(terms) / (I + m * r**2), sum(abs(x) for x in terms) / (I + m * r**2)
+
+
+def eq18(th, a, phi, m, r, rc, I, g):
+    """Article Eq. 18 (hop) with the signed acceleration ``a`` along ``phi``."""
+    terms = (-m * g * rc * math.sin(th), m * a * (rc * math.cos(th + phi) - r * math.cos(phi)))
+    return sum(terms) / (I + m * r**2), sum(abs(x) for x in terms) / (I + m * r**2)
+
+
+def rigid_thdd(th, w, Xdd, Ydd, m, r, rc, I, g):
+    """Lagrangian of the rolling disk (MODEL.md section 4), solved for theta''."""
+    J = I + m * (r**2 + rc**2 - 2 * r * rc * math.cos(th))
+    terms = (-m * (g + Ydd) * rc * math.sin(th), m * Xdd * (rc * math.cos(th) - r), -m * r * rc * math.sin(th) * w**2)
+    return sum(terms) / J, sum(abs(x) for x in terms) / J
+
+
+def liftoff_time(g: float, dt2: float, dy2: float) -> float:
+    """Paper model: first root after mid-hop of N / m = g + Ys''(t) = 0.
+
+    Ys'' = dy2/dt2^2 (60 s - 180 s^2 + 120 s^3): a cubic in s, rooted by numpy and polished by brentq.
+    """
+    roots = np.roots([120.0, -180.0, 60.0, g * dt2**2 / dy2])
+    s0 = min(z.real for z in roots if abs(z.imag) < 1e-9 and 0.5 < z.real < 1.0)
+    return brentq(lambda t: g + p_acc(t, dt2, dy2), (s0 - 1e-6) * dt2, (s0 + 1e-6) * dt2,
+                  xtol=1e-15, rtol=4 * np.finfo(float).eps)
+
+
+def ballistic_landing_time(g: float, t_lo: float, dt2: float, dy2: float) -> float:
+    """Paper model: the centre at y1 + r + Ys(t_lo) + vy t - g t^2/2 is back at y1 + r (plate at y1)."""
+    h, vy = p_pos(t_lo, dt2, dy2), p_vel(t_lo, dt2, dy2)
+    return (vy + math.sqrt(vy**2 + 2 * g * h)) / g
+
+
+def roll_friction_ratio_upright(m, r, rc, I, g, dt1, dx1) -> float:
+    """Peak |f|/N of the paper's roll at theta = 0: f = m Xs'' (1 - r (r - rc) / (I/m + r^2)), N = m g."""
+    return (1 - r * (r - rc) / (I / m + r**2)) * (10 / math.sqrt(3)) * abs(dx1) / dt1**2 / g
