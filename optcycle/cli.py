@@ -143,12 +143,42 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _progress(args: argparse.Namespace, total: int):
+def cmd_solve(args: argparse.Namespace) -> int:
+    from .design.solve import DesignError, Designer
+
+    pb = _load(args)
+    out = Path(args.out) if args.out else Path("results") / pb.name
+    try:
+        designer = Designer.build(pb)
+        result = designer.design(progress=_progress(args, pb.simulation.cycles, "verifying: perturbed cycle"))
+    except DesignError as exc:
+        raise CliError(f"solve: no stable cycle: {exc}", EXIT_NO_CYCLE) from None
+    path = result.save(out / "cycle.json")
+    figures = []
+    if not args.no_plots:
+        figures = _plots(result, out, args)
+    data = result.to_dict()
+    data["files"] = [str(path)] + [str(f) for f in figures]
+    _emit(args, report.design_summary(result) + f"\n  wrote {path}" +
+          (f" and {len(figures)} figures in {out}" if figures else ""), data)
+    return EXIT_OK if result.verification.passed else EXIT_UNVERIFIED
+
+
+def _plots(result, out: Path, args: argparse.Namespace) -> list[Path]:
+    """Figures of a result (the plots package reads the result only)."""
+    try:
+        from .plots import write_all
+    except ImportError:
+        return []
+    return write_all(result, out, svg=getattr(args, "svg", False))
+
+
+def _progress(args: argparse.Namespace, total: int, what: str = "simulating cycle"):
     if args.json or getattr(args, "quiet", False) or total < 10 or not sys.stderr.isatty():
         return None
 
     def show(k: int) -> None:
-        sys.stderr.write(f"\r  simulating cycle {k}/{total}")
+        sys.stderr.write(f"\r  {what} {k}/{total}")
         if k == total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -176,6 +206,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--model", choices=["paper", "rigid"], default=None)
     a = verb("analyze", cmd_analyze, "fixed point, both Jacobians and multipliers of the problem's plate parameters")
     a.add_argument("--model", choices=["paper", "rigid"], default=None)
+    d = verb("solve", cmd_solve, "design a stable cycle, verify it by simulation, write cycle.json and figures")
+    d.add_argument("--theta", type=float, default=None, metavar="DEG", help="target inclination, deg")
+    d.add_argument("--x", type=float, default=None, metavar="M", help="target position, m")
+    d.add_argument("--model", choices=["paper", "rigid"], default=None)
+    d.add_argument("--open-loop", action="store_true", help="no event feedback: design the (theta, dtheta) modes")
+    d.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<problem name>)")
+    d.add_argument("--no-plots", action="store_true", help="write cycle.json only")
+    d.add_argument("--svg", action="store_true", help="also write SVG figures")
     return ap
 
 

@@ -79,3 +79,50 @@ def physics_rows(rec, mu: float, n_min_frac: float) -> str:
 def events_line(rec) -> str:
     return (f"t_liftoff {rec.t_liftoff:.9f} s   t_flight {rec.t_flight:.9f} s   dt3 {rec.dt3:.9f} s"
             f"   dx3 {rec.dx3:.6g} m")
+
+
+def design_summary(r) -> str:
+    """The summary ``optcycle solve`` prints: plate, fixed point, multipliers, solver, verdict."""
+    v = r.verification
+    fb = r.feedback
+    mode = "open loop (blind)" if fb is None else "event feedback on " + ", ".join(fb["parameters"])
+    s = [r.fixed_point[k] for k in ("theta", "dtheta", "X")]
+    lines = [
+        f"optcycle solve: {r.name} (model {r.model}, {mode}), target theta {math.degrees(r.target['theta']):.4g} deg,"
+        f" X {r.target['X']:.4g} m",
+        "  plate        " + plate_line([r.plate[k] for k in PLATE_PARAMS]),
+        "  fixed point  " + state_line(s),
+        f"  events       t_liftoff {r.events['t_liftoff']:.6f} s   t_flight {r.events['t_flight']:.6f} s"
+        f"   dt3 {r.events['dt3']:.6f} s",
+    ]
+    if fb is not None:
+        rows = [[name] + [f"{k:+.4e}" for k in row] for name, row in zip(fb["parameters"], fb["K"])]
+        lines += ["  gain K       p_k = p* + K (s_k - s*)", table(rows, ["", "theta (/rad)", "dtheta (/(rad/s))", "X (/m)"], "    ")]
+    ev = [complex(z["re"], z["im"]) for z in r.multipliers]
+    rows = [[complex_str(z), f"{abs(z):.6f}"] for z in ev]
+    lines += ["  multipliers", table(rows, ["z", "|z|"], "    ")]
+    bound = ""
+    if fb is None:
+        b = r.bound.get("abs_cos_theta", r.bound["sqrt_abs_det"])
+        name = "|cos theta*|" if "abs_cos_theta" in r.bound else "sqrt|det A|"
+        bound = f"   (open-loop lower bound {name} = {b:.6f}; the position multiplier is 1: neutral)"
+    lines.append(f"  spectral radius {r.spectral_radius:.6f} of the designed modes{bound}")
+    sv = r.solver
+    lines.append(f"  solver       {sv['status']}, {sv['iterations']} iterations, {sv['wall_s']:.2f} s "
+                 f"({sv['objective']} objective; start: {sv['start']})")
+    verdict = "PASSED" if v.passed else "FAILED"
+    pert = f"+{math.degrees(v.perturbation[0]):.3g} deg" + (f", +{v.perturbation[2] * 1e3:.3g} mm" if len(v.perturbation) > 2 and v.perturbation[2] else "") if v.perturbation else "-"
+    rows = [
+        ["fixed-point residual", f"{v.fixed_point_residual:.2e}", "(simulator, max over s)"],
+        ["monodromy NLP vs FD", f"{v.monodromy_agreement:.2e}", "(relative, scaled coordinates)"],
+        ["perturbed start", pert, f"{'converged' if v.converged else 'did NOT converge'} at {v.observed_rate:.4g}/cycle"
+                                  f" (predicted {r.spectral_radius:.4g})"],
+        ["min normal force", f"{v.min_normal_force:.4g} N", ""],
+        ["max |f|/N", f"{v.max_friction_ratio:.4g}", f"(mu = {r.object['mu']:g}, where N >= n_min)"],
+        ["slip window", f"{v.slip_window_s * 1e6:.3g} us", "(before lift-off)"],
+        ["min flight clearance", f"{v.min_clearance:.3g} m", ""],
+        ["flight apex", f"{v.apex:.4g} m", ""],
+    ]
+    lines += [f"  verification {verdict}", table(rows, indent="    ")]
+    lines += [f"    FAILED: {f}" for f in v.failures] + [f"    warning: {w}" for w in v.warnings]
+    return "\n".join(lines)
