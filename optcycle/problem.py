@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError, field_validator,
+                      model_validator)
 
 PLATE_PARAMS: tuple[str, ...] = ("dt1", "dx1", "dt2", "dx2", "dy2", "alpha")
 """Plate parameters of one cycle, in the order used everywhere (s, m, s, m, m, m)."""
@@ -35,12 +36,12 @@ class _Frozen(BaseModel):
 class ObjectSpec(_Frozen):
     """The passive disk. SI units."""
 
-    m: float = Field(gt=0, description="mass, kg")
-    r: float = Field(gt=0, description="radius, m")
-    rc: float = Field(ge=0, description="centre of mass offset from the geometric centre (the article's r'), m")
-    I: float | None = Field(default=None, gt=0, description="inertia about the centre of mass, kg m^2; default m r^2 / 2")
-    mu: float = Field(default=0.8, gt=0, description="friction coefficient used to check no-slip")
-    g: float = Field(default=9.81, gt=0, description="gravity, m/s^2")
+    m: StrictFloat = Field(gt=0, description="mass, kg")
+    r: StrictFloat = Field(gt=0, description="radius, m")
+    rc: StrictFloat = Field(ge=0, description="centre of mass offset from the geometric centre (the article's r'), m")
+    I: StrictFloat | None = Field(default=None, gt=0, description="inertia about the centre of mass, kg m^2; default m r^2 / 2")
+    mu: StrictFloat = Field(default=0.8, gt=0, description="friction coefficient used to check no-slip")
+    g: StrictFloat = Field(default=9.81, gt=0, description="gravity, m/s^2")
 
     @model_validator(mode="after")
     def _rc_inside(self) -> "ObjectSpec":
@@ -57,20 +58,20 @@ class ObjectSpec(_Frozen):
 class PlateSpec(_Frozen):
     """Plate parameters of one cycle (MODEL.md sections 2-3). SI units."""
 
-    dt1: float = Field(gt=0, description="rolling duration, s")
-    dx1: float = Field(description="rolling stroke, m")
-    dt2: float = Field(gt=0, description="hop duration, s")
-    dx2: float = Field(description="hop horizontal stroke, m")
-    dy2: float = Field(gt=0, description="hop vertical stroke, m")
-    alpha: float = Field(default=0.0, description="flight-phase offset of the plate under the object (Eq. 35), m")
-    y1: float = Field(default=0.7, description="plate height at the Poincare section, m")
-    X0: float = Field(default=0.0, description="plate's initial horizontal position, m")
+    dt1: StrictFloat = Field(gt=0, description="rolling duration, s")
+    dx1: StrictFloat = Field(description="rolling stroke, m")
+    dt2: StrictFloat = Field(gt=0, description="hop duration, s")
+    dx2: StrictFloat = Field(description="hop horizontal stroke, m")
+    dy2: StrictFloat = Field(gt=0, description="hop vertical stroke, m")
+    alpha: StrictFloat = Field(default=0.0, description="flight-phase offset of the plate under the object (Eq. 35), m")
+    y1: StrictFloat = Field(default=0.7, description="plate height at the Poincare section, m")
+    X0: StrictFloat = Field(default=0.0, description="plate's initial horizontal position, m")
 
     def values(self) -> tuple[float, ...]:
         return tuple(getattr(self, k) for k in PLATE_PARAMS)
 
 
-Interval = tuple[float, float]
+Interval = tuple[StrictFloat, StrictFloat]
 
 
 class BoundsSpec(_Frozen):
@@ -95,27 +96,31 @@ class BoundsSpec(_Frozen):
 class LimitsSpec(_Frozen):
     """What the plate and the orbit may do (MODEL.md section 6). SI units."""
 
-    stroke: float = Field(default=0.3, gt=0, description="largest horizontal travel of one plate motion, m")
-    speed: float = Field(default=4.0, gt=0, description="largest plate speed, m/s")
-    accel: float = Field(default=400.0, gt=0, description="largest plate acceleration, m/s^2")
-    apex: float = Field(default=1.0, gt=0, description="largest flight height of the disk's lowest point above y1, m")
-    n_min: float = Field(default=0.05, gt=0, lt=1, description="friction cone checked where N >= n_min m g")
+    stroke: StrictFloat = Field(default=0.3, gt=0, description="largest horizontal travel of one plate motion, m")
+    speed: StrictFloat = Field(default=4.0, gt=0, description="largest plate speed, m/s")
+    accel: StrictFloat = Field(default=400.0, gt=0, description="largest plate acceleration, m/s^2")
+    apex: StrictFloat = Field(default=1.0, gt=0, description="largest flight height of the disk's lowest point above y1, m")
+    n_min: StrictFloat = Field(default=0.05, gt=0, lt=1, description="friction cone checked where N >= n_min m g")
+    max_landing_deg: StrictFloat = Field(
+        default=80.0, gt=0, lt=90,
+        description="largest landing inclination, deg: the collision map needs |theta| < 90 deg, and perturbed "
+                    "cycles must land inside that domain too")
 
 
 class StateSpec(_Frozen):
     """A section state: inclination and its rate in degrees, contact position in metres."""
 
-    theta_deg: float = Field(default=0.0, gt=-90, lt=90, description="inclination, deg, in (-90, 90)")
-    dtheta_degps: float = Field(default=0.0, description="inclination rate, deg/s")
-    X: float = Field(default=0.0, description="contact point position, m")
+    theta_deg: StrictFloat = Field(default=0.0, gt=-90, lt=90, description="inclination, deg, in (-90, 90)")
+    dtheta_degps: StrictFloat = Field(default=0.0, description="inclination rate, deg/s")
+    X: StrictFloat = Field(default=0.0, description="contact point position, m")
 
     def vector(self) -> tuple[float, float, float]:
         return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
 
 
 class TargetSpec(_Frozen):
-    theta_deg: float = Field(gt=-90, lt=90, description="commanded inclination, deg, in (-90, 90)")
-    X: float = Field(default=0.0, description="commanded position of the contact point, m")
+    theta_deg: StrictFloat = Field(gt=-90, lt=90, description="commanded inclination, deg, in (-90, 90)")
+    X: StrictFloat = Field(default=0.0, description="commanded position of the contact point, m")
 
     @property
     def theta(self) -> float:
@@ -126,7 +131,7 @@ class FeedbackSpec(_Frozen):
     """Event feedback p_k = p* + K (s_k - s*) on the named plate parameters."""
 
     parameters: tuple[Literal["dt1", "dx1", "dt2", "dx2", "dy2"], ...] = ("dx1", "dx2")
-    max_correction: float = Field(
+    max_correction: StrictFloat = Field(
         default=0.02, gt=0,
         description="bound on |K_ij| * scale_j: correction of parameter i (m or s) per unit scaled error of state j")
 
@@ -143,9 +148,9 @@ class FeedbackSpec(_Frozen):
 class ScalesSpec(_Frozen):
     """Typical sizes of state errors: they scale the monodromy for the non-normality and gain terms."""
 
-    theta_deg: float = Field(default=2.0, gt=0)
-    dtheta_degps: float = Field(default=60.0, gt=0)
-    X: float = Field(default=0.002, gt=0, description="m")
+    theta_deg: StrictFloat = Field(default=2.0, gt=0)
+    dtheta_degps: StrictFloat = Field(default=60.0, gt=0)
+    X: StrictFloat = Field(default=0.002, gt=0, description="m")
 
     def vector(self) -> tuple[float, float, float]:
         return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
@@ -155,28 +160,28 @@ class DesignSpec(_Frozen):
     """The stability objective and the solver (MODEL.md section 6)."""
 
     objective: Literal["jury", "smoothed", "bound"] = "jury"
-    margin: float = Field(default=1e-3, gt=0, lt=0.5, description="strictness of the Jury / Schur-Cohn inequalities")
-    rho_max: float = Field(default=0.5, gt=0, description="spectral-radius bound for objective 'bound'")
-    rho_floor: float = Field(
+    margin: StrictFloat = Field(default=1e-3, gt=0, lt=0.5, description="strictness of the Jury / Schur-Cohn inequalities")
+    rho_max: StrictFloat = Field(default=0.5, gt=0, description="spectral-radius bound for objective 'bound'")
+    rho_floor: StrictFloat = Field(
         default=0.1, gt=0, lt=1,
         description="smallest radius sought: below it the design spends its freedom on normality and small gains "
                     "(deadbeat maps are ill-conditioned and have tiny basins)")
-    smoothing: float = Field(default=0.01, gt=0, description="epsilon of the smoothed spectral radius")
-    friction_margin: float = Field(
+    smoothing: StrictFloat = Field(default=0.01, gt=0, description="epsilon of the smoothed spectral radius")
+    friction_margin: StrictFloat = Field(
         default=0.1, ge=0, lt=1,
         description="the NLP keeps |f| <= (1 - margin) mu N, so that the orbit and small perturbations of it do not slip")
-    nonnormality: float = Field(default=1e-3, ge=0, description="weight of |M|_F^2 in scaled coordinates")
-    gain_weight: float = Field(default=1e-4, ge=0, description="weight of the scaled gain |K S|^2")
-    accel_weight: float = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
-    max_iter: int = Field(default=300, gt=0)
-    tol: float = Field(default=1e-10, gt=0)
-    multistarts: int = Field(default=4, ge=1, description="starting points tried when the first does not solve")
+    nonnormality: StrictFloat = Field(default=1e-3, ge=0, description="weight of |M|_F^2 in scaled coordinates")
+    gain_weight: StrictFloat = Field(default=1e-4, ge=0, description="weight of the scaled gain |K S|^2")
+    accel_weight: StrictFloat = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
+    max_iter: StrictInt = Field(default=300, gt=0)
+    tol: StrictFloat = Field(default=1e-10, gt=0)
+    multistarts: StrictInt = Field(default=4, ge=1, description="starting points tried when the first does not solve")
     scales: ScalesSpec = ScalesSpec()
 
 
 class PhaseGrid(_Frozen):
-    nodes: int = Field(default=1, ge=1, le=50, description="multiple-shooting intervals")
-    steps: int = Field(default=4, ge=1, le=500, description="steps of the 8th-order Runge-Kutta method per interval")
+    nodes: StrictInt = Field(default=1, ge=1, le=50, description="multiple-shooting intervals")
+    steps: StrictInt = Field(default=4, ge=1, le=500, description="steps of the 8th-order Runge-Kutta method per interval")
 
 
 class DiscretisationSpec(_Frozen):
@@ -187,9 +192,9 @@ class DiscretisationSpec(_Frozen):
 
 
 class SimulationSpec(_Frozen):
-    rtol: float = Field(default=1e-12, gt=0, lt=1e-3)
-    atol: float = Field(default=1e-13, gt=0, lt=1e-3)
-    cycles: int = Field(default=30, ge=1, le=10000)
+    rtol: StrictFloat = Field(default=1e-12, gt=0, lt=1e-3)
+    atol: StrictFloat = Field(default=1e-13, gt=0, lt=1e-3)
+    cycles: StrictInt = Field(default=30, ge=1, le=10000)
 
 
 class Problem(_Frozen):
@@ -245,12 +250,27 @@ def _line_of(root: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:
     return line
 
 
+def _allowed_keys(parent: tuple[Any, ...]) -> list[str]:
+    """The keys a mapping at key path ``parent`` accepts."""
+    model: Any = Problem
+    for key in parent:
+        field = getattr(model, "model_fields", {}).get(str(key))
+        if field is None:
+            return []
+        ann = field.annotation
+        model = next((a for a in getattr(ann, "__args__", (ann,)) if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        if model is None:
+            return []
+    return list(model.model_fields)
+
+
 def _describe(err: dict[str, Any]) -> str:
     loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and x.startswith("function-")))
     path = ".".join(str(x) for x in loc) or "(top level)"
     kind, msg = err["type"], err["msg"]
     if kind == "extra_forbidden":
-        return f"unknown key '{path}'"
+        allowed = _allowed_keys(loc[:-1])
+        return f"unknown key '{path}'" + (f"; allowed here: {', '.join(allowed)}" if allowed else "")
     if kind == "missing":
         return f"missing key '{path}'"
     value = err.get("input")
@@ -284,7 +304,9 @@ def load_problem(path: str | Path | None = None) -> Problem:
     """Load and validate a problem file; ``None`` loads the shipped paper problem."""
     p = Path(path) if path is not None else default_problem_path()
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemError(f"{p}: cannot read the problem file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ProblemError(f"{p}: not a UTF-8 text file (a problem file is YAML text)") from None
     return parse_problem(text, str(p))

@@ -9,7 +9,7 @@ object:
   rc: 0.03                   # m, centre-of-mass offset (the article's r')
   # I is not given by the article: we assume a uniform disk, I = m r^2 / 2 = 3.75e-4 kg m^2
   # about the centre of mass. Leave it out to get that default.
-  mu: 0.8                    # rubber-coated plate; the article assumes no slip (its roll needs mu ~ 1.6)
+  mu: 0.8                    # rubber-coated plate; the article assumes no slip (its roll needs mu ~ 1.3)
   g: 9.81                    # m/s^2
 
 plate:                       # the article's hand-tuned motion; phi = atan2(dy2, dx2) = 84.2 deg is derived

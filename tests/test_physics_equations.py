@@ -33,14 +33,17 @@ def close(a, b, scale, rtol=RTOL):
     return abs(a - b) <= rtol * max(abs(scale), 1e-300)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture()
 def rng():
+    """A fresh generator per test: each test sees the same points whatever else runs."""
     return np.random.default_rng(20170523)
 
 
 @pytest.fixture(scope="module")
-def objects(rng):
-    return [random_object(rng) for _ in range(6)]
+def objects():
+    """Random disks (mass, radius, offset, inertia about G, gravity)."""
+    gen = np.random.default_rng(2017)
+    return [random_object(gen) for _ in range(6)]
 
 
 # --- the paper model, symbol for symbol -------------------------------------------------------------

@@ -151,7 +151,8 @@ class CycleNLP:
             lb.append(b[0] if b else v)
             ub.append(b[1] if b else v)
         V.add("p", tr.p, lb, ub, problem.plate.values())
-        V.add("s", tr.s, [-math.pi / 2, -ca.inf, -ca.inf], [math.pi / 2, ca.inf, ca.inf], 0.0)
+        th_max = math.radians(lim.max_landing_deg)                     # landing angle = theta* (theta+ = theta-)
+        V.add("s", tr.s, [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf], 0.0)
         n_nodes = tr.n_nodes
         V.add("w", tr.w, [-ca.inf] * (2 * n_nodes) + [1e-6, 1e-6, 1e-3], [ca.inf] * (2 * n_nodes) + [ca.inf] * 3, 0.0)
         M, B_all = tr.M, tr.B

@@ -104,6 +104,12 @@ class Designer:
         pb = self.problem
         theta = pb.target.theta if theta is None else theta
         X = pb.target.X if X is None else X
+        th_max = pb.limits.max_landing_deg
+        if abs(math.degrees(theta)) > th_max:
+            raise DesignError(
+                f"target theta = {math.degrees(theta):.4g} deg cannot be reached: the disk lands at theta*, and "
+                f"landings are admitted up to |theta| = {th_max:g} deg (limits.max_landing_deg; the collision map "
+                f"needs |theta| < 90 deg); nearest admissible target: theta = {math.copysign(th_max, theta):g} deg")
         t0 = time.perf_counter()
         sol, how = self.solve(theta, X, warm)
         wall = time.perf_counter() - t0

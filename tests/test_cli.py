@@ -1,0 +1,140 @@
+"""The ``optcycle`` command on the shipped problem: validate, analyze --json, simulate --json."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from optcycle.cli import main
+from optcycle.problem import default_problem_path
+
+from handcalc import ballistic_landing_time, liftoff_time, roll_friction_ratio_upright
+
+
+def _run(capsys, argv):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def analyze_json():
+    """``optcycle analyze --json`` once for the module (about 2 s)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["analyze", "--json"])
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_validate_text(capsys):
+    code, out, err = _run(capsys, ["validate"])
+    assert code == 0 and err == ""
+    assert "valid" in out and "model paper" in out and "default m r^2/2" in out
+
+
+def test_validate_json(capsys):
+    """The validated problem comes back as JSON, defaults filled in."""
+    code, out, _ = _run(capsys, ["validate", str(default_problem_path()), "--json"])
+    assert code == 0
+    data = json.loads(out)
+    assert data["valid"] is True
+    pb = data["problem"]
+    assert pb["name"] == "paper" and pb["model"] == "paper"
+    assert pb["object"]["m"] == 0.3 and pb["plate"]["dy2"] == 0.0495
+    assert pb["object"]["I"] is None
+
+
+def test_analyze_json_keys_and_numbers(analyze_json, paper_problem):
+    """The article's case: theta* 4.89 deg, multipliers -14.4 / 1 / -0.069, drift 0.23 m, det = cos^2."""
+    code, out, err = analyze_json
+    assert code == 0, err
+    d = json.loads(out)
+    for key in ("problem", "model", "plate", "fixed_point", "residual", "drift", "events", "multipliers",
+                "fd_multipliers", "monodromy", "fd_monodromy", "agreement", "det", "cos2_theta",
+                "spectral_radius", "stable", "physics"):
+        assert key in d, key
+    assert d["model"] == "paper"
+    theta = d["fixed_point"]["theta"]
+    assert math.degrees(theta) == pytest.approx(4.89, abs=0.01)
+    assert d["residual"] < 1e-10
+    assert d["drift"] == pytest.approx(0.23, abs=0.01)
+    mults = sorted(complex(z["re"], z["im"]).real for z in d["multipliers"])
+    assert mults[0] == pytest.approx(-14.4, rel=0.01)
+    assert mults[1] == pytest.approx(-0.069, rel=0.01)
+    assert mults[2] == pytest.approx(1.0, abs=1e-9)
+    assert d["spectral_radius"] == pytest.approx(14.4, rel=0.01) and d["stable"] is False
+    assert d["agreement"] < 1e-5
+    assert d["cos2_theta"] == pytest.approx(math.cos(theta) ** 2, abs=1e-15)
+    assert d["det"] == pytest.approx(d["cos2_theta"], abs=1e-8)
+    M = np.array(d["monodromy"])
+    assert M.shape == (3, 3) and np.linalg.det(M[:2, :2]) == pytest.approx(d["det"], abs=1e-12)
+    g, p = paper_problem.object.g, paper_problem.plate
+    t_lo = liftoff_time(g, p.dt2, p.dy2)
+    assert d["events"]["t_liftoff"] == pytest.approx(t_lo, abs=1e-9)
+    assert d["events"]["t_flight"] == pytest.approx(ballistic_landing_time(g, t_lo, p.dt2, p.dy2), abs=1e-9)
+    obj = paper_problem.object
+    phys = d["physics"]
+    assert phys["roll_friction_ratio"] == pytest.approx(
+        roll_friction_ratio_upright(obj.m, obj.r, obj.rc, obj.inertia, g, p.dt1, p.dx1), rel=0.03)
+    assert any(v.startswith("slip") for v in phys["violations"])
+    assert 1e-6 < phys["slip_window_s"] < 1e-4 and phys["min_clearance"] >= 0
+
+
+def test_analyze_json_matches_library(analyze_json, paper_analysis):
+    """The CLI reports what ``analyze`` computes."""
+    d = json.loads(analyze_json[1])
+    np.testing.assert_allclose(np.array(d["monodromy"]), paper_analysis.M_ad, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose([d["fixed_point"][k] for k in ("theta", "dtheta", "X")],
+                               paper_analysis.fixed_point.s, rtol=1e-10, atol=1e-14)
+
+
+def test_simulate_json(capsys, paper_sim, paper_problem, paper_plate):
+    """Two cycles asked from the article's start: exit 0, event times from the closed forms, as the library.
+
+    The article's start (theta = 0) is 4.9 deg from an unstable fixed point (multiplier -14.4): the
+    first cycle lands near 81 deg and the second cannot land upright, so the run reports why it stopped.
+    """
+    code, out, err = _run(capsys, ["simulate", "--cycles", "2", "--json"])
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["problem"] == "paper" and d["model"] == "paper"
+    states = np.array(d["states"])
+    np.testing.assert_array_equal(states[0], paper_problem.initial.vector())
+    assert len(d["cycles"]) == len(states) - 1 >= 1
+    assert (d["stopped"] is None) == (len(d["cycles"]) == 2)
+    if d["stopped"] is not None:
+        assert d["stopped"].startswith("cycle 2: collision")
+    theta_star = 0.0853                                           # 4.89 deg, test_analysis
+    assert abs(states[1][0] - theta_star) > 10 * abs(states[0][0] - theta_star)   # |multiplier| = 14.4
+    g, p = paper_problem.object.g, paper_plate
+    t_lo = liftoff_time(g, p.dt2, p.dy2)
+    for c in d["cycles"]:
+        assert c["t_liftoff"] == pytest.approx(t_lo, abs=1e-9)
+        assert c["t_flight"] == pytest.approx(ballistic_landing_time(g, t_lo, p.dt2, p.dy2), abs=1e-9)
+        assert set(c) >= {"dt3", "min_normal_force", "max_friction_ratio", "slip_window_s", "min_clearance",
+                          "violations"}
+    ref = paper_sim.run(states[0], paper_plate, cycles=2)
+    assert ref.stopped == d["stopped"]
+    np.testing.assert_allclose(states, ref.states, rtol=0, atol=1e-12)
+
+
+def test_simulate_text(capsys):
+    code, out, _ = _run(capsys, ["simulate", "--cycles", "1"])
+    assert code == 0
+    assert "optcycle simulate" in out and "t_liftoff" in out
+
+
+def test_analyze_without_a_cycle_exits_4(capsys, tmp_path, paper_dict):
+    """A plate motion with no lift-off has no fixed point: exit 4, one line."""
+    paper_dict["plate"]["dy2"] = 1e-4
+    bad = tmp_path / "gentle.yaml"
+    bad.write_text(yaml.safe_dump(paper_dict))
+    code, out, err = _run(capsys, ["analyze", str(bad)])
+    assert code == 4
+    assert out == "" and err.startswith("optcycle: error: analyze:") and err.count("\n") == 1

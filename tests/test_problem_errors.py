@@ -1,0 +1,159 @@
+"""Bad problem files: one readable line naming the key path and the bad value, exit code 2,
+never a traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from optcycle.cli import main
+from optcycle.problem import ProblemError, load_problem, parse_problem
+
+
+def _set(path: str, value):
+    def mutate(d):
+        *parents, key = path.split(".")
+        for k in parents:
+            d = d[k]
+        d[key] = value
+    return mutate
+
+
+def _delete(path: str):
+    def mutate(d):
+        *parents, key = path.split(".")
+        for k in parents:
+            d = d[k]
+        del d[key]
+    return mutate
+
+
+# (id, change to the shipped problem, key path the message must name, regex of the message)
+BAD_VALUES = [
+    ("unknown-top", _set("colour", "red"), "colour", r"unknown key 'colour'"),
+    ("unknown-nested", _set("object.mass", 0.3), "object.mass", r"unknown key 'object\.mass'"),
+    ("missing", _delete("object.m"), "object", r"missing key 'object\.m'"),
+    ("negative-mass", _set("object.m", -0.3), "object.m", r"object\.m = -0\.3: .*greater than 0"),
+    ("wrong-type", _set("object.m", "heavy"), "object.m", r"object\.m = 'heavy': .*valid number"),
+    ("theta-95", _set("target.theta_deg", 95), "target.theta_deg", r"target\.theta_deg = 95: .*less than 90"),
+    ("theta-minus-90", _set("target.theta_deg", -90), "target.theta_deg",
+     r"target\.theta_deg = -90: .*greater than -90"),
+    ("rc-outside", _set("object.rc", 0.06), "object", r"rc = 0\.06 must be smaller than r = 0\.05"),
+    ("unknown-model", _set("model", "flexible"), "model", r"model = 'flexible': .*'paper' or 'rigid'"),
+]
+
+
+def _line_of_key(text: str, path: str) -> int:
+    """1-based line of ``path`` (a.b.c) in block-style YAML written by ``yaml.safe_dump``."""
+    lines = text.splitlines()
+    start, indent = 0, 0
+    for key in path.split("."):
+        for i in range(start, len(lines)):
+            if lines[i].startswith(" " * indent + key + ":"):
+                start, indent = i + 1, indent + 2
+                break
+        else:
+            raise AssertionError(f"{path} not in the text")
+    return start
+
+
+@pytest.fixture(params=BAD_VALUES, ids=[b[0] for b in BAD_VALUES])
+def bad_case(request, paper_dict):
+    _, mutate, key_path, pattern = request.param
+    mutate(paper_dict)
+    return yaml.safe_dump(paper_dict), key_path, pattern
+
+
+def test_parse_names_key_value_and_line(bad_case):
+    """The message names the source, the key path, the bad value and the key's line."""
+    text, key_path, pattern = bad_case
+    with pytest.raises(ProblemError, match=pattern) as exc:
+        parse_problem(text, "bad.yaml")
+    msg = str(exc.value)
+    assert msg.startswith(f"bad.yaml (line {_line_of_key(text, key_path)}): ")
+    assert "\n" not in msg
+
+
+def test_cli_one_line_exit_2(bad_case, tmp_path, capsys):
+    """``optcycle validate BAD``: exit 2, one line on stderr naming the file, nothing on stdout."""
+    text, _, pattern = bad_case
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    assert main(["validate", str(bad)]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.count("\n") == 1 and err.endswith("\n")
+    assert err.startswith(f"optcycle: error: {bad}")
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("path, allowed", [("colour", ("plate", "target", "discretisation")),
+                                           ("object.mass", ("rc", "mu"))])
+def test_unknown_key_names_the_allowed_keys(path, allowed, paper_dict):
+    """problem.py promises "what is allowed" in every error: an unknown key should list the valid ones."""
+    _set(path, 0.3)(paper_dict)
+    with pytest.raises(ProblemError) as exc:
+        parse_problem(yaml.safe_dump(paper_dict), "bad.yaml")
+    msg = str(exc.value)
+    tail = msg.split(f"unknown key '{path}'", 1)[-1]
+    assert all(k in tail for k in allowed), msg
+
+
+# --- files that are not problem files at all ------------------------------------------------------
+
+NOT_PROBLEMS = [
+    ("not-yaml", "name: paper\nobject: {m: 0.3, r: 0.05\n", r"not valid YAML \(line \d+\)"),
+    ("tab-indent", "name: paper\n\tmodel: paper\n", r"not valid YAML \(line 2\)"),
+    ("yaml-list", "- name: paper\n- model: paper\n", r"expected a mapping .*got list"),
+    ("scalar", "just some words\n", r"expected a mapping .*got str"),
+    ("empty", "", r"expected a mapping"),
+]
+
+
+@pytest.mark.parametrize("text, pattern", [c[1:] for c in NOT_PROBLEMS], ids=[c[0] for c in NOT_PROBLEMS])
+def test_not_a_problem_file(text, pattern, tmp_path, capsys):
+    with pytest.raises(ProblemError, match=pattern):
+        parse_problem(text, "bad.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    assert main(["validate", str(bad)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_missing_file(tmp_path, capsys):
+    """A path that does not exist: the message names it; exit 2."""
+    missing = tmp_path / "nope.yaml"
+    with pytest.raises(ProblemError, match=r"nope\.yaml: cannot read the problem file \(No such file"):
+        load_problem(missing)
+    assert main(["analyze", str(missing)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and str(missing) in err
+
+
+def test_binary_file_is_bad_input(tmp_path, capsys):
+    """A file that is not text (not UTF-8) is bad input, exit 2 -- not an internal error (exit 1)."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(b"\xff\xfe\x00name: paper\n")
+    with pytest.raises(ProblemError, match=r"bad\.yaml"):
+        load_problem(bad)
+    assert main(["validate", str(bad)]) == 2
+    out, err = capsys.readouterr()
+    assert err.startswith("optcycle: error:") and err.count("\n") == 1
+
+
+def test_subprocess_no_traceback(tmp_path, paper_dict):
+    """``python -m optcycle validate BAD`` in a fresh interpreter: exit 2, one line, no traceback."""
+    del paper_dict["object"]["m"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(paper_dict))
+    proc = subprocess.run([sys.executable, "-m", "optcycle", "validate", str(bad)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0
+    assert "missing key 'object.m'" in proc.stderr
+    assert proc.stdout == ""
