@@ -111,10 +111,14 @@ class ShootingJacobian:
         for _ in range(iters):
             g, J = self.gap_jac(s, p, w)
             g = np.asarray(g).ravel()
-            if np.max(np.abs(g)) < 1e-13:
+            if np.max(np.abs(g)) < 1e-12:
                 break
-            w = w - np.linalg.solve(np.asarray(J), g)
-        else:
+            step = np.linalg.solve(np.asarray(J), g)
+            w = w - step
+            if np.max(np.abs(step)) < 1e-15 * (1 + np.max(np.abs(w))):
+                break
+        g = np.asarray(self.gap_jac(s, p, w)[0]).ravel()
+        if not np.max(np.abs(g)) < 1e-9:
             raise AnalysisError(f"the shooting equations do not close (|gap| = {np.max(np.abs(g)):.2e})")
         return w
 

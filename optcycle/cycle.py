@@ -58,15 +58,16 @@ def contact_plate(phase: str, t: Any, p: Plate) -> tuple[tuple[Any, Any], tuple[
     raise ValueError(f"{phase!r} is not a contact phase")
 
 
-def flight_plate(t: Any, t_liftoff: Any, dt3: Any, dx3: Any, p: Plate) -> tuple[Any, Any]:
-    """Plate displacement from the cycle's start at time ``t`` after lift-off (numbers only)."""
-    tau = t_liftoff + t
-    if tau <= p.dt2:
-        (x, y), _, _ = contact_plate("hop", tau, p)
-        return x, y
-    x3, _, _ = quintic(tau - p.dt2, dt3, dx3)
-    y3, _, _ = quintic(tau - p.dt2, dt3, p.dy2)
-    return p.dx1 + p.dx2 + x3, p.dy2 - y3
+def flight_plate(t: Any, t_liftoff: float, dt3: float, dx3: float, p: Plate) -> tuple[Any, Any]:
+    """Plate displacement from the cycle's start at times ``t`` (numbers or arrays) after lift-off:
+    the rest of the hop, then the return quintic."""
+    tau = np.asarray(t_liftoff + np.asarray(t, float))
+    (xh, yh), _, _ = contact_plate("hop", np.minimum(tau, p.dt2), p)
+    sigma = np.maximum(tau - p.dt2, 0.0)
+    x3, _, _ = quintic(sigma, dt3, dx3)
+    y3, _, _ = quintic(sigma, dt3, p.dy2)
+    hop = tau <= p.dt2
+    return np.where(hop, xh, p.dx1 + p.dx2 + x3), np.where(hop, yh, p.dy2 - y3)
 
 
 def plate_peaks(p: Plate) -> dict[str, Any]:

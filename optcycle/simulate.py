@@ -87,6 +87,27 @@ class Simulation:
         return np.array(xs)
 
 
+class Numeric:
+    """Fast numerical evaluation of a ``casadi.Function`` with dense inputs (CasADi's buffer API:
+    no per-call conversions, about 1 us a call instead of about 40 us)."""
+
+    def __init__(self, fn) -> None:
+        self.fn = fn
+        self._args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self._res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        self._buf, self._trigger = fn.buffer()
+        for i, a in enumerate(self._args):
+            self._buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self._res):
+            self._buf.set_res(i, memoryview(r))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        for a, v in zip(self._args, args):
+            a[:] = v
+        self._trigger()
+        return [r.copy() for r in self._res]
+
+
 class Simulator:
     """Simulates cycles of a :class:`Cycle` with scipy's event-locating integrator."""
 
@@ -97,6 +118,8 @@ class Simulator:
         self.atol = atol if atol is not None else sim.atol
         self.mu = cycle.dyn.mu
         self._maps: dict[tuple[int, int], Callable] = {}
+        self._ode, self._forces1 = Numeric(cycle.ode), Numeric(cycle.forces)
+        self._flight, self._gap = Numeric(cycle.flight), Numeric(cycle.landing_gap)
 
     # --- helpers ---------------------------------------------------------------------------
     def _mapped(self, fn, n: int):
@@ -112,15 +135,15 @@ class Simulator:
 
     def _contact(self, phase: str, q0: np.ndarray, p: Plate, t_end: float, event: bool):
         pl = [float(v) for v in Cycle.phase_plate_args(phase, p)]
-        ode, forces = self.cycle.ode, self.cycle.forces
+        ode, forces = self._ode, self._forces1
 
         def rhs(t, q):
-            return np.asarray(ode(q, t, pl)).ravel()
+            return ode(q, t, pl)[0]
 
         events = None
         if event:
             def liftoff(t, q):
-                return float(forces(q, t, pl)[0])
+                return float(forces(q, t, pl)[0][0])
             liftoff.terminal, liftoff.direction = True, -1
             events = [liftoff]
         sol = solve_ivp(rhs, (0.0, t_end), q0, method="DOP853", rtol=self.rtol, atol=self.atol,
@@ -177,13 +200,12 @@ class Simulator:
 
         # lift-off, flight until the disk's lowest point reaches y1
         y_lo = np.asarray(cyc.liftoff_state(s0, q_lo, t_lo, p)).ravel()
-        fl = cyc.flight
-        gap = cyc.landing_gap
+        fl, gap = self._flight, self._gap
 
         def landing(t, y):
-            return float(gap(y))
+            return float(gap(y)[0][0])
         landing.terminal, landing.direction = True, -1
-        flight = solve_ivp(lambda t, y: np.asarray(fl(y)).ravel(), (0.0, FLIGHT_MAX_S), y_lo,
+        flight = solve_ivp(lambda t, y: fl(y)[0], (0.0, FLIGHT_MAX_S), y_lo,
                            method="DOP853", rtol=self.rtol, atol=self.atol, dense_output=True,
                            events=[landing])
         if flight.t_events[0].size == 0:
@@ -202,8 +224,8 @@ class Simulator:
 
         t_f = np.linspace(0.0, t_fl, 401)
         y_f = flight.sol(t_f)
-        cy = np.array([np.asarray(cyc.centre_rates(y_f[:, i])[0]).ravel() for i in range(t_f.size)])
-        plate_f = np.array([flight_plate(t, t_lo, dt3, dx3, p) for t in t_f])
+        cy = np.asarray(self._mapped(cyc.centre_rates, t_f.size)(y_f)[0]).T
+        plate_f = np.array(flight_plate(t_f, t_lo, dt3, dx3, p)).T
         clear = cy[:, 1] - dyn.r - (cyc.y1 + plate_f[:, 1])
         min_clear = float(clear[1:-1].min())
         if min_clear < -1e-9:
@@ -232,12 +254,11 @@ class Simulator:
         i = int(ok[-1])
         if i + 1 >= t_h.size:
             return float(t_h[-1])
-        forces = self.cycle.forces
         margin = margin or (lambda N, f: N - self.cycle.n_min)
 
         def fn(t):
-            N, f = forces(hop.sol(t), t, pl)
-            return margin(float(N), float(f))
+            N, f = self._forces1(hop.sol(t), t, pl)
+            return margin(float(N[0]), float(f[0]))
         if fn(t_h[i + 1]) >= 0:
             return float(t_h[i + 1])
         return float(brentq(fn, t_h[i], t_h[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps))

@@ -27,7 +27,7 @@ import numpy as np
 
 from .cycle import Cycle, Plate
 from .physics.plate import quintic
-from .problem import PhaseGrid
+from .problem import PLATE_PARAMS, PhaseGrid
 
 FLIGHT_SAMPLES = 8
 """Points in the plate's return where the NLP keeps the disk above the plate and below the apex."""
@@ -47,6 +47,8 @@ def _tableau() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 TABLEAU = _tableau()
+SAMPLE_STAGES = (6, 9, 10)
+"""Stages (c = 0.25, 0.6, 0.857) whose values sample the contact forces inside each step."""
 
 
 def _rk(ode, q, t0, h, steps: int, pl):
@@ -66,7 +68,7 @@ def _rk(ode, q, t0, h, steps: int, pl):
                 if A[j, l] != 0.0:
                     qj = qj + (h * A[j, l]) * ks[l]
             ks.append(ode(qj, t + c[j] * h, pl))
-            if 0.0 < c[j] < 1.0:
+            if j in SAMPLE_STAGES:
                 samples.append((qj, t + c[j] * h))
         samples.append((q, t))
         q = q + h * sum(float(b[j]) * ks[j] for j in range(len(b)) if b[j] != 0.0)
@@ -85,11 +87,12 @@ class Transcription:
     """Symbolic shooting system of one cycle: unknowns, equations, outputs and sensitivities.
 
     Symbols: ``s`` (3), ``p`` (6, :data:`optcycle.problem.PLATE_PARAMS` order), ``w`` (inner
-    unknowns). Named parts of ``w`` are in :attr:`slices`.
+    unknowns: node states, event times, lifted sensitivities). ``M = dP/ds`` (3 x 3) and
+    ``B = dP/dp`` for the plate parameters named in ``params`` (3 x len(params)).
     """
 
-    def __init__(self, cycle: Cycle, grid: Grid) -> None:
-        self.cycle, self.grid = cycle, grid
+    def __init__(self, cycle: Cycle, grid: Grid, params: tuple[str, ...] = PLATE_PARAMS) -> None:
+        self.cycle, self.grid, self.params = cycle, grid, tuple(params)
         ode = cycle.ode
         s, pv = ca.SX.sym("s", 3), ca.SX.sym("p", 6)
         p = Plate(*ca.vertsplit(pv))
@@ -145,8 +148,6 @@ class Transcription:
             clear.append(cy - (p.dy2 - quintic(sigma, dt3, p.dy2)[0]))
             heights.append(cy)
 
-        self.w = ca.vertcat(*nodes_all, self.tau)
-        self.gaps = ca.vertcat(*gaps, *guards)
         self.s_next = s_next
         self.clearance = ca.vertcat(*clear)
         self.heights = ca.vertcat(*heights)
@@ -154,30 +155,56 @@ class Transcription:
         self.y_lo = y_lo
         self.n_nodes = len(nodes_all)
         self.M, self.B = self._sensitivities(node_maps, ca.vertcat(*guards), s_next)
+        self.w = ca.vertcat(*nodes_all, self.tau, self.sens)
+        self.gaps = ca.vertcat(*gaps, *guards, self.sens_gaps)
+        self.n_states = 2 * self.n_nodes + 3                 # nodes and event times; the rest is sens
+        self._sens_fn = ca.Function("sens_rhs", [self.s, self.p, self.w], [self._sens_rhs])
 
     def _sensitivities(self, node_maps, guards, s_next):
-        """``dP/ds`` and ``dP/dp`` through the closed shooting system, event times included."""
-        nt = self.tau.numel()
-        nb = 9 + nt                                                    # directions: s, p, tau
-        seeds = {"s": (self.s, ca.horzcat(ca.SX.eye(3), ca.SX(3, nb - 3))),
-                 "p": (self.p, ca.horzcat(ca.SX(6, 3), ca.SX.eye(6), ca.SX(6, nt))),
-                 "t": (self.tau, ca.horzcat(ca.SX(nt, 9), ca.SX.eye(nt)))}
-        D_nodes: list[tuple[ca.SX, ca.SX]] = []
+        """``dP/ds`` and ``dP/dp`` through the closed shooting system, event times included.
+
+        Directions: ``s`` (3), the plate parameters in :attr:`params`, ``tau`` (3). The
+        sensitivities of the node states are lifted: each node has a 2 x k matrix of unknowns, one
+        column per direction it depends on, tied to its predecessor's by the interval map's
+        Jacobian (the discrete variational equation). Every equation stays local, so the NLP's
+        Hessian stays sparse and cheap.
+        """
+        cols = [PLATE_PARAMS.index(n) for n in self.params]
+        dirs = ca.vertsplit(self.s) + [self.p[i] for i in cols] + ca.vertsplit(self.tau)
+        nb = len(dirs)
+        known: list[tuple[ca.SX, ca.SX]] = []          # (node symbol, its full-width sensitivity)
+        sens, sens_gaps, sens_rhs = [], [], []
 
         def total(expr):
             d = ca.SX(expr.numel(), nb)
-            for sym, D in list(seeds.values()) + D_nodes:
-                d = d + ca.mtimes(ca.jacobian(expr, sym), D)
+            for j, sym in enumerate(dirs):
+                if ca.depends_on(expr, sym):
+                    d[:, j] = d[:, j] + ca.jacobian(expr, sym)
+            for sym, Phi in known:
+                if ca.depends_on(expr, sym):
+                    d = d + ca.mtimes(ca.jacobian(expr, sym), Phi)
             return d
 
         for node, expr in node_maps:
-            D_nodes.append((node, total(expr)))
+            rhs = total(expr)
+            used = [j for j in range(nb) if rhs[:, j].nnz() > 0]
+            phi = ca.SX.sym(f"sens{len(sens) + 1}", 2 * len(used))
+            Phi = ca.SX(2, nb)
+            Phi[:, used] = ca.reshape(phi, 2, len(used))
+            sens.append(phi)
+            sens_gaps.append(ca.vec(ca.reshape(phi, 2, len(used)) - rhs[:, used]))
+            sens_rhs.append(ca.vec(rhs[:, used]))
+            known.append((node, Phi))
         Dg, Ds = total(guards), total(s_next)
-        # guards stay zero: Dg[:, :9] + Dg[:, 9:] dtau = 0
-        dtau = -ca.solve(Dg[:, 9:], Dg[:, :9])
-        D = Ds[:, :9] + ca.mtimes(Ds[:, 9:], dtau)
+        k = nb - 3                                      # the last three directions are the event times
+        # guards stay zero: Dg[:, :k] + Dg[:, k:] dtau = 0
+        dtau = -ca.solve(Dg[:, k:], Dg[:, :k])
+        D = Ds[:, :k] + ca.mtimes(Ds[:, k:], dtau)
         self.dtau = dtau
-        return D[:, :3], D[:, 3:9]
+        self.sens = ca.vertcat(*sens)
+        self.sens_gaps = ca.vertcat(*sens_gaps)
+        self._sens_rhs = ca.vertcat(*sens_rhs)
+        return D[:, :3], D[:, 3:k]
 
     def function(self) -> ca.Function:
         """``(s, p, w) -> (gaps, s_next, M, B, dtau)`` as one CasADi function."""
@@ -196,7 +223,17 @@ class Transcription:
         dense = dict(zip(("roll", "hop"), rec.dense[:2]))
         times = self.node_times(float(rec.plate.dt1), rec.t_nmin, rec.t_liftoff)
         nodes = [dense[phase](t) for phase, t in times]
-        return np.concatenate(nodes + [[rec.t_nmin, rec.t_liftoff, rec.t_flight]])
+        w = np.concatenate(nodes + [[rec.t_nmin, rec.t_liftoff, rec.t_flight], np.zeros(self.sens.numel())])
+        return self.complete_sensitivities(np.asarray(rec.s0, float), np.array(rec.plate, float), w)
+
+    def complete_sensitivities(self, s: np.ndarray, p: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``w`` with its lifted sensitivities consistent with its nodes (exact after one sweep per
+        node: each node's sensitivity depends only on its predecessors')."""
+        w = np.array(w, float)
+        k = self.n_states
+        for _ in range(self.n_nodes):
+            w[k:] = np.asarray(self._sens_fn(s, p, w)).ravel()
+        return w
 
 
 __all__ = ["Grid", "Transcription", "FLIGHT_SAMPLES"]

@@ -54,7 +54,7 @@ class Vars:
 
     @property
     def x(self) -> ca.SX:
-        return ca.vertcat(*[ca.vec(s) for _, s, *_ in self._items])
+        return ca.vertcat(*[s for _, s, *_ in self._items])
 
     def stacked(self, which: int) -> np.ndarray:
         return np.concatenate([item[which] for item in self._items])
@@ -63,7 +63,7 @@ class Vars:
         out, i = {}, 0
         for name, sym, *_ in self._items:
             n = sym.numel()
-            out[name] = np.asarray(x[i:i + n]).ravel().reshape(sym.shape, order="F") if sym.shape[1] > 1 else np.asarray(x[i:i + n]).ravel()
+            out[name] = np.asarray(x[i:i + n], float).ravel()
             i += n
         return out
 
@@ -137,9 +137,9 @@ class CycleNLP:
         self.problem = problem
         self.cycle = Cycle(problem, model)
         d = problem.discretisation
-        self.tr = tr = Transcription(self.cycle, Grid(d.roll, d.hop))
         self.open_loop = problem.feedback is None if open_loop is None else open_loop
         self.fb_params: tuple[str, ...] = () if self.open_loop else tuple(problem.feedback.parameters)
+        self.tr = tr = Transcription(self.cycle, Grid(d.roll, d.hop), self.fb_params)
         des, lim, obj = problem.design, problem.limits, problem.object
         scales = np.array(des.scales.vector())
 
@@ -153,8 +153,8 @@ class CycleNLP:
         V.add("p", tr.p, lb, ub, problem.plate.values())
         th_max = math.radians(lim.max_landing_deg)                     # landing angle = theta* (theta+ = theta-)
         V.add("s", tr.s, [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf], 0.0)
-        n_nodes = tr.n_nodes
-        V.add("w", tr.w, [-ca.inf] * (2 * n_nodes) + [1e-6, 1e-6, 1e-3], [ca.inf] * (2 * n_nodes) + [ca.inf] * 3, 0.0)
+        n_nodes, n_sens = tr.n_nodes, tr.sens.numel()
+        V.add("w", tr.w, [-ca.inf] * (2 * n_nodes) + [1e-6, 1e-6, 1e-3] + [-ca.inf] * n_sens, ca.inf, 0.0)
         M, B_all = tr.M, tr.B
         if self.open_loop:
             Md = M[:2, :2]
@@ -162,12 +162,13 @@ class CycleNLP:
             self.K = None
             B = ca.SX(3, 0)
         else:
-            cols = [PLATE_PARAMS.index(n) for n in self.fb_params]
-            B = B_all[:, cols]
-            nfb = len(cols)
-            self.K = ca.SX.sym("K", nfb, 3)
+            B = B_all
+            nfb = len(self.fb_params)
+            K_vec = ca.SX.sym("K", nfb * 3)
+            self.K = ca.reshape(K_vec, nfb, 3)                           # column-major, as Vars packs
             kmax = problem.feedback.max_correction / scales              # |K_ij| <= max_corr / scale_j
-            V.add("K", self.K, -np.tile(kmax, (nfb, 1)).ravel(order="F"), np.tile(kmax, (nfb, 1)).ravel(order="F"), 0.0)
+            kb = np.tile(kmax, (nfb, 1)).ravel(order="F")
+            V.add("K", K_vec, -kb, kb, 0.0)
             Md = M + ca.mtimes(B, self.K)
             S = np.diag(scales)
         self.M_expr, self.B_expr, self.Md_expr = M, B, Md
@@ -199,7 +200,7 @@ class CycleNLP:
         C.ineq("dt3", tr.dt3, DT3_MIN, ca.inf)
         if self.cycle.model == "rigid":
             _, _, c_acc = self.cycle.centre_rates(tr.y_lo)
-            ay_lo = quintic(tr.w[-2], tr.p[2], tr.p[4])[2]
+            ay_lo = quintic(tr.tau[1], tr.p[2], tr.p[4])[2]
             C.ineq("liftoff_gap_accel", c_acc[1] - ay_lo, 0.0, ca.inf)
         # plate limits (closed-form peaks of the quintics; squared to stay smooth)
         p = Plate(*ca.vertsplit(tr.p))
@@ -214,14 +215,13 @@ class CycleNLP:
         C.ineq("stroke", ca.vertcat(p.dx1, p.dx2, dx3) ** 2, -ca.inf, lim.stroke**2)
 
         # stability formulation
-        M0 = np.eye(Md.shape[0]) * 0.5
         if des.objective == "smoothed":
-            lifted = objectives.smoothed_radius(Ms, gamma, des.smoothing, M0, 1.0)
+            lifted = objectives.smoothed_radius(Ms, gamma, des.smoothing)
         else:
-            lifted = objectives.schur_cohn(Ms, gamma, des.margin, M0, 1.0)
+            lifted = objectives.schur_cohn(Ms, gamma, des.margin)
         self.lifted = lifted
-        for name, sym, l, u, x0 in lifted.variables:
-            V.add(name, sym, l, u, x0)
+        for name, sym, l, u in lifted.variables:
+            V.add(name, sym, l, u, 0.0)
         for i, e in enumerate(lifted.equalities):
             C.eq(f"stability{i}", e)
         for i, (e, l, u) in enumerate(lifted.inequalities):
@@ -263,11 +263,11 @@ class CycleNLP:
         des = self.problem.design
         gamma0 = des.rho_max if des.objective == "bound" else max(rho * 1.05, des.rho_floor)
         values["gamma"] = gamma0
-        if self.problem.design.objective == "smoothed":
-            lifted = objectives.smoothed_radius(ca.SX(Ms), ca.SX(gamma0), self.problem.design.smoothing, Ms, gamma0)
+        if des.objective == "smoothed":
+            x0s = objectives.smoothed_start(Ms, gamma0)
         else:
-            lifted = objectives.schur_cohn(ca.SX(Ms), ca.SX(gamma0), self.problem.design.margin, Ms, gamma0)
-        for (name, *_), (_, _, _, _, x0) in zip(self.lifted.variables, lifted.variables):
+            x0s = objectives.schur_cohn_start(Ms, gamma0, des.margin)
+        for (name, *_), x0 in zip(self.lifted.variables, x0s):
             values[name] = x0
         return self.vars.pack(values)
 

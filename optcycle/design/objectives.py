@@ -24,14 +24,15 @@ import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
 
 
-def charpoly(M: ca.SX) -> list[ca.SX]:
-    """Coefficients ``[c_0, ..., c_{n-1}]`` of ``det(zI - M) = z^n + c_{n-1} z^{n-1} + ... + c_0``."""
+def charpoly(M) -> list:
+    """Coefficients ``[c_0, ..., c_{n-1}]`` of ``det(zI - M) = z^n + c_{n-1} z^{n-1} + ... + c_0``
+    (Faddeev-LeVerrier; ``M`` a CasADi matrix)."""
     n = M.shape[0]
     c = [None] * n
-    Mk = ca.SX.zeros(n, n)
+    Mk = ca.DM.zeros(n, n)
     ck = 1.0                                   # c_n
     for k in range(1, n + 1):
-        Mk = ca.mtimes(M, Mk) + ck * ca.SX.eye(n)
+        Mk = ca.mtimes(M, Mk) + ck * ca.DM.eye(n)
         ck = -ca.trace(ca.mtimes(M, Mk)) / k
         c[n - k] = ck
     return c
@@ -67,63 +68,70 @@ def reflection_coefficients(c) -> list:
 class Lifted:
     """Variables, equality constraints and bounds that a stability formulation adds to the NLP."""
 
-    variables: list[tuple[str, ca.SX, float, float, float]] = field(default_factory=list)  # name, sym, lb, ub, x0
+    variables: list[tuple[str, ca.SX, float, float]] = field(default_factory=list)   # name, sym, lb, ub
     equalities: list[ca.SX] = field(default_factory=list)
     inequalities: list[tuple[ca.SX, float, float]] = field(default_factory=list)
 
-    def var(self, name: str, lb: float, ub: float, x0: float) -> ca.SX:
+    def var(self, name: str, lb: float, ub: float) -> ca.SX:
         v = ca.SX.sym(name)
-        self.variables.append((name, v, lb, ub, x0))
+        self.variables.append((name, v, lb, ub))
         return v
 
 
-def schur_cohn(M: ca.SX, gamma: ca.SX, margin: float, M0: np.ndarray, gamma0: float) -> Lifted:
-    """Strict lifted Schur-Cohn conditions that all eigenvalues of ``M`` lie in ``|z| < gamma``.
-
-    ``M0``, ``gamma0`` are numbers used for the initial values of the lifted variables.
-    """
+def schur_cohn(M, gamma, margin: float) -> Lifted:
+    """Strict lifted Schur-Cohn conditions that all eigenvalues of ``M`` lie in ``|z| < gamma``:
+    the coefficients ``c`` of ``det(zI - M)`` and the reflection coefficients ``k_j`` of the
+    polynomial of ``w = z / gamma`` are variables; ``|k_j| <= 1 - margin``."""
     n = M.shape[0]
     out = Lifted()
     c_expr = charpoly(M)
-    c0 = np.real(np.poly(np.asarray(M0)))[::-1][:n]          # low-order first
-    cs = [out.var(f"charpoly{i}", -ca.inf, ca.inf, float(c0[i])) for i in range(n)]
+    cs = [out.var(f"charpoly{i}", -ca.inf, ca.inf) for i in range(n)]
     out.equalities += [cs[i] - c_expr[i] for i in range(n)]
-    # polynomial in w = z / gamma, multiplied through by nothing: coefficients c_i / gamma^(n-i)
     a = [cs[i] / gamma ** (n - i) for i in range(n)] + [1.0]
-    a0 = [float(c0[i]) / gamma0 ** (n - i) for i in range(n)] + [1.0]
     bound = 1.0 - margin
     while len(a) > 1:
         m = len(a) - 1
-        k_init = float(np.clip(a0[0] / a0[m], -bound, bound))
-        k = out.var(f"reflection{n - m}", -bound, bound, k_init)
+        k = out.var(f"reflection{n - m}", -bound, bound)
         out.equalities.append(k * a[m] - a[0])
         a = [a[i + 1] - k * a[m - 1 - i] for i in range(m)]
-        a0 = [a0[i + 1] - k_init * a0[m - 1 - i] for i in range(m)]
     return out
 
 
-def smoothed_radius(M: ca.SX, gamma: ca.SX, eps: float, M0: np.ndarray, gamma0: float) -> Lifted:
+def schur_cohn_start(M0: np.ndarray, gamma0: float, margin: float) -> list[float]:
+    """Values of :func:`schur_cohn`'s variables at ``(M0, gamma0)`` (reflections clipped to the bounds)."""
+    n = M0.shape[0]
+    c0 = list(np.real(np.poly(M0))[::-1][:n])
+    ks = reflection_coefficients([c0[i] / gamma0 ** (n - i) for i in range(n)])
+    bound = 1.0 - margin
+    return c0 + [float(np.clip(k, -bound, bound)) for k in ks]
+
+
+def smoothed_radius(M, gamma, eps: float) -> Lifted:
     """Stein-equation form of the smoothed spectral radius: ``P = L L^T``, ``P - X^T P X = I``,
     ``X = M / gamma``, ``eps tr(P) <= 1``."""
     n = M.shape[0]
     out = Lifted()
-    X0 = np.asarray(M0) / gamma0
-    P0 = _stein(X0)
+    rows = []
+    for i in range(n):
+        rows.append([out.var(f"stein_L{i}{j}", 1e-6 if i == j else -ca.inf, ca.inf) if j <= i else 0
+                     for j in range(n)])
+    L = ca.vertcat(*[ca.horzcat(*r) for r in rows])
+    P = ca.mtimes(L, L.T)
+    X = M / gamma
+    R = P - ca.mtimes([X.T, P, X]) - ca.DM.eye(n)
+    out.equalities += [R[i, j] for i in range(n) for j in range(i + 1)]
+    out.inequalities.append((eps * ca.trace(P), -ca.inf, 1.0))
+    return out
+
+
+def smoothed_start(M0: np.ndarray, gamma0: float) -> list[float]:
+    n = M0.shape[0]
+    P0 = _stein(M0 / gamma0)
     try:
         L0 = np.linalg.cholesky(P0)
     except np.linalg.LinAlgError:
         L0 = np.eye(n)
-    L = ca.SX.zeros(n, n)
-    for i in range(n):
-        for j in range(i + 1):
-            lb = 1e-6 if i == j else -ca.inf
-            L[i, j] = out.var(f"stein_L{i}{j}", lb, ca.inf, float(L0[i, j]))
-    P = ca.mtimes(L, L.T)
-    X = M / gamma
-    R = P - ca.mtimes([X.T, P, X]) - ca.SX.eye(n)
-    out.equalities += [R[i, j] for i in range(n) for j in range(i + 1)]
-    out.inequalities.append((eps * ca.trace(P), -ca.inf, 1.0))
-    return out
+    return [float(L0[i, j]) for i in range(n) for j in range(i + 1)]
 
 
 def _stein(X: np.ndarray) -> np.ndarray:

@@ -127,7 +127,7 @@ class Designer:
         feedback = None
         M_claim = sol.M
         if not nlp.open_loop:
-            K = np.asarray(v["K"], float).reshape(len(nlp.fb_params), 3)
+            K = np.asarray(v["K"], float).reshape((len(nlp.fb_params), 3), order="F")
             law = FeedbackLaw(nlp.fb_params, K, s, p)
             feedback = {"parameters": list(nlp.fb_params), "state": list(STATE_NAMES), "K": K.tolist()}
             M_claim = sol.M + sol.B @ K
@@ -135,8 +135,8 @@ class Designer:
         designed = ev_all if law is not None else _sorted(np.linalg.eigvals(sol.M[:2, :2]))
         rho = float(np.max(np.abs(designed)))
         ver = verify(pb, self.sim, Design(p, s, law, M_claim, 3 if law is not None else 2), cycles, progress)
-        rec_w = v["w"]
-        t_lo, t_fl = float(rec_w[-2]), float(rec_w[-1])
+        k = nlp.tr.n_states
+        t_lo, t_fl = float(v["w"][k - 2]), float(v["w"][k - 1])
         det = float(np.linalg.det(sol.M[:2, :2]))
         bound = {"sqrt_abs_det": math.sqrt(abs(det))}
         if nlp.cycle.model == "paper":

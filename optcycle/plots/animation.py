@@ -1,0 +1,84 @@
+"""A small GIF of the plate rolling, tossing and catching the disk over a few cycles.
+
+Frames are sampled uniformly in time from the traced cycles of the perturbed start (so the
+first cycle shows the correction) and played at half speed. Kept small: 256 x 192 px, about
+90 frames, a few hundred kB.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.patches import Circle
+
+from .common import PlotData, new_figure, stitch
+
+SIZE_GIF = (3.2, 2.4)
+DPI_GIF = 80
+FRAMES = 90
+SLOW_MOTION = 2.0
+
+
+def animate(data: PlotData, out: Path, cycles: int = 3, frames: int = FRAMES) -> Path:
+    """Write ``out`` (a GIF): plate (thick bar), disk outline, centre of mass and inclination line."""
+    run = data.perturbed if data.perturbed is not None else data.initial
+    st = stitch(run, data.problem, cycles)
+    ob, y1 = data.problem.object, data.problem.plate.y1
+    if st.t.size == 0:
+        raise ValueError("no traced cycle to animate")
+    times = np.linspace(0.0, st.t[-1], frames)
+    # np.interp needs non-decreasing abscissae: the traces repeat the junction instants, which is fine
+    series = {name: np.interp(times, st.t, getattr(st, name))
+              for name in ("theta", "plate_x", "plate_y", "centre_x", "centre_y")}
+    kk = np.searchsorted(st.starts, times, side="right")
+    fig = new_figure(SIZE_GIF)
+    fig.set_dpi(DPI_GIF)
+    fig.set_layout_engine(None)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 0.88))
+    xc = float(np.mean(st.centre_x))
+    top = float(st.centre_y.max()) + ob.r + 0.02
+    half_h = (top - (y1 - 0.03)) / 2
+    ymid = y1 - 0.03 + half_h
+    half_w = half_h * SIZE_GIF[0] / (SIZE_GIF[1] * 0.88)
+    ax.set_xlim(xc - half_w, xc + half_w)
+    ax.set_ylim(ymid - half_h, ymid + half_h)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    half = 2.5 * ob.r
+    bar, = ax.plot([], [], color="0.25", lw=5, solid_capstyle="butt")
+    trail, = ax.plot([], [], color="#6aa5e0", lw=0.8)
+    disk = Circle((0, 0), ob.r, fc="#dbe8f6", ec="#1f5fa8", lw=1.5)
+    ax.add_patch(disk)
+    line, = ax.plot([], [], color="#1f5fa8", lw=1.5)
+    com, = ax.plot([], [], "o", color="#c2401f", ms=3.5)
+    dt = st.t[-1] / max(frames - 1, 1)
+    fps = max(1, round(1.0 / (dt * SLOW_MOTION)))
+    speed = dt * fps                      # real seconds per played second
+    title = fig.text(0.5, 0.94, "", ha="center", va="center", fontsize=7)
+    if data.s_star is not None:
+        ax.axvline(data.s_star[2], color="0.6", lw=0.6, ls="--")
+
+    def draw(i: int):
+        th, cx, cy = series["theta"][i], series["centre_x"][i], series["centre_y"][i]
+        px, py = series["plate_x"][i], series["plate_y"][i]
+        bar.set_data([px - half, px + half], [py - 0.004, py - 0.004])
+        disk.center = (cx, cy)
+        gx, gy = cx - ob.rc * math.sin(th), cy - ob.rc * math.cos(th)
+        line.set_data([cx, gx], [cy, gy])
+        com.set_data([gx], [gy])
+        j = max(0, i - 12)
+        trail.set_data(series["centre_x"][j:i + 1], series["centre_y"][j:i + 1])
+        title.set_text(f"cycle {min(kk[i], len(st.spans))}   t = {times[i]:.2f} s   "
+                       f"\u03b8 = {math.degrees(th):5.1f}\u00b0   (x{speed:.2g} speed)")
+        return bar, disk, line, com, trail, title
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(out, writer=PillowWriter(fps=fps), dpi=DPI_GIF)
+    return out
+
+
+__all__ = ["animate", "SIZE_GIF", "DPI_GIF"]

@@ -1,0 +1,273 @@
+"""Figures in time and over cycles: convergence, snapshots, plate trajectory, one designed cycle.
+
+Each function takes the :class:`~optcycle.plots.common.PlotData` of a result (``data.result``)
+and returns a figure; ``write_all`` saves them. Units on every axis; the article's figure
+numbers in the titles.
+"""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
+
+from ..cycle import Cycle
+from ..simulate import Simulation
+from .common import (PHASE_COLOURS, PHASE_NAMES, RUN_COLOURS, PlotData, deg, fmt_state, new_figure, shade_phases,
+                     shorten, stitch, stop_note)
+
+SIZE_CONVERGENCE = (8.0, 8.0)
+SIZE_SNAPSHOTS = (11.0, 2.6)            # height per row of three panels
+SIZE_PLATE = (10.0, 7.0)
+SIZE_CYCLE = (11.0, 8.0)
+
+
+def _runs(data: PlotData) -> list[tuple[str, Simulation]]:
+    runs = []
+    if data.perturbed is not None:
+        d = np.asarray(data.result.verification.perturbation)
+        runs.append((f"perturbed start s* + ({math.degrees(d[0]):+g}\u00b0, {math.degrees(d[1]):+g}\u00b0/s, "
+                     f"{1e3 * d[2]:+g} mm){stop_note(data.perturbed)}", data.perturbed))
+    ini = data.problem.initial
+    runs.append((f"problem's initial state (\u03b8 = {ini.theta_deg:g}\u00b0, X = {1e3 * ini.X:g} mm)"
+                 f"{stop_note(data.initial)}", data.initial))
+    return runs
+
+
+def convergence(data: PlotData) -> Figure:
+    """theta[k] and X[k] over cycles from the perturbed start and the initial state [Figs. 7, 8]."""
+    has_fp = data.s_star is not None
+    fig = new_figure(SIZE_CONVERGENCE)
+    axes = fig.subplots(3 if has_fp else 2, 1, sharex=True)
+    runs = _runs(data)
+    for (label, run), c, m in zip(runs, RUN_COLOURS, ("o", "s")):
+        S = run.states
+        if not len(S):
+            continue
+        k = np.arange(len(S))
+        axes[0].plot(k, deg(S[:, 0]), marker=m, ms=4, color=c, label=label)
+        axes[1].plot(k, 1e3 * S[:, 2], marker=m, ms=4, color=c, label=label)
+        if run.stopped:
+            for ax, y in ((axes[0], deg(S[-1, 0])), (axes[1], 1e3 * S[-1, 2])):
+                ax.plot(k[-1], y, "x", color=c, ms=10, mew=2)
+        if has_fp:
+            err = np.linalg.norm((S - data.s_star) / data.scales, axis=1)
+            axes[2].semilogy(k, np.maximum(err, 1e-16), marker=m, ms=4, color=c, label=label)
+    if has_fp:
+        s = data.s_star
+        axes[0].axhline(deg(s[0]), color="k", ls="--", lw=1, label=f"fixed point \u03b8* = {deg(s[0]):.3f}\u00b0")
+        axes[1].axhline(1e3 * s[2], color="k", ls="--", lw=1, label=f"fixed point X* = {1e3 * s[2]:.3f} mm")
+        rho = data.result.spectral_radius
+        e0 = np.linalg.norm((data.perturbed.states[0] - s) / data.scales) if data.perturbed.records else 1.0
+        kk = np.arange(data.cycles + 1)
+        axes[2].semilogy(kk, np.maximum(e0 * rho ** kk, 1e-16), "k:", lw=1.2,
+                         label=f"predicted \u03c1^k, \u03c1 = {rho:.4g}")
+        axes[2].set_ylim(1e-13, None)
+        sc = data.problem.design.scales
+        axes[2].set_ylabel("|S\u207b\u00b9(s[k] \u2212 s*)| (scaled, \u2013)")
+        axes[2].set_title(f"distance to the fixed point, scaled by ({sc.theta_deg:g}\u00b0, "
+                          f"{sc.dtheta_degps:g}\u00b0/s, {sc.X * 1e3:g} mm)")
+    axes[0].set_ylabel("\u03b8[k] (deg)")
+    axes[0].set_title("inclination just after the k-th landing [cf. Fig. 7]")
+    axes[1].set_ylabel("X[k] (mm)")
+    axes[1].set_title("contact-point position just after the k-th landing [cf. Fig. 8]")
+    axes[-1].set_xlabel("cycle k")
+    for ax in axes:
+        ax.legend(loc="best")
+    stopped = [f"{label.split(' (')[0]}: {run.stopped}" for label, run in runs if run.stopped]
+    if stopped:
+        fig.get_layout_engine().set(rect=(0, 0.05, 1, 0.95))
+        fig.text(0.01, 0.01, "\u00d7 = run stopped. " + shorten("; ".join(stopped), 170), fontsize=8)
+    fig.suptitle(f"Convergence over cycles [cf. Figs. 7, 8]\n{data.problem.name}, {data.sim.cycle.model} model, "
+                 f"{data.loop_name()}")
+    return fig
+
+
+def draw_disk(ax, centre_x: float, centre_y: float, theta: float, r: float, rc: float, colour="#1f5fa8",
+              lw: float = 1.8):
+    """Disk outline, centre, centre of mass G = C + rc (-sin theta, -cos theta) and the line C-G."""
+    circ = Circle((centre_x, centre_y), r, fill=True, fc="#dbe8f6", ec=colour, lw=lw, zorder=3)
+    ax.add_patch(circ)
+    gx, gy = centre_x - rc * math.sin(theta), centre_y - rc * math.cos(theta)
+    line, = ax.plot([centre_x, gx], [centre_y, gy], color=colour, lw=lw, zorder=4)
+    cen, = ax.plot([centre_x], [centre_y], "o", color=colour, ms=2.5, zorder=4)
+    com, = ax.plot([gx], [gy], "o", color="#c2401f", ms=5, zorder=5)
+    return circ, line, cen, com
+
+
+def draw_plate(ax, x: float, y: float, half: float, thickness: float = 0.008, colour: str = "0.3"):
+    """The plate as a bar whose top surface is at height ``y`` (the contact surface)."""
+    bar = Rectangle((x - half, y - thickness), 2 * half, thickness, fc=colour, ec="none", zorder=2)
+    ax.add_patch(bar)
+    return bar
+
+
+def _mm(x: float) -> str:
+    return f"{round(1e3 * x, 3) + 0.0:+.3f} mm"
+
+
+def snapshots(data: PlotData, count: int = 6) -> Figure:
+    """Disk and plate just after each landing, one panel per cycle, same world X axis [Fig. 9]."""
+    run = data.perturbed if data.perturbed is not None else data.initial
+    ob = data.problem.object
+    y1, half = data.problem.plate.y1, 2.0 * ob.r
+    S, xs = run.states[:count], data.problem.plate.X0 + run.plate_starts[:count]
+    cols = min(max(len(S), 1), 3)
+    rows = -(-max(len(S), 1) // cols)
+    fig = new_figure((SIZE_SNAPSHOTS[0], SIZE_SNAPSHOTS[1] * rows + 0.7))
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False).ravel())
+    xc = data.s_star[2] if data.s_star is not None else (S[0, 2] if len(S) else 0.0)
+    for k, (ax, s, x_plate) in enumerate(zip(axes, S, xs)):
+        draw_plate(ax, x_plate, y1, half)
+        ax.plot([x_plate], [y1 - 0.014], "^", color="0.25", ms=6, clip_on=False)
+        if data.s_star is not None:
+            ax.axvline(data.s_star[2], color="k", ls="--", lw=0.8, zorder=1)
+            th = data.s_star[0]
+            ax.plot([s[2], s[2] - ob.r * math.sin(th)], [y1 + ob.r, y1 + ob.r - ob.r * math.cos(th)],
+                    color="k", ls=":", lw=1.2, zorder=6)
+        draw_disk(ax, s[2], y1 + ob.r, s[0], ob.r, ob.rc)
+        ax.set_title(f"k = {k}{' (perturbed start)' if k == 0 and data.perturbed is not None else ''}:  "
+                     f"\u03b8 = {math.degrees(s[0]):.3f}\u00b0,  X = {_mm(s[2])}", fontsize=9.5)
+        ax.set_aspect("equal")
+    for ax in axes[len(S):]:
+        ax.set_visible(False)
+    for ax in axes[-cols:]:
+        ax.set_xlabel("world X (m)")
+    for ax in axes[::cols]:
+        ax.set_ylabel("height (m)")
+    axes[0].set_xlim(xc - 2.2 * ob.r, xc + 2.2 * ob.r)
+    axes[0].set_ylim(y1 - 0.02, y1 + 2 * ob.r + 0.01)
+    fig.suptitle("Just after each landing [cf. Fig. 9]: disk (red dot = centre of mass, blue line = inclination),\n"
+                 "plate (grey bar, \u25b2 = stage position Xs); dashed: X*, dotted: the inclination \u03b8*")
+    return fig
+
+
+def plate(data: PlotData, count: int = 8) -> Figure:
+    """Plate trajectory Xs(t), Ys(t) over cycles and its path per cycle settling to one [Fig. 10]."""
+    run = data.perturbed if data.perturbed is not None else data.initial
+    st = stitch(run, data.problem, count)
+    fig = new_figure(SIZE_PLATE)
+    gs = fig.add_gridspec(2, 2, width_ratios=(1.7, 1))
+    ax_x, ax_y = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
+    ax_p = fig.add_subplot(gs[:, 1])
+    ax_y.sharex(ax_x)
+    for ax in (ax_x, ax_y):
+        shade_phases(ax, st.spans, labels=ax is ax_x)
+        for t0 in st.starts[1:-1]:
+            ax.axvline(t0, color="k", lw=0.6, ls=":")
+    ax_x.plot(st.t, 1e3 * st.plate_x, color=RUN_COLOURS[0], label="plate Xs(t)")
+    ax_y.plot(st.t, st.plate_y, color=RUN_COLOURS[0], label="plate Ys(t)")
+    ax_y.plot(st.t, st.centre_y - data.problem.object.r, color=RUN_COLOURS[1], lw=1, alpha=0.7,
+              label="disk's lowest point")
+    ax_x.set_ylabel("Xs (mm, world)")
+    ax_y.set_ylabel("height (m, world)")
+    ax_y.set_xlabel("time t (s); dotted lines: landings (cycle starts)")
+    ax_x.set_title(f"plate horizontal position, {len(st.spans)} cycles")
+    ax_y.set_title("plate height (and the disk in flight)")
+    ax_x.legend(loc="lower right", ncols=2)
+    ax_y.legend(loc="upper right")
+    cmap = matplotlib.colormaps["viridis"]
+    n = max(len(st.spans), 1)
+    for k in range(len(st.spans)):
+        m = st.k == k
+        ax_p.plot(1e3 * (st.plate_x[m] - st.plate_x[m][0]), 1e3 * (st.plate_y[m] - data.problem.plate.y1),
+                  color=cmap(k / max(n - 1, 1)), lw=2.2 if k == n - 1 else 1.2, label=f"cycle {k + 1}")
+    ax_p.set_xlabel("Xs \u2212 Xs(cycle start) (mm)")
+    ax_p.set_ylabel("Ys \u2212 y1 (mm)")
+    ax_p.set_title("plate path of each cycle (in its own frame)")
+    ax_p.legend(loc="best", ncols=2)
+    label = "perturbed start" if data.perturbed is not None else "problem's initial state"
+    fig.suptitle(f"Plate (stage) trajectory from the {label} settling to one cycle [cf. Fig. 10]\n"
+                 f"{data.loop_name()}{stop_note(run)}")
+    return fig
+
+
+def cycle(data: PlotData) -> Figure:
+    """One designed cycle in time: plate, theta, normal force and friction ratio with their limits."""
+    rec = data.orbit
+    tr, p, ob = rec.trace, rec.plate, data.problem.object
+    n_min = data.problem.limits.n_min * ob.m * ob.g
+    t_roll, t_lo, t_hop, t_end = float(p.dt1), float(p.dt1) + rec.t_liftoff, float(p.dt1 + p.dt2), float(tr.t[-1])
+    spans = [(0.0, t_roll, t_lo, t_end)]
+    fig = new_figure(SIZE_CYCLE)
+    gs = fig.add_gridspec(6, 2, width_ratios=(1.35, 1))
+    a_pl, a_th = fig.add_subplot(gs[0:3, 0]), fig.add_subplot(gs[3:6, 0])
+    a_N, a_f, a_z = fig.add_subplot(gs[0:2, 1]), fig.add_subplot(gs[2:4, 1]), fig.add_subplot(gs[4:6, 1])
+    a_th.sharex(a_pl)
+    a_f.sharex(a_N)
+    events = ((t_roll, "roll ends / hop starts", "-."), (t_lo, "lift-off", "-"), (t_hop, "plate's hop ends", "--"),
+              (t_end, "landing", ":"))
+    for ax in (a_pl, a_th, a_N, a_f):
+        shade_phases(ax, spans, labels=ax is a_pl)
+        for t, lab, ls in events:
+            ax.axvline(t, color="k", lw=0.9, ls=ls, label=lab if ax is a_th else None)
+    a_pl.plot(tr.t, 1e3 * tr.plate_x, color=RUN_COLOURS[0], label="plate Xs \u2212 Xs(0)")
+    a_pl.plot(tr.t, 1e3 * tr.plate_y, color=RUN_COLOURS[1], label="plate Ys \u2212 y1")
+    a_pl.set_ylabel("plate displacement (mm)")
+    a_pl.set_title("plate motion over the cycle")
+    a_pl.legend(loc="upper right", ncols=2)
+    a_th.plot(tr.t, deg(tr.theta), color=RUN_COLOURS[2], label="\u03b8(t)")
+    a_th.axhline(deg(data.s_star[0]), color="0.4", lw=0.8, ls="--", label=f"\u03b8* = {deg(data.s_star[0]):.3g}\u00b0")
+    a_th.set_ylabel("\u03b8 (deg)")
+    a_th.set_xlabel("time from the landing (s)")
+    a_th.set_title("object inclination")
+    a_th.legend(loc="lower right", fontsize=7.5, ncols=2)
+    contact = tr.phase < 2
+    tc, N, f = tr.t[contact], tr.normal[contact], tr.friction[contact]
+    a_N.plot(tc, N, color=RUN_COLOURS[0], label="normal force N")
+    a_N.axhline(n_min, color="#c2401f", ls="--", lw=1,
+                label=f"n_min = {data.problem.limits.n_min:g} m g = {n_min:.3g} N")
+    a_N.axhline(0, color="k", lw=0.8)
+    a_N.set_ylabel("N (N)")
+    a_N.set_title(f"contact: normal force (min {rec.min_normal_force:.3g} N)")
+    a_N.legend(loc="upper left")
+    ok = N >= n_min
+    ratio = np.abs(f) / np.where(N > 0, N, np.nan)
+    mu = ob.mu
+    a_f.plot(tc, np.where(ok, ratio, np.nan), color=RUN_COLOURS[0], label="|f|/N where N \u2265 n_min (checked)")
+    a_f.plot(tc, np.where(~ok, ratio, np.nan), color="0.45", ls=":", lw=1.8, label="|f|/N where N < n_min (not checked)")
+    a_f.axhline(mu, color="#c2401f", ls="--", lw=1, label=f"\u03bc = {mu:g}")
+    a_f.set_ylim(0, 1.6 * mu)
+    a_f.set_ylabel("|f| / N (\u2013)")
+    a_f.set_xlim(-0.004, t_lo + 0.012)
+    a_f.set_title(f"contact: friction ratio, max {rec.max_friction_ratio:.3g} where checked")
+    a_f.legend(loc="upper left", fontsize=7.5)
+    _liftoff_zoom(a_z, data, rec, n_min)
+    fig.suptitle(f"One designed cycle from s* ({fmt_state(data.s_star)})\nlift-off {1e3 * rec.t_liftoff:.2f} ms "
+                 f"into the hop, flight {rec.t_flight:.3f} s, plate return dt3 {rec.dt3:.3f} s")
+    return fig
+
+
+def _liftoff_zoom(ax, data: PlotData, rec, n_min: float) -> None:
+    """|f|/N in the hop against the time left before lift-off (log scale): where the cone is checked,
+    where it is not (N < n_min) and the slip window."""
+    p, mu = rec.plate, data.problem.object.mu
+    hop = rec.dense[1]
+    pl = [float(v) for v in Cycle.phase_plate_args("hop", p)]
+    left = np.logspace(-9, math.log10(rec.t_liftoff), 300)
+    forces = data.sim.cycle.forces
+    Nf = np.array([[float(v) for v in forces(hop(rec.t_liftoff - d), rec.t_liftoff - d, pl)] for d in left])
+    N, f = Nf[:, 0], Nf[:, 1]
+    ratio = np.abs(f) / np.where(N > 0, N, np.nan)
+    ok = N >= n_min
+    if rec.slip_window_s > 0:
+        ax.axvspan(1e-9, rec.slip_window_s, color="#f4b6b6", lw=0, label=f"slip window {1e6 * rec.slip_window_s:.3g} \u00b5s")
+    ax.plot(left, np.where(ok, ratio, np.nan), color=RUN_COLOURS[0], label="checked (N \u2265 n_min)")
+    ax.plot(left, np.where(~ok, ratio, np.nan), color="0.45", ls=":", lw=1.8, label="not checked (N < n_min)")
+    ax.axvline(rec.t_liftoff - rec.t_nmin, color="0.3", lw=0.9, ls="--",
+               label=f"N = n_min, {1e6 * (rec.t_liftoff - rec.t_nmin):.3g} \u00b5s before lift-off")
+    ax.axhline(mu, color="#c2401f", ls="--", lw=1, label=f"\u03bc = {mu:g}")
+    ax.set_xscale("log")
+    ax.set_xlim(rec.t_liftoff, 1e-9)
+    ax.set_yscale("log")
+    ax.set_ylim(1e-3, 1e2)
+    ax.set_ylabel("|f| / N (\u2013)")
+    ax.set_xlabel("hop: time left before lift-off (s, log scale)")
+    ax.set_title("end of the hop, approaching lift-off (N \u2192 0)")
+    ax.legend(loc="upper left", fontsize=7)
+
+
+__all__ = ["convergence", "snapshots", "plate", "cycle", "draw_disk", "PHASE_COLOURS", "PHASE_NAMES"]
