@@ -14,6 +14,7 @@ how controllable ``(A, B)`` is and a two-stage design would fix a possibly poor 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,6 +31,8 @@ from . import objectives
 
 DT3_MIN = 1e-3
 """Shortest plate return after the hop, s."""
+IPOPT_PRINT_LEVEL = int(os.environ.get("OPTCYCLE_IPOPT_PRINT", "0"))
+"""IPOPT's print level (0-12); set OPTCYCLE_IPOPT_PRINT=5 to watch the iterations."""
 
 
 class Vars:
@@ -236,11 +239,13 @@ class CycleNLP:
         J = J + (des.accel_weight + (1e-3 if fixed_gamma else 0.0)) * hop_acc2
         g, self.lbg, self.ubg, self.g_index = C.build()
         nlp = {"x": V.x, "p": target, "f": J, "g": g}
-        opts = {"ipopt.print_level": int(__import__("os").environ.get("OPTCYCLE_IPOPT_PRINT", 0)), "print_time": False, "ipopt.sb": "yes",
-                "ipopt.max_iter": des.max_iter, "ipopt.tol": des.tol,
-                "ipopt.constr_viol_tol": 1e-10, "ipopt.fixed_variable_treatment": "make_parameter",
-                "ipopt.mu_strategy": "adaptive"}
-        self.solver = ca.nlpsol("optcycle", "ipopt", nlp, opts)
+        self._nlp = nlp
+        self._opts = {"ipopt.print_level": IPOPT_PRINT_LEVEL, "print_time": False, "ipopt.sb": "yes",
+                      "ipopt.max_iter": des.max_iter, "ipopt.tol": des.tol,
+                      "ipopt.constr_viol_tol": 1e-10, "ipopt.fixed_variable_treatment": "make_parameter",
+                      "ipopt.mu_strategy": "adaptive"}
+        self.solver = ca.nlpsol("optcycle", "ipopt", nlp, self._opts)
+        self._warm: ca.Function | None = None
         self.outputs = ca.Function("outputs", [V.x, target], [M, B, Md, g])
         self.lbx, self.ubx = V.stacked(2), V.stacked(3)
 
@@ -288,6 +293,16 @@ class CycleNLP:
         sc = np.array(self.problem.design.scales.vector())
         return np.diag(sc[:2] if self.open_loop else sc)
 
+    @property
+    def warm_solver(self) -> ca.Function:
+        """IPOPT set up to start from a previous solution and its multipliers (built on first use)."""
+        if self._warm is None:
+            self._warm = ca.nlpsol("optcycle_warm", "ipopt", self._nlp, {
+                **self._opts, "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+                "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                "ipopt.warm_start_slack_bound_push": 1e-9, "ipopt.mu_strategy": "monotone"})
+        return self._warm
+
     def solve(self, start: Start | np.ndarray, target: tuple[float, float],
               lam: tuple[np.ndarray, np.ndarray] | None = None) -> Solution:
         x0 = start if isinstance(start, np.ndarray) else self.initial_vector(start)
@@ -295,10 +310,11 @@ class CycleNLP:
                                 "lbg": self.lbg, "ubg": self.ubg}
         if lam is not None:
             args["lam_x0"], args["lam_g0"] = lam
+        solver = self.warm_solver if lam is not None else self.solver
         t0 = time.perf_counter()
-        sol = self.solver(**args)
+        sol = solver(**args)
         wall = time.perf_counter() - t0
-        st = self.solver.stats()
+        st = solver.stats()
         x = np.asarray(sol["x"]).ravel()
         M, B, Md, g = (np.asarray(v) for v in self.outputs(x, np.array(target, float)))
         return Solution(status=st["return_status"], success=bool(st["success"]), iterations=int(st["iter_count"]),

@@ -8,6 +8,7 @@ numbers in the titles.
 from __future__ import annotations
 
 import math
+import textwrap
 
 import matplotlib
 import numpy as np
@@ -19,7 +20,7 @@ from ..simulate import Simulation
 from .common import (PHASE_COLOURS, PHASE_NAMES, RUN_COLOURS, PlotData, deg, fmt_state, new_figure, shade_phases,
                      shorten, stitch, stop_note)
 
-SIZE_CONVERGENCE = (8.0, 8.0)
+SIZE_CONVERGENCE = (9.0, 9.0)
 SIZE_SNAPSHOTS = (11.0, 2.6)            # height per row of three panels
 SIZE_PLATE = (10.0, 7.0)
 SIZE_CYCLE = (11.0, 8.0)
@@ -40,47 +41,59 @@ def _runs(data: PlotData) -> list[tuple[str, Simulation]]:
 def convergence(data: PlotData) -> Figure:
     """theta[k] and X[k] over cycles from the perturbed start and the initial state [Figs. 7, 8]."""
     has_fp = data.s_star is not None
+    neutral = data.law is None                   # open loop: X is neutral, the distance is over (theta, dtheta)
+    dims = slice(0, 2) if neutral else slice(0, 3)
     fig = new_figure(SIZE_CONVERGENCE)
     axes = fig.subplots(3 if has_fp else 2, 1, sharex=True)
     runs = _runs(data)
+    handles = []
     for (label, run), c, m in zip(runs, RUN_COLOURS, ("o", "s")):
         S = run.states
         if not len(S):
+            handles.append(axes[0].plot([], [], marker=m, color=c, label=f"{label}: no cycle completed")[0])
             continue
         k = np.arange(len(S))
-        axes[0].plot(k, deg(S[:, 0]), marker=m, ms=4, color=c, label=label)
-        axes[1].plot(k, 1e3 * S[:, 2], marker=m, ms=4, color=c, label=label)
+        handles.append(axes[0].plot(k, deg(S[:, 0]), marker=m, ms=4, color=c, label=label)[0])
+        axes[1].plot(k, 1e3 * S[:, 2], marker=m, ms=4, color=c)
         if run.stopped:
             for ax, y in ((axes[0], deg(S[-1, 0])), (axes[1], 1e3 * S[-1, 2])):
                 ax.plot(k[-1], y, "x", color=c, ms=10, mew=2)
         if has_fp:
-            err = np.linalg.norm((S - data.s_star) / data.scales, axis=1)
-            axes[2].semilogy(k, np.maximum(err, 1e-16), marker=m, ms=4, color=c, label=label)
+            err = np.linalg.norm(((S - data.s_star) / data.scales)[:, dims], axis=1)
+            axes[2].semilogy(k, np.maximum(err, 1e-16), marker=m, ms=4, color=c)
+    for label, run in runs:
+        if run.stopped:
+            handles.append(axes[0].plot([], [], "x", color="k", ms=8, mew=2,
+                                        label="\n".join(textwrap.wrap(f"run stopped ({label.split(' (')[0]}): "
+                                                                       f"{run.stopped}", 110)))[0])
     if has_fp:
         s = data.s_star
-        axes[0].axhline(deg(s[0]), color="k", ls="--", lw=1, label=f"fixed point \u03b8* = {deg(s[0]):.3f}\u00b0")
-        axes[1].axhline(1e3 * s[2], color="k", ls="--", lw=1, label=f"fixed point X* = {1e3 * s[2]:.3f} mm")
+        refs = [axes[0].axhline(deg(s[0]), color="k", ls="--", lw=1,
+                                label=f"fixed point \u03b8* = {deg(s[0]):.3f}\u00b0")]
+        refs.append(axes[1].axhline(1e3 * s[2], color="k", ls="--", lw=1,
+                        label=f"X* = {1e3 * s[2]:.3f} mm" + (" (neutral open loop: where the orbit sits)"
+                                                             if neutral else " (fixed point)")))
         rho = data.result.spectral_radius
-        e0 = np.linalg.norm((data.perturbed.states[0] - s) / data.scales) if data.perturbed.records else 1.0
+        S0 = data.perturbed.states
+        e0 = np.linalg.norm(((S0[0] - s) / data.scales)[dims]) if len(S0) else 1.0
         kk = np.arange(data.cycles + 1)
-        axes[2].semilogy(kk, np.maximum(e0 * rho ** kk, 1e-16), "k:", lw=1.2,
-                         label=f"predicted \u03c1^k, \u03c1 = {rho:.4g}")
-        axes[2].set_ylim(1e-13, None)
+        refs += axes[2].semilogy(kk, np.maximum(e0 * rho ** kk, 1e-16), "k:", lw=1.2,
+                                 label=f"predicted rate \u03c1^k, \u03c1 = {rho:.4g}")
+        lo = axes[2].get_ylim()[0]
+        axes[2].set_ylim(max(lo, 1e-13), None)
         sc = data.problem.design.scales
-        axes[2].set_ylabel("|S\u207b\u00b9(s[k] \u2212 s*)| (scaled, \u2013)")
-        axes[2].set_title(f"distance to the fixed point, scaled by ({sc.theta_deg:g}\u00b0, "
-                          f"{sc.dtheta_degps:g}\u00b0/s, {sc.X * 1e3:g} mm)")
+        axes[2].set_ylabel("scaled distance (\u2013)")
+        what = "(\u03b8, d\u03b8/dt) (X is neutral open loop)" if neutral else "s"
+        axes[2].set_title(f"distance of {what} to the fixed point, scaled by ({sc.theta_deg:g}\u00b0, "
+                          f"{sc.dtheta_degps:g}\u00b0/s" + ("" if neutral else f", {sc.X * 1e3:g} mm") + ")")
+        for ax, ref in zip(axes, refs):
+            ax.legend(handles=[ref], loc="upper right", fontsize=8)
     axes[0].set_ylabel("\u03b8[k] (deg)")
     axes[0].set_title("inclination just after the k-th landing [cf. Fig. 7]")
     axes[1].set_ylabel("X[k] (mm)")
     axes[1].set_title("contact-point position just after the k-th landing [cf. Fig. 8]")
     axes[-1].set_xlabel("cycle k")
-    for ax in axes:
-        ax.legend(loc="best")
-    stopped = [f"{label.split(' (')[0]}: {run.stopped}" for label, run in runs if run.stopped]
-    if stopped:
-        fig.get_layout_engine().set(rect=(0, 0.05, 1, 0.95))
-        fig.text(0.01, 0.01, "\u00d7 = run stopped. " + shorten("; ".join(stopped), 170), fontsize=8)
+    fig.legend(handles=handles, loc="outside lower center", fontsize=8.5)
     fig.suptitle(f"Convergence over cycles [cf. Figs. 7, 8]\n{data.problem.name}, {data.sim.cycle.model} model, "
                  f"{data.loop_name()}")
     return fig
