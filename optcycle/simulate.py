@@ -153,8 +153,11 @@ class Simulator:
         return sol, pl
 
     # --- one cycle --------------------------------------------------------------------------
-    def cycle_map(self, s0, p: Plate, trace: bool = False) -> CycleRecord:
-        """Simulate one cycle from the section state ``s0 = (theta, dtheta, X)`` with plate ``p``."""
+    def cycle_map(self, s0, p: Plate, trace: bool = False, strict: bool = True) -> CycleRecord:
+        """Simulate one cycle from the section state ``s0 = (theta, dtheta, X)`` with plate ``p``.
+
+        With ``strict=False`` a landing outside the collision map's domain is reported as a
+        violation instead of ending the cycle (for initial guesses only)."""
         cyc, dyn = self.cycle, self.cycle.dyn
         s0 = np.asarray(s0, float)
         viol: list[str] = []
@@ -231,7 +234,9 @@ class Simulator:
         if min_clear < -1e-9:
             viol.append(f"the disk hits the plate early in flight (gap {min_clear:.3g} m)")
         apex = float((cy[:, 1] - dyn.r - cyc.y1).max())
-        if abs(y_land[0]) >= math.pi / 2:
+        if abs(y_land[0]) >= math.pi / 2 and not strict:
+            viol.append(f"landing at theta = {math.degrees(y_land[0]):.1f} deg, outside the collision map's domain")
+        elif abs(y_land[0]) >= math.pi / 2:
             raise PhaseError(f"collision: the disk lands at theta = {math.degrees(y_land[0]):.1f} deg; "
                              "the collision map needs |theta| < 90 deg")
 

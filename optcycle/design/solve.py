@@ -21,7 +21,7 @@ from ..analysis import AnalysisError, find_fixed_point
 from ..cycle import FeedbackLaw, Plate
 from ..problem import PLATE_PARAMS, STATE_NAMES, Problem
 from ..result import Result, complex_list
-from ..simulate import Simulator
+from ..simulate import PhaseError, Simulator
 from ..verify import Design, verify
 from .guess import free_parameters
 from .nlp import CycleNLP, Solution, Start
@@ -63,8 +63,17 @@ class Designer:
             except AnalysisError as exc:
                 errors.append(str(exc))
         else:
-            raise DesignError("no starting orbit: the problem's plate parameters have no open-loop fixed point "
-                              f"near the tried inclinations ({errors[0]})")
+            # no fixed point: one simulated cycle from the target as the multiple-shooting start
+            s = np.array([theta_target, 0.0, X])
+            try:
+                rec = self.sim.cycle_map(s, p, strict=False)
+            except PhaseError as exc:
+                raise DesignError("no starting orbit: the problem's plate parameters have no open-loop fixed "
+                                  f"point near the tried inclinations ({errors[0]}), and a cycle from the target "
+                                  f"fails ({exc})") from None
+            w = self.nlp.tr.initial_w(rec)
+            return Start(p, s, w, how="one simulated cycle from the target (no fixed point of the problem's "
+                                      "plate parameters)"), float(theta_target)
         w = self.nlp.tr.initial_w(fp.record)
         return Start(p, fp.s, w, how="open-loop fixed point of the problem's plate parameters"), float(fp.s[0])
 

@@ -1,0 +1,171 @@
+"""Designing cycles: the NLP's claims, checked by the independent simulator."""
+
+import math
+
+import numpy as np
+import pytest
+
+from optcycle.analysis import fd_jacobian
+from optcycle.cycle import FeedbackLaw
+from optcycle.design.guess import GuessError, periodic_orbit, random_plate
+from optcycle.design.solve import Designer, DesignError
+from optcycle.problem import load_problem
+from optcycle.simulate import PhaseError
+
+TARGETS = [5.0, 10.0, 20.0]
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_problem()
+
+
+@pytest.fixture(scope="module")
+def feedback_designer(paper):
+    return Designer.build(paper)
+
+
+@pytest.fixture(scope="module")
+def open_designer(paper):
+    return Designer.build(paper, open_loop=True)
+
+
+@pytest.fixture(scope="module")
+def feedback_designs(feedback_designer):
+    return {deg: feedback_designer.design(math.radians(deg)) for deg in TARGETS}
+
+
+@pytest.fixture(scope="module")
+def open_designs(open_designer):
+    return {deg: open_designer.design(math.radians(deg)) for deg in TARGETS}
+
+
+@pytest.mark.parametrize("deg", TARGETS)
+def test_feedback_design_is_verified(feedback_designs, deg):
+    r = feedback_designs[deg]
+    v = r.verification
+    assert r.fixed_point["theta"] == pytest.approx(math.radians(deg), abs=1e-9)
+    assert r.spectral_radius < 0.5
+    assert v.passed, v.failures
+    assert v.fixed_point_residual < 1e-8
+    assert v.monodromy_agreement < 1e-5
+    assert v.converged and v.observed_rate < 0.5
+    fd = np.array([complex(z["re"], z["im"]) for z in v.fd_multipliers])
+    assert max(abs(fd)) < 0.5
+    # plate within its bounds and limits; a real cycle: zero drift
+    for k in ("dt1", "dx1", "dt2", "dx2", "dy2"):
+        lo, hi = getattr(r.problem_spec().bounds, k)
+        assert lo - 1e-9 <= r.plate[k] <= hi + 1e-9
+    assert abs(v.drift) < 1e-8
+    assert v.max_friction_ratio <= r.object["mu"]
+    assert v.min_clearance >= -1e-9
+
+
+@pytest.mark.parametrize("deg", TARGETS)
+def test_open_loop_design_reaches_the_cos_bound(open_designs, deg):
+    r = open_designs[deg]
+    v = r.verification
+    bound = abs(math.cos(math.radians(deg)))
+    assert r.bound["abs_cos_theta"] == pytest.approx(bound, abs=1e-12)
+    assert bound - 1e-9 <= r.spectral_radius <= bound + 1e-3
+    assert v.passed, v.failures
+    assert v.converged
+    mults = r.multiplier_array()
+    neutral = mults[np.argmin(abs(mults - 1))]
+    assert neutral == pytest.approx(1.0, abs=1e-12)          # position: exactly neutral
+    M = np.array(r.monodromy)
+    assert np.all(M[:2, 2] == 0.0) and M[2, 2] == 1.0          # X enters nothing: structurally
+    assert np.linalg.det(M[:2, :2]) == pytest.approx(math.cos(math.radians(deg)) ** 2, abs=1e-8)
+
+
+def test_result_has_the_documented_keys(feedback_designs):
+    d = feedback_designs[5.0].to_dict()
+    expected = {"model", "object", "plate", "feedback", "fixed_point", "target", "events", "multipliers",
+                "spectral_radius", "monodromy", "solver", "verification"}
+    assert expected <= set(d)
+    assert set(d["object"]) >= {"m", "r", "rc", "I", "g", "mu"}
+    assert set(d["plate"]) >= {"dt1", "dx1", "dt2", "dx2", "dy2", "alpha", "y1"}
+    assert set(d["feedback"]) >= {"parameters", "state", "K"} and d["feedback"]["state"] == ["theta", "dtheta", "X"]
+    assert np.array(d["feedback"]["K"]).shape == (2, 3)
+    assert set(d["events"]) == {"t_liftoff", "t_flight", "dt3"}
+    assert len(d["multipliers"]) == 3 and set(d["multipliers"][0]) == {"re", "im"}
+    assert set(d["solver"]) >= {"status", "iterations", "wall_s"}
+    assert set(d["verification"]) >= {"passed", "fixed_point_residual", "fd_multipliers", "fd_monodromy", "converged",
+                                      "min_normal_force", "max_friction_ratio", "slip_window_s", "min_clearance"}
+    ev = d["events"]
+    assert ev["dt3"] == pytest.approx(ev["t_liftoff"] + ev["t_flight"] - d["plate"]["dt2"])
+
+
+def test_events_agree_with_the_simulator(feedback_designs, feedback_designer):
+    r = feedback_designs[10.0]
+    rec = feedback_designer.sim.cycle_map(r.s_star(), r.plate_params())
+    assert rec.t_liftoff == pytest.approx(r.events["t_liftoff"], abs=1e-9)
+    assert rec.t_flight == pytest.approx(r.events["t_flight"], abs=1e-8)
+
+
+@pytest.fixture(scope="module")
+def random_orbits(paper, feedback_designer):
+    """20 random feasible starting points after a plain fixed-point solve: random plate parameters
+    inside the bounds, made periodic at the target by Newton on the simulator (``dtheta*``,
+    ``dx1``, ``dx2``), physics valid."""
+    rng = np.random.default_rng(3)
+    orbits = []
+    for _ in range(200):
+        try:
+            p, s, rec = periodic_orbit(feedback_designer.sim, paper, random_plate(paper, rng), paper.target.theta)
+        except GuessError:
+            continue
+        if not rec.violations:
+            orbits.append((p, s))
+        if len(orbits) == 20:
+            break
+    assert len(orbits) == 20
+    return orbits
+
+
+@pytest.mark.slow
+def test_minimising_beats_random_feasible_starts(paper, feedback_designer, feedback_designs, random_orbits):
+    """Random gains inside the gain bounds on random orbits: none beats the designed radius."""
+    rng = np.random.default_rng(4)
+    kmax = paper.feedback.max_correction / np.array(paper.design.scales.vector())
+    radii = []
+    for p, s in random_orbits:
+        law = FeedbackLaw(("dx1", "dx2"), rng.uniform(-1, 1, (2, 3)) * kmax, s, p)
+        try:
+            radii.append(max(abs(np.linalg.eigvals(fd_jacobian(feedback_designer.sim, s, p, law)))))
+        except PhaseError:
+            radii.append(np.inf)              # the closed loop leaves the phases: no better
+    assert feedback_designs[5.0].spectral_radius <= min(radii)
+
+
+@pytest.mark.slow
+def test_minimising_beats_random_open_loop_starts(open_designer, open_designs, random_orbits):
+    radii = [max(abs(np.linalg.eigvals(fd_jacobian(open_designer.sim, s, p)[:2, :2]))) for p, s in random_orbits]
+    assert open_designs[5.0].spectral_radius <= min(radii)
+
+
+def test_unreachable_target_is_a_design_error(feedback_designer):
+    with pytest.raises(DesignError, match=r"nearest admissible target: theta = 80 deg"):
+        feedback_designer.design(math.radians(89))
+
+
+@pytest.mark.slow
+def test_rigid_feedback_design_is_verified():
+    pb = load_problem("problems/rigid.yaml")
+    r = Designer.build(pb).design()
+    assert r.model == "rigid"
+    assert r.spectral_radius < 0.5
+    assert r.verification.passed, r.verification.failures
+    assert r.verification.monodromy_agreement < 1e-5
+
+
+@pytest.mark.slow
+def test_rigid_open_loop_reports_the_determinant_bound():
+    """MODEL.md section 5: open loop, rigid, rho >= sqrt|det A|; a stable cycle may not exist."""
+    pb = load_problem("problems/rigid.yaml")
+    r = Designer.build(pb, open_loop=True).design()
+    M = np.array(r.monodromy)
+    bound = math.sqrt(abs(np.linalg.det(M[:2, :2])))
+    assert r.bound["sqrt_abs_det"] == pytest.approx(bound, rel=1e-9)
+    assert r.spectral_radius >= bound - 1e-9
+    assert r.spectral_radius == pytest.approx(bound, abs=2e-3)   # the design reaches its bound

@@ -1,0 +1,81 @@
+"""The stability objectives: characteristic polynomial, strict Schur-Cohn, smoothed radius."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from optcycle.design import objectives as ob
+
+rng = np.random.default_rng(7)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_charpoly_matches_numpy(n):
+    for _ in range(20):
+        M = rng.normal(size=(n, n))
+        c = [float(v) for v in ob.charpoly(ca.DM(M))]
+        expected = np.poly(M)[::-1][:n]              # low order first, monic
+        np.testing.assert_allclose(c, expected, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_reflection_coefficients_equal_jury_and_roots(n):
+    """|k_j| < 1 for all j  <=>  Jury margins > 0  <=>  all roots inside the unit circle."""
+    agree = 0
+    for _ in range(2000):
+        roots = rng.uniform(0.2, 1.6, n) * np.exp(1j * rng.uniform(0, np.pi, n))
+        if n == 3:
+            roots = np.array([roots[0], np.conj(roots[0]), roots[1].real])
+        else:
+            roots = np.array([roots[0], np.conj(roots[0])]) if rng.random() < 0.5 else roots.real
+        c = np.real(np.poly(roots))[::-1][:n]
+        inside = np.max(np.abs(roots)) < 1
+        sc = all(abs(k) < 1 for k in ob.reflection_coefficients(list(c)))
+        jury = bool(np.all(ob.jury_margins(c) > 0))
+        assert sc == inside == jury
+        agree += 1
+    assert agree == 2000
+
+
+def _min_gamma(M: np.ndarray, margin: float) -> float:
+    """Solve the tiny NLP: min gamma s.t. strict lifted Schur-Cohn on a fixed M."""
+    g = ca.SX.sym("g")
+    lifted = ob.schur_cohn(ca.DM(M), g, margin)
+    x = ca.vertcat(g, *[v for _, v, _, _ in lifted.variables])
+    lbx = [1e-3] + [lb for _, _, lb, _ in lifted.variables]
+    ubx = [10.0] + [ub for _, _, _, ub in lifted.variables]
+    rho = max(abs(np.linalg.eigvals(M)))
+    x0 = [rho * 1.5] + ob.schur_cohn_start(M, rho * 1.5, margin)
+    S = ca.nlpsol("s", "ipopt", {"x": x, "f": g, "g": ca.vertcat(*lifted.equalities)},
+                  {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12})
+    sol = S(x0=x0, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+    assert S.stats()["success"]
+    return float(sol["x"][0])
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_strict_schur_cohn_puts_roots_strictly_inside(n):
+    """The smallest admitted gamma lies strictly above the spectral radius, and close to it."""
+    for _ in range(5):
+        M = rng.normal(size=(n, n)) * 0.5
+        rho = max(abs(np.linalg.eigvals(M)))
+        gamma = _min_gamma(M, 1e-3)
+        assert gamma > rho * (1 + 1e-5)
+        assert gamma < rho * 1.05
+
+
+def test_non_strict_bounds_would_admit_the_circle():
+    """With margin -> 0 the optimum approaches the spectral radius itself (the strictness matters)."""
+    M = np.array([[0.0, 1.0], [-0.81, 0.0]])            # roots +-0.9j
+    assert _min_gamma(M, 1e-3) > 0.9 * (1 + 4e-4)
+    assert _min_gamma(M, 1e-8) == pytest.approx(0.9, rel=1e-6)
+
+
+def test_smoothed_radius_penalises_non_normality():
+    normal = np.diag([0.5, 0.3])
+    skew = np.array([[0.5, 50.0], [0.0, 0.3]])           # same eigenvalues, strongly non-normal
+    r_n = ob.smoothed_radius_value(normal, 0.01)
+    r_s = ob.smoothed_radius_value(skew, 0.01)
+    assert 0.5 < r_n < 0.52
+    assert r_s > r_n + 0.2
+    assert ob.smoothed_radius_value(normal, 1e-5) == pytest.approx(0.5, rel=1e-3)
