@@ -72,7 +72,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     sim = Simulator(Cycle(pb))
     s0 = np.array(pb.initial.vector())
     n = args.cycles or pb.simulation.cycles
-    run = sim.run(s0, plate_of(pb), n, progress=_progress(args, n))
+    plots = not args.no_plots
+    run = sim.run(s0, plate_of(pb), n, trace=plots, progress=_progress(args, n))
     rows = []
     for k, rec in enumerate(run.records, 1):
         rows.append([str(k), f"{math.degrees(rec.s1[0]):+.5f}", f"{math.degrees(rec.s1[1]):+.4f}",
@@ -84,11 +85,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "  start  " + report.state_line(s0),
         report.table(rows, ["k", "theta deg", "dtheta deg/s", "X m", "t_liftoff s", "t_flight s", "checks"]),
     ] + ([f"  stopped: {run.stopped}"] if run.stopped else []))
+    figures: list[Path] = []
+    if plots:
+        from .plots import write_simulation
+        out = Path(args.out) if args.out else Path("results") / pb.name / "simulate"
+        figures = write_simulation(pb, run, out, svg=args.svg)
+        text += f"\n  wrote {len(figures)} figures in {out}"
     data = {"problem": pb.name, "model": pb.model, "states": run.states.tolist(), "stopped": run.stopped,
             "cycles": [{"t_liftoff": r.t_liftoff, "t_flight": r.t_flight, "dt3": r.dt3,
                         "min_normal_force": r.min_normal_force, "max_friction_ratio": r.max_friction_ratio,
                         "slip_window_s": r.slip_window_s, "min_clearance": r.min_clearance,
-                        "violations": r.violations} for r in run.records]}
+                        "violations": r.violations} for r in run.records],
+            "files": [str(f) for f in figures]}
     _emit(args, text, data)
     return EXIT_OK
 
@@ -161,15 +169,44 @@ def cmd_solve(args: argparse.Namespace) -> int:
     data["files"] = [str(path)] + [str(f) for f in figures]
     _emit(args, report.design_summary(result) + f"\n  wrote {path}" +
           (f" and {len(figures)} figures in {out}" if figures else ""), data)
+    if result.spectral_radius >= 1:
+        raise CliError(f"solve: no stable cycle found: the best cycle has spectral radius {result.spectral_radius:.6g}"
+                       f"{_bound_text(result)} (written to {path} for inspection)", EXIT_NO_CYCLE)
     return EXIT_OK if result.verification.passed else EXIT_UNVERIFIED
+
+
+def _bound_text(result) -> str:
+    if result.feedback is not None:
+        return ""
+    name, value = (("|cos theta*|", result.bound["abs_cos_theta"]) if "abs_cos_theta" in result.bound
+                   else ("sqrt|det A|", result.bound["sqrt_abs_det"]))
+    return f", at the open-loop lower bound {name} = {value:.6g}" if abs(result.spectral_radius - value) < 1e-3 \
+        else f"; open-loop lower bound {name} = {value:.6g}"
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .plots import write_all
+    from .result import load_result
+
+    path = Path(args.result)
+    try:
+        result = load_result(path)
+        result.problem_spec()
+    except OSError as exc:
+        raise CliError(f"plot: {path}: cannot read the result file ({exc.strerror or exc})", EXIT_INPUT) from None
+    except (ValueError, KeyError, TypeError) as exc:   # bad JSON, missing keys, an invalid embedded problem
+        detail = f"missing key {exc}" if isinstance(exc, KeyError) else (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise CliError(f"plot: {path}: not an optcycle result (cycle.json): {detail}", EXIT_INPUT) from None
+    out = Path(args.out) if args.out else path.parent
+    figures = write_all(result, out, svg=args.svg)
+    _emit(args, "\n".join(f"  wrote {f}" for f in figures), {"result": str(path), "files": [str(f) for f in figures]})
+    return EXIT_OK
 
 
 def _plots(result, out: Path, args: argparse.Namespace) -> list[Path]:
     """Figures of a result (the plots package reads the result only)."""
-    try:
-        from .plots import write_all
-    except ImportError:
-        return []
+    from .plots import write_all
+
     return write_all(result, out, svg=getattr(args, "svg", False))
 
 
@@ -204,6 +241,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = verb("simulate", cmd_simulate, "simulate cycles from the problem's initial state (open loop)")
     s.add_argument("--cycles", type=int, default=None, help="number of cycles (default: the problem's)")
     s.add_argument("--model", choices=["paper", "rigid"], default=None)
+    s.add_argument("--out", default=None, metavar="DIR", help="figure folder (default results/<problem name>/simulate)")
+    s.add_argument("--no-plots", action="store_true", help="write no figures")
+    s.add_argument("--svg", action="store_true", help="also write SVG figures")
     a = verb("analyze", cmd_analyze, "fixed point, both Jacobians and multipliers of the problem's plate parameters")
     a.add_argument("--model", choices=["paper", "rigid"], default=None)
     d = verb("solve", cmd_solve, "design a stable cycle, verify it by simulation, write cycle.json and figures")
@@ -214,6 +254,14 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<problem name>)")
     d.add_argument("--no-plots", action="store_true", help="write cycle.json only")
     d.add_argument("--svg", action="store_true", help="also write SVG figures")
+    pl = sub.add_parser("plot", help="regenerate every figure of a result file (cycle.json)",
+                        description="regenerate every figure of a result file (cycle.json)")
+    pl.add_argument("result", help="a result file written by solve (cycle.json)")
+    pl.add_argument("--out", default=None, metavar="DIR", help="figure folder (default: the result file's folder)")
+    pl.add_argument("--svg", action="store_true", help="also write SVG figures")
+    pl.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+    pl.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    pl.set_defaults(fn=cmd_plot)
     return ap
 
 

@@ -103,6 +103,7 @@ class Result:
             with os.fdopen(fd, "w") as fh:
                 json.dump(self.to_dict(), fh, indent=2)
                 fh.write("\n")
+            os.chmod(tmp, 0o644)                  # mkstemp makes it private; a result is for sharing
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

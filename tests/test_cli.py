@@ -100,7 +100,7 @@ def test_simulate_json(capsys, paper_sim, paper_problem, paper_plate):
     The article's start (theta = 0) is 4.9 deg from an unstable fixed point (multiplier -14.4): the
     first cycle lands near 81 deg and the second cannot land upright, so the run reports why it stopped.
     """
-    code, out, err = _run(capsys, ["simulate", "--cycles", "2", "--json"])
+    code, out, err = _run(capsys, ["simulate", "--cycles", "2", "--json", "--no-plots"])
     assert code == 0, err
     d = json.loads(out)
     assert d["problem"] == "paper" and d["model"] == "paper"
@@ -125,7 +125,7 @@ def test_simulate_json(capsys, paper_sim, paper_problem, paper_plate):
 
 
 def test_simulate_text(capsys):
-    code, out, _ = _run(capsys, ["simulate", "--cycles", "1"])
+    code, out, _ = _run(capsys, ["simulate", "--cycles", "1", "--no-plots"])
     assert code == 0
     assert "optcycle simulate" in out and "t_liftoff" in out
 

@@ -60,7 +60,8 @@ def write_all(result: Result | str | Path, out_dir: str | Path, svg: bool = Fals
                 continue                            # the designed cycle cannot be simulated: nothing to show
             fig = _DRAW[stem](data)
             written += save(fig, out, stem, svg)
-        if gif:
+        source = data.perturbed if data.perturbed is not None else data.initial
+        if gif and any(r.trace is not None for r in source.records):
             written.append(animation.animate(data, out / "cycle.gif"))
     return written
 

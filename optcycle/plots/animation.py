@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
-from matplotlib.patches import Circle
+from matplotlib.patches import Circle, Rectangle
 
 from .common import PlotData, new_figure, stitch
 
@@ -48,7 +48,9 @@ def animate(data: PlotData, out: Path, cycles: int = 3, frames: int = FRAMES) ->
     ax.set_aspect("equal")
     ax.set_axis_off()
     half = 2.5 * ob.r
-    bar, = ax.plot([], [], color="0.25", lw=5, solid_capstyle="butt")
+    thick = 0.012
+    bar = Rectangle((0, 0), 2 * half, thick, fc="0.3", ec="none")         # top surface = plate height
+    ax.add_patch(bar)
     trail, = ax.plot([], [], color="#6aa5e0", lw=0.8)
     disk = Circle((0, 0), ob.r, fc="#dbe8f6", ec="#1f5fa8", lw=1.5)
     ax.add_patch(disk)
@@ -64,7 +66,7 @@ def animate(data: PlotData, out: Path, cycles: int = 3, frames: int = FRAMES) ->
     def draw(i: int):
         th, cx, cy = series["theta"][i], series["centre_x"][i], series["centre_y"][i]
         px, py = series["plate_x"][i], series["plate_y"][i]
-        bar.set_data([px - half, px + half], [py - 0.004, py - 0.004])
+        bar.set_xy((px - half, py - thick))
         disk.center = (cx, cy)
         gx, gy = cx - ob.rc * math.sin(th), cy - ob.rc * math.cos(th)
         line.set_data([cx, gx], [cy, gy])

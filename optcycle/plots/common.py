@@ -55,12 +55,12 @@ def deg(x) -> np.ndarray:
     return np.degrees(np.asarray(x, float))
 
 
-def shorten(text: str, n: int = 70) -> str:
-    return text if len(text) <= n else text[: n - 1] + "\u2026"
+def plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
 
 
 def stop_note(run: Simulation) -> str:
-    return f", stopped after {len(run.records)} cycle(s)" if run.stopped else ""
+    return f", stopped after {plural(len(run.records), 'cycle')}" if run.stopped else ""
 
 
 def shade_phases(ax, spans: list[tuple[float, float, float, float]], labels: bool = True) -> None:

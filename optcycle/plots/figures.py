@@ -14,11 +14,11 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
+from matplotlib.ticker import MaxNLocator
 
 from ..cycle import Cycle
 from ..simulate import Simulation
-from .common import (PHASE_COLOURS, PHASE_NAMES, RUN_COLOURS, PlotData, deg, fmt_state, new_figure, shade_phases,
-                     shorten, stitch, stop_note)
+from .common import RUN_COLOURS, PlotData, deg, fmt_state, new_figure, plural, shade_phases, stitch, stop_note
 
 SIZE_CONVERGENCE = (9.0, 9.0)
 SIZE_SNAPSHOTS = (11.0, 2.6)            # height per row of three panels
@@ -81,6 +81,9 @@ def convergence(data: PlotData) -> Figure:
                                  label=f"predicted rate \u03c1^k, \u03c1 = {rho:.4g}")
         lo = axes[2].get_ylim()[0]
         axes[2].set_ylim(max(lo, 1e-13), None)
+        axes[2].text(0.99, 0.04, "a floor is the distance from the design's s* to the simulator's own fixed point\n"
+                     f"(verified fixed-point residual {data.result.verification.fixed_point_residual:.2g})",
+                     transform=axes[2].transAxes, ha="right", va="bottom", fontsize=7.5, color="0.3")
         sc = data.problem.design.scales
         axes[2].set_ylabel("scaled distance (\u2013)")
         what = "(\u03b8, d\u03b8/dt) (X is neutral open loop)" if neutral else "s"
@@ -93,8 +96,9 @@ def convergence(data: PlotData) -> Figure:
     axes[1].set_ylabel("X[k] (mm)")
     axes[1].set_title("contact-point position just after the k-th landing [cf. Fig. 8]")
     axes[-1].set_xlabel("cycle k")
+    axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.legend(handles=handles, loc="outside lower center", fontsize=8.5)
-    fig.suptitle(f"Convergence over cycles [cf. Figs. 7, 8]\n{data.problem.name}, {data.sim.cycle.model} model, "
+    fig.suptitle(f"Section states over cycles [cf. Figs. 7, 8]\n{data.problem.name}, {data.sim.cycle.model} model, "
                  f"{data.loop_name()}")
     return fig
 
@@ -122,15 +126,21 @@ def _mm(x: float) -> str:
     return f"{round(1e3 * x, 3) + 0.0:+.3f} mm"
 
 
+def snapshots_size(panels: int) -> tuple[float, float]:
+    """Figure size of ``snapshots`` for a number of panels (rows of three)."""
+    rows = -(-max(panels, 1) // 3)
+    return (SIZE_SNAPSHOTS[0], SIZE_SNAPSHOTS[1] * rows + 0.7)
+
+
 def snapshots(data: PlotData, count: int = 6) -> Figure:
     """Disk and plate just after each landing, one panel per cycle, same world X axis [Fig. 9]."""
     run = data.perturbed if data.perturbed is not None else data.initial
     ob = data.problem.object
     y1, half = data.problem.plate.y1, 2.0 * ob.r
     S, xs = run.states[:count], data.problem.plate.X0 + run.plate_starts[:count]
+    fig = new_figure(snapshots_size(len(S)))
     cols = min(max(len(S), 1), 3)
     rows = -(-max(len(S), 1) // cols)
-    fig = new_figure((SIZE_SNAPSHOTS[0], SIZE_SNAPSHOTS[1] * rows + 0.7))
     axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False).ravel())
     xc = data.s_star[2] if data.s_star is not None else (S[0, 2] if len(S) else 0.0)
     for k, (ax, s, x_plate) in enumerate(zip(axes, S, xs)):
@@ -178,7 +188,7 @@ def plate(data: PlotData, count: int = 8) -> Figure:
     ax_x.set_ylabel("Xs (mm, world)")
     ax_y.set_ylabel("height (m, world)")
     ax_y.set_xlabel("time t (s); dotted lines: landings (cycle starts)")
-    ax_x.set_title(f"plate horizontal position, {len(st.spans)} cycles")
+    ax_x.set_title(f"plate horizontal position, {plural(len(st.spans), 'cycle')}")
     ax_y.set_title("plate height (and the disk in flight)")
     ax_x.legend(loc="lower right", ncols=2)
     ax_y.legend(loc="upper right")
@@ -190,10 +200,10 @@ def plate(data: PlotData, count: int = 8) -> Figure:
                   color=cmap(k / max(n - 1, 1)), lw=2.2 if k == n - 1 else 1.2, label=f"cycle {k + 1}")
     ax_p.set_xlabel("Xs \u2212 Xs(cycle start) (mm)")
     ax_p.set_ylabel("Ys \u2212 y1 (mm)")
-    ax_p.set_title("plate path of each cycle (in its own frame)")
+    ax_p.set_title("plate path of each cycle, in its own frame\n(one curve once the state has converged)")
     ax_p.legend(loc="best", ncols=2)
     label = "perturbed start" if data.perturbed is not None else "problem's initial state"
-    fig.suptitle(f"Plate (stage) trajectory from the {label} settling to one cycle [cf. Fig. 10]\n"
+    fig.suptitle(f"Plate (stage) trajectory over {plural(len(st.spans), 'cycle')} from the {label} [cf. Fig. 10]\n"
                  f"{data.loop_name()}{stop_note(run)}")
     return fig
 
@@ -283,4 +293,4 @@ def _liftoff_zoom(ax, data: PlotData, rec, n_min: float) -> None:
     ax.legend(loc="upper left", fontsize=7)
 
 
-__all__ = ["convergence", "snapshots", "plate", "cycle", "draw_disk", "PHASE_COLOURS", "PHASE_NAMES"]
+__all__ = ["convergence", "snapshots", "snapshots_size", "plate", "cycle", "draw_disk", "draw_plate"]

@@ -85,6 +85,9 @@ def phase_portrait(data: PlotData, cycles: int = 4) -> Figure:
     a_x.set_ylabel("dX/dt (m/s)")
     a_x.set_title("position, starts X* \u00b1 2, 4 mm [cf. Fig. 12]")
     a_x.legend(loc="upper right", fontsize=7.5)
+    if data.law is None:
+        a_x.text(0.02, 0.02, "open loop: X is neutral, each start keeps its offset", transform=a_x.transAxes,
+                 fontsize=8)
     fig.suptitle(f"Phase portraits from perturbed starts, {n} cycles each ({data.loop_name()}); "
                  f"s* = ({fmt_state(data.s_star)})")
     return fig
@@ -156,7 +159,7 @@ def _zlist(z) -> str:
     return ", ".join(f"{w.real:.3g}" if abs(w.imag) < 1e-12 else f"{w.real:.3g}{w.imag:+.3g}j" for w in z)
 
 
-def _plane(ax, sets, reach: float, circles) -> None:
+def _plane(ax, sets, reach: float, circles, annotate: bool = True) -> None:
     """Multiplier sets on the complex plane within |Re|, |Im| <= reach; larger ones clipped to the edge."""
     phi = np.linspace(0, 2 * np.pi, 721)
     for rad, style, label in circles:
@@ -166,7 +169,7 @@ def _plane(ax, sets, reach: float, circles) -> None:
         inside = (np.abs(z.real) <= reach) & (np.abs(z.imag) <= reach)
         ax.plot(z.real[inside], z.imag[inside], style["m"], color=style["c"], ms=style["ms"], mew=1.6,
                 mfc=style.get("mfc", style["c"]), label=label, zorder=style.get("z", 4))
-        for w in z[~inside]:
+        for w in (z[~inside] if annotate else ()):
             u = w / max(abs(w.real), abs(w.imag)) * reach * 0.97
             ax.annotate(f"{_zlist([w])} (off scale)", xy=(u.real, u.imag), xytext=(u.real * 0.6, u.imag * 0.6 + 0.15 * reach),
                         color=style["c"], fontsize=8.5, ha="center", arrowprops={"arrowstyle": "->", "color": style["c"]})
@@ -207,9 +210,9 @@ def multipliers(data: PlotData, reach: float = 1.6) -> Figure:
     small = [abs(w) for zs, _, _ in sets for w in zs if abs(w) < 0.5]
     zoom = float(np.clip(1.4 * max(small, default=0.1), 0.02, 0.5))
     _plane(a_full, sets, reach, circles)
-    _plane(a_zoom, sets, zoom, [c for c in circles if c[0] <= zoom])
+    _plane(a_zoom, sets, zoom, [c for c in circles if c[0] <= zoom], annotate=False)
     a_full.set_title("the whole unit disk")
-    a_zoom.set_title(f"zoom on |z| \u2264 {zoom:.2g}")
+    a_zoom.set_title(f"zoom on |z| \u2264 {zoom:.2g} (larger multipliers: left)")
     handles, labels = a_full.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", fontsize=8.5, ncols=1)
     fig.suptitle(f"Floquet multipliers of the cycle map, {data.problem.name} ({data.sim.cycle.model} model); "

@@ -1,0 +1,61 @@
+"""The README's quick start: two commands, the second is what CI runs, the first works in a
+fresh virtual environment."""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def quick_start() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    m = re.search(r"^#+[^\n]*quick[ -]?start[^\n]*\n(.*?)```[a-z]*\n(.*?)```", text, re.I | re.M | re.S)
+    assert m, "README.md has no Quick start code block"
+    return [line.strip() for line in m.group(2).splitlines() if line.strip() and not line.strip().startswith("#")]
+
+
+def test_quick_start_is_two_commands():
+    cmds = quick_start()
+    assert len(cmds) == 2
+    assert "optcycle solve" in cmds[0] and "pip install" in cmds[0]
+    assert "pytest" in cmds[1] and "[test]" in cmds[1]
+
+
+def test_ci_runs_the_test_command_word_for_word():
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert quick_start()[1] in [line.strip() for line in ci]
+
+
+@pytest.mark.slow
+def test_first_command_in_a_fresh_virtual_environment(tmp_path):
+    """Install from a copy of the tracked files into a new venv and run the main job."""
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    src = tmp_path / "src"
+    for f in files:
+        if not (ROOT / f).is_file() or f.startswith("results/"):
+            continue
+        dst = src / f
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, dst)
+    env_dir = tmp_path / "venv"
+    venv.EnvBuilder(with_pip=True).create(env_dir)
+    bindir = env_dir / ("Scripts" if os.name == "nt" else "bin")
+    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONPATH", "PYTHONHOME")}
+    env["PATH"] = f"{bindir}{os.pathsep}{env['PATH']}"
+    env["VIRTUAL_ENV"] = str(env_dir)
+    proc = subprocess.run(["bash", "-c", quick_start()[0]], cwd=src, env=env, capture_output=True, text=True,
+                          timeout=1500)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "verification PASSED" in proc.stdout
+    assert (src / "results" / "paper" / "cycle.json").is_file()
+    # the installed package, not the source tree, ran
+    where = subprocess.run([str(bindir / "python"), "-c", "import optcycle, sys; print(optcycle.__file__)"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert str(env_dir) in where.stdout, (where.stdout, where.stderr, sys.executable)
