@@ -203,6 +203,20 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_gallery(args: argparse.Namespace) -> int:
+    from . import gallery
+    from .design.solve import DesignError
+
+    say = (lambda msg: None) if args.quiet or args.json else print
+    try:
+        results = gallery.build(args.out, say)
+    except DesignError as exc:
+        raise CliError(f"gallery: {exc}", EXIT_NO_CYCLE) from None
+    if args.json:
+        print(json.dumps({"results": [r.name for r in results], "out": args.out}))
+    return EXIT_OK if all(r.verification.passed for r in results) else EXIT_UNVERIFIED
+
+
 def _plots(result, out: Path, args: argparse.Namespace) -> list[Path]:
     """Figures of a result (the plots package reads the result only)."""
     from .plots import write_all
@@ -246,6 +260,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--svg", action="store_true", help="also write SVG figures")
     a = verb("analyze", cmd_analyze, "fixed point, both Jacobians and multipliers of the problem's plate parameters")
     a.add_argument("--model", choices=["paper", "rigid"], default=None)
+    g = sub.add_parser("gallery", help="design, verify and plot every shipped problem into results/ "
+                       "(and write results/README.md)")
+    g.add_argument("--out", default="results", metavar="DIR", help="gallery folder (default results)")
+    g.add_argument("--json", action="store_true")
+    g.add_argument("--quiet", action="store_true")
+    g.set_defaults(fn=cmd_gallery)
     d = verb("solve", cmd_solve, "design a stable cycle, verify it by simulation, write cycle.json and figures")
     d.add_argument("--theta", type=float, default=None, metavar="DEG", help="target inclination, deg")
     d.add_argument("--x", type=float, default=None, metavar="M", help="target position, m")

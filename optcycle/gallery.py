@@ -1,0 +1,122 @@
+"""The results gallery: every shipped problem designed, verified and plotted into ``results/``.
+
+``optcycle gallery`` regenerates ``results/<name>/cycle.json``, the figures and
+``results/README.md``; :func:`differences` compares a committed result with a fresh one, so a
+test can keep the gallery from going stale.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .problem import Problem, load_problem
+from .result import Result
+
+ORDER = ("paper", "paper_open_loop", "rigid")
+"""Shipped problems in the order shown (the paper's case first); others follow alphabetically."""
+
+
+def shipped_problems() -> list[Path]:
+    folder = Path(str(resources.files("optcycle.problems")))
+    files = sorted(folder.glob("*.yaml"), key=lambda p: (ORDER.index(p.stem) if p.stem in ORDER else len(ORDER), p.stem))
+    return files
+
+
+def design(problem: Problem) -> Result:
+    from .design.solve import Designer
+
+    return Designer.build(problem).design()
+
+
+def build(out: str | Path = "results", say: Callable[[str], None] = print) -> list[Result]:
+    """Design every shipped problem into ``out/<name>/`` (result, figures) and write ``out/README.md``."""
+    from .plots import write_all
+
+    out = Path(out)
+    results = []
+    for path in shipped_problems():
+        pb = load_problem(path)
+        say(f"designing {pb.name} ({path.name}) ...")
+        r = design(pb)
+        r.save(out / pb.name / "cycle.json")
+        files = write_all(r, out / pb.name)
+        say(f"  spectral radius {r.spectral_radius:.6g}, verification {'passed' if r.verification.passed else 'FAILED'}, "
+            f"{len(files)} figures")
+        results.append(r)
+    (out / "README.md").write_text(readme(results))
+    return results
+
+
+def differences(committed: Result, fresh: Result, rtol: float = 1e-5) -> list[str]:
+    """What differs between two results of the same problem beyond solver noise."""
+    out = []
+
+    def close(a, b, what, atol=1e-9):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        if a.shape != b.shape or not np.allclose(a, b, rtol=rtol, atol=atol):
+            out.append(f"{what}: committed {a.round(9).tolist()} vs now {b.round(9).tolist()}")
+
+    close([committed.plate[k] for k in sorted(committed.plate)], [fresh.plate[k] for k in sorted(fresh.plate)], "plate")
+    close(committed.s_star(), fresh.s_star(), "fixed point")
+    close([committed.events[k] for k in sorted(committed.events)], [fresh.events[k] for k in sorted(fresh.events)],
+          "events")
+    close(committed.spectral_radius, fresh.spectral_radius, "spectral radius", atol=1e-6)
+    close(np.sort(np.abs(committed.multiplier_array())), np.sort(np.abs(fresh.multiplier_array())),
+          "multiplier moduli", atol=1e-6)
+    if (committed.feedback is None) != (fresh.feedback is None):
+        out.append("feedback: one result has a gain, the other none")
+    elif committed.feedback is not None:
+        close(committed.feedback["K"], fresh.feedback["K"], "gain K", atol=1e-6)
+    if committed.verification.passed != fresh.verification.passed:
+        out.append(f"verification: committed {committed.verification.passed} vs now {fresh.verification.passed}")
+    return out
+
+
+FIGURE_LINES = {
+    "convergence.png": "theta[k] and X[k] from the perturbed start and from the problem's initial state settle on "
+                       "the fixed point; the log panel shows the contraction against the predicted rho^k [Figs. 7, 8].",
+    "snapshots.png": "the disk (centre of mass in red) and the plate just after each landing: the same inclination "
+                     "at the same place once converged [Fig. 9].",
+    "plate.png": "the plate's trajectory over several cycles, phases shaded, collapsing onto one cycle [Fig. 10].",
+    "cycle.png": "one designed cycle in time: plate motion, theta(t), the normal force and |f|/N against their "
+                 "limits, and the last microseconds before lift-off where the friction cone cannot hold.",
+    "phase_portrait.png": "(theta, dtheta) and (X, dX/dt) from perturbed starts spiralling into the orbit "
+                          "[Figs. 11, 12].",
+    "poincare.png": "theta[k+1] against theta[k] (and X) around the fixed point, with the identity and the slope at "
+                    "the fixed point [Figs. 13, 14].",
+    "multipliers.png": "the Floquet multipliers in the complex plane, designed (NLP and simulator) against the "
+                       "article's hand-tuned plate motion (outside the unit circle: unstable).",
+    "cycle.gif": "an animation of the plate and the tumbling disk over three cycles from the perturbed start.",
+}
+
+
+def readme(results: list[Result]) -> str:
+    lines = ["# Results gallery", "",
+             "Every shipped problem (`problems/*.yaml`) designed, verified by the independent simulator and plotted.",
+             "Regenerate all of it with one command from the repository root:", "", "```bash", "optcycle gallery",
+             "```", "",
+             "`tests/test_gallery.py` re-designs each problem and checks the committed `cycle.json` still matches "
+             "what the code produces.", ""]
+    for r in results:
+        v = r.verification
+        mode = "open loop (blind)" if r.feedback is None else "event feedback on " + ", ".join(r.feedback["parameters"])
+        bound = ""
+        if r.feedback is None:
+            name, value = (("|cos theta*|", r.bound["abs_cos_theta"]) if "abs_cos_theta" in r.bound
+                           else ("sqrt|det A|", r.bound["sqrt_abs_det"]))
+            bound = f" (open-loop lower bound {name} = {value:.6f}; the position multiplier is exactly 1)"
+        lines += [f"## {r.name}", "",
+                  f"Model `{r.model}`, {mode}, target theta = {math.degrees(r.target['theta']):.4g} deg, "
+                  f"X = {r.target['X']:.4g} m. Spectral radius **{r.spectral_radius:.6f}**{bound}; verification "
+                  f"**{'passed' if v.passed else 'FAILED'}**: fixed-point residual {v.fixed_point_residual:.1e}, "
+                  f"NLP vs simulator monodromy {v.monodromy_agreement:.1e}, perturbed start converged at "
+                  f"{v.observed_rate:.4g} per cycle, max |f|/N {v.max_friction_ratio:.3g} (mu = {r.object['mu']:g}).",
+                  ""]
+        for fig, text in FIGURE_LINES.items():
+            lines += [f"- `{fig}`: {text}", "", f"  ![{fig}]({r.name}/{fig})", ""]
+    return "\n".join(lines)
