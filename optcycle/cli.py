@@ -221,6 +221,8 @@ def _plots(result, out: Path, args: argparse.Namespace) -> list[Path]:
     """Figures of a result (the plots package reads the result only)."""
     from .plots import write_all
 
+    if not (args.json or getattr(args, "quiet", False)) and sys.stderr.isatty():
+        sys.stderr.write(f"  writing figures to {out} ...\n")
     return write_all(result, out, svg=getattr(args, "svg", False))
 
 
