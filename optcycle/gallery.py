@@ -8,13 +8,12 @@ test can keep the gallery from going stale.
 from __future__ import annotations
 
 import math
-from importlib import resources
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from .problem import Problem, load_problem
+from .problem import Problem, load_problem, problems_dir
 from .result import Result
 
 ORDER = ("paper", "paper_open_loop", "rigid")
@@ -22,8 +21,7 @@ ORDER = ("paper", "paper_open_loop", "rigid")
 
 
 def shipped_problems() -> list[Path]:
-    folder = Path(str(resources.files("optcycle.problems")))
-    files = sorted(folder.glob("*.yaml"), key=lambda p: (ORDER.index(p.stem) if p.stem in ORDER else len(ORDER), p.stem))
+    files = sorted(problems_dir().glob("*.yaml"), key=lambda p: (ORDER.index(p.stem) if p.stem in ORDER else len(ORDER), p.stem))
     return files
 
 

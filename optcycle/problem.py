@@ -226,9 +226,17 @@ class Loaded:
     path: Path
 
 
+def problems_dir() -> Path:
+    """The shipped problem files: installed as ``optcycle.problems``, or ``problems/`` of a source tree."""
+    try:
+        return Path(str(resources.files("optcycle.problems")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[1] / "problems"
+
+
 def default_problem_path() -> Path:
     """The shipped paper problem."""
-    return Path(str(resources.files("optcycle.problems") / "paper.yaml"))
+    return problems_dir() / "paper.yaml"
 
 
 def _line_of(root: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:

@@ -169,3 +169,16 @@ def test_rigid_open_loop_reports_the_determinant_bound():
     assert r.bound["sqrt_abs_det"] == pytest.approx(bound, rel=1e-9)
     assert r.spectral_radius >= bound - 1e-9
     assert r.spectral_radius == pytest.approx(bound, abs=2e-3)   # the design reaches its bound
+
+
+@pytest.mark.parametrize("objective", ["smoothed", "bound"])
+def test_other_objectives_design_verified_cycles(paper, objective):
+    pb = paper.with_changes(design={**paper.design.model_dump(), "objective": objective})
+    r = Designer.build(pb).design()
+    assert r.objective == objective and r.solver["objective"] == objective
+    assert r.verification.passed, r.verification.failures
+    if objective == "bound":
+        assert r.spectral_radius <= pb.design.rho_max
+        assert r.spectral_radius > pb.design.rho_floor      # a constraint, not minimised
+    else:
+        assert r.spectral_radius < 0.5
