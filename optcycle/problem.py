@@ -175,7 +175,9 @@ class DesignSpec(_Frozen):
     accel_weight: StrictFloat = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
     max_iter: StrictInt = Field(default=300, gt=0)
     tol: StrictFloat = Field(default=1e-10, gt=0)
-    multistarts: StrictInt = Field(default=4, ge=1, description="starting points tried when the first does not solve")
+    multistarts: StrictInt = Field(
+        default=4, ge=1, description="starting points tried in all: the problem's plate parameters, then seeded "
+                                     "random ones inside the bounds (the least unstable first)")
     scales: ScalesSpec = ScalesSpec()
 
 

@@ -146,8 +146,10 @@ class Simulator:
                 return float(forces(q, t, pl)[0][0])
             liftoff.terminal, liftoff.direction = True, -1
             events = [liftoff]
+        # steps no longer than 1/40 of the phase, so the guard's sign change cannot be stepped over
+        # (a disk at rest upright has a zero vector field and the integrator would take one step)
         sol = solve_ivp(rhs, (0.0, t_end), q0, method="DOP853", rtol=self.rtol, atol=self.atol,
-                        dense_output=True, events=events)
+                        dense_output=True, events=events, max_step=t_end / 40 if event else np.inf)
         if not sol.success:
             raise PhaseError(f"{phase}: integration failed ({sol.message})")
         return sol, pl

@@ -201,6 +201,8 @@ class CycleNLP:
         C.ineq("clearance", tr.clearance, 0.0, ca.inf)
         C.ineq("apex", tr.heights, -ca.inf, lim.apex)
         C.ineq("dt3", tr.dt3, DT3_MIN, ca.inf)
+        # the events in order, inside the hop (the quintic means nothing past dt2)
+        C.ineq("event_order", ca.vertcat(tr.tau[1] - tr.tau[0], tr.p[2] - tr.tau[1]), 0.0, ca.inf)
         if self.cycle.model == "rigid":
             _, _, c_acc = self.cycle.centre_rates(tr.y_lo)
             ay_lo = quintic(tr.tau[1], tr.p[2], tr.p[4])[2]

@@ -17,22 +17,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis import AnalysisError, find_fixed_point
+from ..analysis import AnalysisError, fd_jacobian, find_fixed_point
 from ..cycle import FeedbackLaw, Plate
 from ..problem import PLATE_PARAMS, STATE_NAMES, Problem
 from ..result import Result, complex_list
 from ..simulate import PhaseError, Simulator
-from ..verify import Design, verify
-from .guess import free_parameters
+from ..verify import RESIDUAL_TOL, Design, verify
+from .guess import free_parameters, random_plate
 from .nlp import CycleNLP, Solution, Start
 
 STEP = math.radians(2.5)
+MAX_REFINEMENTS = 2
 MIN_STEP = math.radians(0.05)
 GUESS_ANGLES_DEG = (5.0, 0.0, 10.0, 15.0, 20.0, -5.0)
 
 
 class DesignError(RuntimeError):
-    """No stable cycle found: the solver failed or the target cannot be reached."""
+    """No stable cycle found: the solver failed or the target cannot be reached.
+
+    ``progress`` (0..1) says how far a homotopy got towards the target (to report the best try)."""
+
+    def __init__(self, message: str, progress: float = 0.0) -> None:
+        super().__init__(message)
+        self.progress = progress
 
 
 @dataclass
@@ -52,8 +59,12 @@ class Designer:
         return cls(problem, nlp, Simulator(nlp.cycle))
 
     # --- starts -----------------------------------------------------------------------------
-    def guess(self, theta_target: float) -> tuple[Start, float]:
-        p = Plate(*self.problem.plate.values())
+    def guess(self, theta_target: float, p: Plate | None = None, label: str = "the problem's plate parameters"
+              ) -> tuple[Start, float]:
+        """A start from plate parameters ``p`` (default the problem's): their open-loop fixed point
+        near the target (Newton on the simulator) and its orbit, or else one simulated cycle from the
+        target. Returns the start and its own inclination."""
+        p = p or Plate(*self.problem.plate.values())
         X = self.problem.target.X
         errors = []
         for th in [theta_target] + [math.radians(a) for a in GUESS_ANGLES_DEG]:
@@ -68,14 +79,54 @@ class Designer:
             try:
                 rec = self.sim.cycle_map(s, p, strict=False)
             except PhaseError as exc:
-                raise DesignError("no starting orbit: the problem's plate parameters have no open-loop fixed "
-                                  f"point near the tried inclinations ({errors[0]}), and a cycle from the target "
-                                  f"fails ({exc})") from None
-            w = self.nlp.tr.initial_w(rec)
-            return Start(p, s, w, how="one simulated cycle from the target (no fixed point of the problem's "
-                                      "plate parameters)"), float(theta_target)
-        w = self.nlp.tr.initial_w(fp.record)
-        return Start(p, fp.s, w, how="open-loop fixed point of the problem's plate parameters"), float(fp.s[0])
+                raise DesignError(f"no starting orbit: {label} have no open-loop fixed point near the tried "
+                                  f"inclinations ({errors[0]}), and a cycle from the target fails ({exc})") from None
+            return Start(p, s, self.nlp.tr.initial_w(rec), how=f"one simulated cycle of {label} from the target"), \
+                float(theta_target)
+        return Start(p, fp.s, self.nlp.tr.initial_w(fp.record), how=f"open-loop fixed point of {label}"), \
+            float(fp.s[0])
+
+    def starts(self, theta: float):
+        """Starting points in the order tried: the problem's plate parameters, then (multistart)
+        seeded random plate parameters inside the bounds, the least unstable first. Open loop, where
+        the design must find a stable plate motion itself, all of them are ranked together."""
+        n = self.problem.design.multistarts - 1
+        first = None
+        try:
+            first = self.guess(theta)
+        except DesignError:
+            pass
+        if first is not None and not self.nlp.open_loop:
+            yield first
+            first = None
+        if n <= 0:
+            if first is not None:
+                yield first
+            return
+        rng = np.random.default_rng(0)
+        ranked = []
+        if first is not None:
+            ranked.append((self._radius(first[0]), first))
+        for i in range(3 * n):
+            p = random_plate(self.problem, rng)
+            try:
+                fp = find_fixed_point(self.sim, p, (theta, 0.0, self.problem.target.X))
+            except AnalysisError:
+                continue
+            label = f"random plate parameters #{i + 1} (seed 0)"
+            start = (Start(p, fp.s, self.nlp.tr.initial_w(fp.record), how=f"open-loop fixed point of {label}"),
+                     float(fp.s[0]))
+            ranked.append((self._radius(start[0]), start))
+        for _, start in sorted(ranked, key=lambda r: r[0])[:n + (first is not None)]:
+            yield start
+
+    def _radius(self, start: Start) -> float:
+        """Open-loop spectral radius of the (theta, dtheta) modes at a start (simulator, FD)."""
+        try:
+            M = fd_jacobian(self.sim, start.s, start.plate)
+        except PhaseError:
+            return math.inf
+        return float(np.max(np.abs(np.linalg.eigvals(M[:2, :2]))))
 
     # --- solve ------------------------------------------------------------------------------
     def solve(self, theta: float, X: float, warm: Solution | None = None) -> tuple[Solution, str]:
@@ -84,15 +135,27 @@ class Designer:
             sol = self.nlp.solve(warm.x, (theta, X), lam=(warm.lam_x, warm.lam_g))
             if sol.success:
                 return sol, "warm start"
-        start, theta0 = self.guess(theta)
-        sol = self.nlp.solve(start, (theta, X))
-        if sol.success:
-            return sol, start.how
-        # homotopy in the inclination from the guess's own fixed point
+        failures: list[DesignError] = []
+        for start, theta0 in self.starts(theta):
+            sol = self.nlp.solve(start, (theta, X))
+            if sol.success:
+                return sol, start.how
+            try:
+                return self._homotopy(start, theta0, theta, X)
+            except DesignError as exc:
+                failures.append(exc)
+        if not failures:
+            raise DesignError("no starting orbit: neither the problem's plate parameters nor random ones inside "
+                              "the bounds have a fixed point near the target")
+        best = max(failures, key=lambda e: e.progress)
+        raise DesignError(f"{best} ({len(failures)} starting point(s) tried)", best.progress)
+
+    def _homotopy(self, start: Start, theta0: float, theta: float, X: float) -> tuple[Solution, str]:
+        """From the start's own inclination to the target by warm-started solves (steps halved on failure)."""
         sol = self.nlp.solve(start, (theta0, X))
         if not sol.success:
             raise DesignError(f"IPOPT failed at the starting orbit (theta = {math.degrees(theta0):.3g} deg): "
-                              f"{_status(sol.status)}")
+                              f"{_status(sol.status)}", 0.0)
         reached, step = theta0, math.copysign(STEP, theta - theta0)
         while reached != theta:
             nxt = theta if abs(theta - reached) <= abs(step) else reached + step
@@ -105,7 +168,8 @@ class Designer:
                 if abs(step) < MIN_STEP:
                     raise DesignError(
                         f"target theta = {math.degrees(theta):.4g} deg not reached ({_status(trial.status)}); "
-                        f"nearest target reached: theta = {math.degrees(reached):.4g} deg", )
+                        f"nearest target reached: theta = {math.degrees(reached):.4g} deg",
+                        1.0 - abs(theta - reached) / max(abs(theta - theta0), 1e-12))
         return sol, f"{start.how}, then a homotopy in theta from {math.degrees(theta0):.3g} deg"
 
     def design(self, theta: float | None = None, X: float | None = None, warm: Solution | None = None,
@@ -121,9 +185,35 @@ class Designer:
                 f"needs |theta| < 90 deg); nearest admissible target: theta = {math.copysign(th_max, theta):g} deg")
         t0 = time.perf_counter()
         sol, how = self.solve(theta, X, warm)
+        sol, how = self._refine(sol, how, (theta, X))
         wall = time.perf_counter() - t0
         self.last = sol
         return self.result(sol, how, wall, (theta, X), verify_cycles or pb.simulation.cycles, progress)
+
+    def _refine(self, sol: Solution, how: str, target: tuple[float, float]) -> tuple[Solution, str]:
+        """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point
+        less exact than the verification asks: the NLP's integration error is what it sees."""
+        previous = math.inf
+        for attempt in range(MAX_REFINEMENTS + 1):
+            p, s = Plate(*sol.values["p"]), np.asarray(sol.values["s"], float)
+            try:
+                residual = float(np.max(np.abs(self.sim.cycle_map(s, p).s1 - s)))
+            except PhaseError:
+                return sol, how                      # verification will say why
+            if residual <= RESIDUAL_TOL / 10 or residual > previous / 4 or attempt == MAX_REFINEMENTS:
+                return sol, how                      # exact enough, not an integration error, or enough
+            previous = residual
+            d = self.problem.discretisation
+            finer = {"roll": {"nodes": d.roll.nodes, "steps": 2 * d.roll.steps},
+                     "hop": {"nodes": d.hop.nodes, "steps": 2 * d.hop.steps}}
+            problem = self.problem.with_changes(discretisation=finer)
+            nlp = CycleNLP(problem, self.nlp.cycle.model, self.nlp.open_loop)
+            trial = nlp.solve(sol.x, target)          # same variables; more force samples, so no multipliers
+            if not trial.success:
+                return sol, how
+            self.problem, self.nlp, sol = problem, nlp, trial
+            how += f"; refined to {2 * d.roll.steps}/{2 * d.hop.steps} steps (fixed-point residual was {residual:.1e})"
+        return sol, how
 
     # --- result -----------------------------------------------------------------------------
     def result(self, sol: Solution, how: str, wall: float, target: tuple[float, float], cycles: int,
