@@ -170,8 +170,8 @@ class DesignSpec(_Frozen):
     friction_margin: StrictFloat = Field(
         default=0.1, ge=0, lt=1,
         description="the NLP keeps |f| <= (1 - margin) mu N, so that the orbit and small perturbations of it do not slip")
-    nonnormality: StrictFloat = Field(default=1e-3, ge=0, description="weight of |M|_F^2 in scaled coordinates")
-    gain_weight: StrictFloat = Field(default=1e-4, ge=0, description="weight of the scaled gain |K S|^2")
+    nonnormality: StrictFloat = Field(default=1e-2, ge=0, description="weight of |M|_F^2 in scaled coordinates")
+    gain_weight: StrictFloat = Field(default=1e-3, ge=0, description="weight of the scaled gain |K S|^2")
     accel_weight: StrictFloat = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
     max_iter: StrictInt = Field(default=300, gt=0)
     tol: StrictFloat = Field(default=1e-10, gt=0)

@@ -232,15 +232,18 @@ class CycleNLP:
         for i, (e, l, u) in enumerate(lifted.inequalities):
             C.ineq(f"stability_ineq{i}", e, l, u)
 
-        # objective
+        # objective; the regularisation weights are NLP parameters (a cold solve starts with weaker ones)
+        weights = ca.SX.sym("weights", 2)                # non-normality, gain
+        self.weights = (des.nonnormality, des.gain_weight)
         J = 0 if fixed_gamma else gamma
-        J = J + des.nonnormality * ca.sumsqr(Ms)
+        J = J + weights[0] * ca.sumsqr(Ms)
         if self.K is not None:
-            J = J + des.gain_weight * ca.sumsqr(ca.mtimes(self.K, S) / problem.feedback.max_correction)
+            J = J + weights[1] * ca.sumsqr(ca.mtimes(self.K, S) / problem.feedback.max_correction)
         hop_acc2 = PEAK_ACCEL**2 * (p.dx2**2 + p.dy2**2) / p.dt2**4 / a2
         J = J + (des.accel_weight + (1e-3 if fixed_gamma else 0.0)) * hop_acc2
         g, self.lbg, self.ubg, self.g_index = C.build()
-        nlp = {"x": V.x, "p": target, "f": J, "g": g}
+        par = ca.vertcat(target, weights)
+        nlp = {"x": V.x, "p": par, "f": J, "g": g}
         self._nlp = nlp
         self._opts = {"ipopt.print_level": IPOPT_PRINT_LEVEL, "print_time": False, "ipopt.sb": "yes",
                       "ipopt.max_iter": des.max_iter, "ipopt.tol": des.tol,
@@ -248,7 +251,7 @@ class CycleNLP:
                       "ipopt.mu_strategy": "adaptive"}
         self.solver = ca.nlpsol("optcycle", "ipopt", nlp, self._opts)
         self._warm: ca.Function | None = None
-        self.outputs = ca.Function("outputs", [V.x, target], [M, B, Md, g])
+        self.outputs = ca.Function("outputs", [V.x, par], [M, B, Md, g])
         self.lbx, self.ubx = V.stacked(2), V.stacked(3)
 
     # ----------------------------------------------------------------------------------------
@@ -259,10 +262,10 @@ class CycleNLP:
             values["K"] = start.K if start.K is not None else np.zeros(self.K.shape)
         x = self.vars.pack(values)
         if self.K is not None and start.K is None:
-            M, B, _, _ = self.outputs(x, np.zeros(2))
+            M, B, _, _ = self.outputs(x, np.zeros(4))
             values["K"] = self.lqr_gain(np.asarray(M), np.asarray(B))
             x = self.vars.pack(values)
-        M, B, Md, _ = self.outputs(x, np.zeros(2))
+        M, B, Md, _ = self.outputs(x, np.zeros(4))
         Md = np.asarray(Md)
         S = self._S()
         Ms = np.linalg.solve(S, Md @ S)
@@ -306,9 +309,13 @@ class CycleNLP:
         return self._warm
 
     def solve(self, start: Start | np.ndarray, target: tuple[float, float],
-              lam: tuple[np.ndarray, np.ndarray] | None = None) -> Solution:
+              lam: tuple[np.ndarray, np.ndarray] | None = None, weights: tuple[float, float] | None = None
+              ) -> Solution:
+        """Solve from a start (or a previous solution's ``x`` and, warm, its multipliers ``lam``);
+        ``weights`` (non-normality, gain) default to the problem's."""
+        par = np.array([*target, *(weights if weights is not None else self.weights)], float)
         x0 = start if isinstance(start, np.ndarray) else self.initial_vector(start)
-        args: dict[str, Any] = {"x0": x0, "p": np.array(target, float), "lbx": self.lbx, "ubx": self.ubx,
+        args: dict[str, Any] = {"x0": x0, "p": par, "lbx": self.lbx, "ubx": self.ubx,
                                 "lbg": self.lbg, "ubg": self.ubg}
         if lam is not None:
             args["lam_x0"], args["lam_g0"] = lam
@@ -318,7 +325,7 @@ class CycleNLP:
         wall = time.perf_counter() - t0
         st = solver.stats()
         x = np.asarray(sol["x"]).ravel()
-        M, B, Md, g = (np.asarray(v) for v in self.outputs(x, np.array(target, float)))
+        M, B, Md, g = (np.asarray(v) for v in self.outputs(x, par))
         return Solution(status=st["return_status"], success=bool(st["success"]), iterations=int(st["iter_count"]),
                         wall_s=wall, values=self.vars.unpack(x), M=M, B=B, M_design=Md, x=x,
                         lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel(),

@@ -28,6 +28,9 @@ from .nlp import CycleNLP, Solution, Start
 
 STEP = math.radians(2.5)
 MAX_REFINEMENTS = 2
+SCREEN = 10
+"""Random plate parameters screened per multistart."""
+WEAK = 0.1
 MIN_STEP = math.radians(0.05)
 GUESS_ANGLES_DEG = (5.0, 0.0, 10.0, 15.0, 20.0, -5.0)
 
@@ -59,15 +62,15 @@ class Designer:
         return cls(problem, nlp, Simulator(nlp.cycle))
 
     # --- starts -----------------------------------------------------------------------------
-    def guess(self, theta_target: float, p: Plate | None = None, label: str = "the problem's plate parameters"
-              ) -> tuple[Start, float]:
+    def guess(self, theta_target: float, p: Plate | None = None, label: str = "the problem's plate parameters",
+              angles_deg: tuple[float, ...] = GUESS_ANGLES_DEG) -> tuple[Start, float]:
         """A start from plate parameters ``p`` (default the problem's): their open-loop fixed point
         near the target (Newton on the simulator) and its orbit, or else one simulated cycle from the
         target. Returns the start and its own inclination."""
         p = p or Plate(*self.problem.plate.values())
         X = self.problem.target.X
         errors = []
-        for th in [theta_target] + [math.radians(a) for a in GUESS_ANGLES_DEG]:
+        for th in [theta_target] + [math.radians(a) for a in angles_deg]:
             try:
                 fp = find_fixed_point(self.sim, p, (th, 0.0, X))
                 break
@@ -87,38 +90,51 @@ class Designer:
             float(fp.s[0])
 
     def starts(self, theta: float):
-        """Starting points in the order tried: the problem's plate parameters, then (multistart)
-        seeded random plate parameters inside the bounds, the least unstable first. Open loop, where
-        the design must find a stable plate motion itself, all of them are ranked together."""
+        """Starting points in the order tried (multistart, seeded, so reproducible).
+
+        First the problem's own plate parameters (with feedback: the gain does the stabilising).
+        Then random plate parameters inside the bounds: many are screened by the mismatch of one
+        simulated cycle from the target, the closest are made starts (their fixed point, or that
+        cycle), and these are tried periodic ones first, the least unstable first. Open loop, where
+        the design must find a stable plate motion itself, the problem's own start is ranked with them.
+        """
         n = self.problem.design.multistarts - 1
-        first = None
+        own = None
         try:
-            first = self.guess(theta)
+            own = self.guess(theta)
         except DesignError:
             pass
-        if first is not None and not self.nlp.open_loop:
-            yield first
-            first = None
+        if own is not None and not (self.nlp.open_loop and n > 0):
+            yield own
+            own = None
         if n <= 0:
-            if first is not None:
-                yield first
             return
         rng = np.random.default_rng(0)
-        ranked = []
-        if first is not None:
-            ranked.append((self._radius(first[0]), first))
-        for i in range(3 * n):
+        screened = []
+        for i in range(SCREEN * n):
             p = random_plate(self.problem, rng)
+            screened.append((self._mismatch(p, theta), i, p))
+        ranked = [] if own is None else [((0, self._radius(own[0])), own)]
+        for d, i, p in sorted(screened, key=lambda r: r[:2])[:2 * n]:
+            if not math.isfinite(d):
+                break
             try:
-                fp = find_fixed_point(self.sim, p, (theta, 0.0, self.problem.target.X))
-            except AnalysisError:
+                start = self.guess(theta, p, f"random plate parameters #{i + 1} (seed 0)", angles_deg=())
+            except DesignError:
                 continue
-            label = f"random plate parameters #{i + 1} (seed 0)"
-            start = (Start(p, fp.s, self.nlp.tr.initial_w(fp.record), how=f"open-loop fixed point of {label}"),
-                     float(fp.s[0]))
-            ranked.append((self._radius(start[0]), start))
-        for _, start in sorted(ranked, key=lambda r: r[0])[:n + (first is not None)]:
+            periodic = start[0].how.startswith("open-loop fixed point")
+            ranked.append(((0, self._radius(start[0])) if periodic else (1, d), start))
+        for _, start in sorted(ranked, key=lambda r: r[0])[:n + (own is not None)]:
             yield start
+
+    def _mismatch(self, p: Plate, theta: float) -> float:
+        """Scaled distance between the start and the end of one simulated cycle from the target."""
+        s = np.array([theta, 0.0, self.problem.target.X])
+        try:
+            s1 = self.sim.cycle_map(s, p, strict=False).s1
+        except PhaseError:
+            return math.inf
+        return float(np.linalg.norm(((s1 - s) / np.array(self.problem.design.scales.vector()))[:2]))
 
     def _radius(self, start: Start) -> float:
         """Open-loop spectral radius of the (theta, dtheta) modes at a start (simulator, FD)."""
@@ -137,29 +153,48 @@ class Designer:
                 return sol, "warm start"
         failures: list[DesignError] = []
         for start, theta0 in self.starts(theta):
-            sol = self.nlp.solve(start, (theta, X))
-            if sol.success:
-                return sol, start.how
-            try:
-                return self._homotopy(start, theta0, theta, X)
-            except DesignError as exc:
-                failures.append(exc)
+            sol = self.nlp.solve(start, (theta, X), weights=self._weak)
+            if not sol.success and abs(theta0 - theta) < MIN_STEP:
+                failures.append(DesignError(f"IPOPT failed from {start.how}: {_status(sol.status)}"))
+                continue
+            if not sol.success:
+                try:
+                    sol, how = self._homotopy(start, theta0, theta, X)
+                except DesignError as exc:
+                    failures.append(exc)
+                    continue
+            else:
+                how = start.how
+            return self._polish(sol, how, (theta, X))
         if not failures:
             raise DesignError("no starting orbit: neither the problem's plate parameters nor random ones inside "
                               "the bounds have a fixed point near the target")
         best = max(failures, key=lambda e: e.progress)
         raise DesignError(f"{best} ({len(failures)} starting point(s) tried)", best.progress)
 
+    @property
+    def _weak(self) -> tuple[float, float]:
+        """Regularisation weights of cold solves: a tenth of the problem's (then polished)."""
+        return tuple(w * WEAK for w in self.nlp.weights)
+
+    def _polish(self, sol: Solution, how: str, target: tuple[float, float]) -> tuple[Solution, str]:
+        """Warm re-solve with the problem's full regularisation weights."""
+        polished = self.nlp.solve(sol.x, target, lam=(sol.lam_x, sol.lam_g))
+        if polished.success:
+            return polished, how
+        return sol, how + f" (the polish with the full regularisation weights failed: {_status(polished.status)}; " \
+                          f"weights x{WEAK:g})"
+
     def _homotopy(self, start: Start, theta0: float, theta: float, X: float) -> tuple[Solution, str]:
         """From the start's own inclination to the target by warm-started solves (steps halved on failure)."""
-        sol = self.nlp.solve(start, (theta0, X))
+        sol = self.nlp.solve(start, (theta0, X), weights=self._weak)
         if not sol.success:
             raise DesignError(f"IPOPT failed at the starting orbit (theta = {math.degrees(theta0):.3g} deg): "
                               f"{_status(sol.status)}", 0.0)
         reached, step = theta0, math.copysign(STEP, theta - theta0)
         while reached != theta:
             nxt = theta if abs(theta - reached) <= abs(step) else reached + step
-            trial = self.nlp.solve(sol.x, (nxt, X), lam=(sol.lam_x, sol.lam_g))
+            trial = self.nlp.solve(sol.x, (nxt, X), lam=(sol.lam_x, sol.lam_g), weights=self._weak)
             if trial.success:
                 sol, reached = trial, nxt
                 step = math.copysign(min(abs(step) * 1.5, STEP * 2), step)
