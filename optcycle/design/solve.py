@@ -153,18 +153,21 @@ class Designer:
                 return sol, "warm start"
         failures: list[DesignError] = []
         for start, theta0 in self.starts(theta):
+            sol = self.nlp.solve(start, (theta, X))
+            if sol.success:
+                return sol, start.how
+            # weaker regularisation first (an easier problem), then polished with the full weights
             sol = self.nlp.solve(start, (theta, X), weights=self._weak)
-            if not sol.success and abs(theta0 - theta) < MIN_STEP:
+            if sol.success:
+                return self._polish(sol, start.how + " (weak regularisation first)", (theta, X))
+            if abs(theta0 - theta) < MIN_STEP:
                 failures.append(DesignError(f"IPOPT failed from {start.how}: {_status(sol.status)}"))
                 continue
-            if not sol.success:
-                try:
-                    sol, how = self._homotopy(start, theta0, theta, X)
-                except DesignError as exc:
-                    failures.append(exc)
-                    continue
-            else:
-                how = start.how
+            try:
+                sol, how = self._homotopy(start, theta0, theta, X)
+            except DesignError as exc:
+                failures.append(exc)
+                continue
             return self._polish(sol, how, (theta, X))
         if not failures:
             raise DesignError("no starting orbit: neither the problem's plate parameters nor random ones inside "
