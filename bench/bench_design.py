@@ -1,0 +1,595 @@
+#!/usr/bin/env python
+"""Benchmark of optcycle's cycle design, against its speed goals and a random-search baseline.
+
+Run from anywhere with the package installed (``pip install -e .``):
+
+    python bench/bench_design.py            # full run: 5 cold processes, 60 s baseline (a few minutes)
+    python bench/bench_design.py --quick    # smoke run: 2 cold processes, 5 s baseline
+
+Parts (all measured in the same run, on the same machine):
+
+1. cold design, whole process: ``optcycle solve --no-plots --quiet --out <tmpdir>`` as a
+   subprocess (start-up and imports included) on the shipped problem, N times; median wall
+   time, exit codes, spectral radius and verification from the written ``cycle.json``. Then a
+   breakdown of one cold process, measured once in a fresh interpreter
+   (``bench/_cold_breakdown.py``): interpreter start-up, imports, loading the problem,
+   ``Designer.build``, ``designer.guess``, the cold IPOPT solve, ``designer.result``
+   (verification, 30 cycles), writing ``cycle.json``, freeing the Designer and the
+   interpreter's exit; ``-X importtime`` says which packages the import time belongs to.
+2. warm-started designs, as in a sweep over targets: a Designer built once in this process,
+   a cold solve at the problem's target (5 deg), then targets 5.5 ... 10 deg each started from
+   the previous solution and its multipliers; the warm IPOPT instance's one-time build is
+   timed separately. Then the same sweep through ``designer.design(..., warm=prev,
+   verify_cycles=30)`` (solve + verification + result).
+3. baseline: random search over the bounded plate parameters and the feedback gain K, each
+   sample evaluated by a Newton fixed-point solve on the simulator and finite-difference
+   multipliers; stops at the designed spectral radius or after the time budget.
+4. goals vs measured.
+
+Numbers live here, not in the tests: the tests check correctness, this checks speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import re
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from collections import Counter
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+import optcycle
+from optcycle.analysis import AnalysisError, fd_jacobian, find_fixed_point
+from optcycle.cycle import Cycle, FeedbackLaw, Plate
+from optcycle.design.solve import Designer
+from optcycle.problem import PLATE_PARAMS, default_problem_path, load_problem
+from optcycle.simulate import PhaseError, Simulator
+
+GOAL_COLD_S = 0.6          # whole `optcycle solve` process, verified feedback design
+GOAL_WARM_S = 0.050        # one warm-started design in a sweep over targets
+GOAL_BASELINE_RHO = 0.25   # the random-search baseline must not reach this in GOAL_BASELINE_S
+GOAL_BASELINE_S = 60.0
+SWEEP_DEG = tuple(5.5 + 0.5 * i for i in range(10))    # 5.5, 6, ..., 10 deg
+THETA_TOL_DEG = 0.5        # a baseline sample counts only if its fixed point is this close to the target
+VERIFY_CYCLES = 30
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+# --- small helpers ---------------------------------------------------------------------------
+
+def ms(t: float) -> str:
+    return f"{t * 1e3:.1f} ms"
+
+
+def sec(t: float) -> str:
+    return f"{t:.3f} s"
+
+
+def load() -> str:
+    a, b, c = os.getloadavg()
+    return f"load average {a:.2f} / {b:.2f} / {c:.2f} (1 / 5 / 15 min)"
+
+
+def cpu_busy(seconds: float = 1.0) -> str:
+    """How busy the cores are while this benchmark sleeps (other processes; hypervisor steal)."""
+    def snap():
+        with open("/proc/stat") as fh:
+            v = [int(x) for x in fh.readline().split()[1:9]]
+        return sum(v), v[3] + v[4], v[7] if len(v) > 7 else 0
+    try:
+        c0 = time.process_time()
+        t0, i0, s0 = snap()
+        time.sleep(seconds)
+        t1, i1, s1 = snap()
+        own = (time.process_time() - c0) / seconds
+    except (OSError, ValueError, IndexError):
+        return "CPU use by other processes: unknown (no /proc/stat)"
+    tot = max(t1 - t0, 1)
+    busy, steal = 1 - (i1 - i0) / tot, (s1 - s0) / tot
+    n = os.cpu_count() or 1
+    others = max(busy - own / n, 0.0)
+    return (f"CPU use while the benchmark sleeps {seconds:g} s: {busy:.0%} of {n} cores busy, of which this "
+            f"process's threads {own / n:.0%} (steal {steal:.0%})"
+            + ("  <- other processes are running: wall times are inflated" if others > 0.15 else ""))
+
+
+def _busy_jiffies() -> int | None:
+    try:
+        with open("/proc/stat") as fh:
+            v = [int(x) for x in fh.readline().split()[1:9]]
+        return sum(v) - v[3] - v[4]                  # all but idle and iowait
+    except (OSError, ValueError):
+        return None
+
+
+class Others:
+    """CPU used by other processes during a block: all busy CPU time minus this process's and its children's."""
+
+    def __enter__(self) -> "Others":
+        self.j0, self.w0 = _busy_jiffies(), time.perf_counter()
+        self.c0 = time.process_time() + children_cpu()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        j1, wall = _busy_jiffies(), time.perf_counter() - self.w0
+        own = time.process_time() + children_cpu() - self.c0
+        if self.j0 is None or j1 is None or wall <= 0:
+            self.cores = None
+        else:
+            self.cores = max((j1 - self.j0) / os.sysconf("SC_CLK_TCK") - own, 0.0) / wall
+
+    def line(self) -> str:
+        if self.cores is None:
+            return "  (CPU use of other processes: unknown)"
+        n = os.cpu_count() or 1
+        warn = "  <- contended: wall times inflated" if self.cores > 0.15 else ""
+        return f"  other processes used {self.cores:.2f} of {n} cores on average during this part{warn}"
+
+
+def children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+class Timer:
+    """Wall and CPU time (all threads of this process) of a block."""
+
+    def __enter__(self) -> "Timer":
+        self.w0, self.c0 = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.wall = time.perf_counter() - self.w0
+        self.cpu = time.process_time() - self.c0
+
+
+EVAL_NAMES = {"hess_l": "Hessian of the Lagrangian", "jac_g": "constraint Jacobian", "g": "constraints",
+              "grad_f": "objective gradient", "f": "objective"}
+
+
+def eval_split(evals: dict, wall: float) -> str:
+    """IPOPT's wall time split into CasADi's function evaluations and the rest (IPOPT itself, MUMPS)."""
+    parts = sorted(evals.items(), key=lambda kv: -kv[1][0])
+    spent = sum(t for t, _ in evals.values())
+    return ", ".join(f"{EVAL_NAMES.get(k, k)} {ms(t)} ({n} calls)" for k, (t, n) in parts if t >= 1e-3) + \
+        f", IPOPT + linear solver {ms(max(wall - spent, 0.0))}"
+
+
+def solver_evals(solver) -> dict:
+    st = solver.stats()
+    return {k[len("t_wall_nlp_"):]: [float(v), int(st.get("n_call_nlp_" + k[len("t_wall_nlp_"):], 0))]
+            for k, v in st.items() if k.startswith("t_wall_nlp_") and v}
+
+
+def header(title: str) -> None:
+    print()
+    print(title)
+    print("-" * len(title))
+
+
+def git_state() -> str:
+    try:
+        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(REPO), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+        return head + (" + uncommitted changes" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def install_state() -> str:
+    """Where optcycle is imported from, and whether that is this repository's working tree."""
+    pkg = Path(list(optcycle.__path__)[0]).resolve()
+    src = REPO / "optcycle"
+    if pkg == src.resolve():
+        return f"{pkg} (this working tree, editable install)"
+    if not src.is_dir():
+        return str(pkg)
+    differ = [str(f.relative_to(src)) for f in sorted(src.rglob("*.py"))
+              if not (pkg / f.relative_to(src)).is_file() or (pkg / f.relative_to(src)).read_bytes() != f.read_bytes()]
+    if differ:
+        return (f"{pkg}: an installed copy that DIFFERS from the working tree {src} in {len(differ)} files "
+                f"({', '.join(differ[:4])}{', ...' if len(differ) > 4 else ''}): the benchmark measures the copy")
+    return f"{pkg} (an installed copy, identical to the working tree {src})"
+
+
+def versions() -> str:
+    import casadi
+    import scipy
+    return (f"python {platform.python_version()}, casadi {casadi.__version__}, numpy {np.__version__}, "
+            f"scipy {scipy.__version__}")
+
+
+# --- part 1: cold design, whole process --------------------------------------------------------
+
+def cold_runs(n: int, exe: str, problem: str | None) -> dict:
+    header(f"1. Cold design, whole process: median of {n} runs of `optcycle solve --no-plots --quiet --out <tmp>`")
+    cmd = [exe, "solve"] + ([problem] if problem else []) + ["--no-plots", "--quiet", "--out"]
+    print(f"  command: {' '.join(cmd)} <tmpdir>   ({load()})")
+    runs = []
+    for i in range(n):
+        with tempfile.TemporaryDirectory(prefix="optcycle-bench-") as tmp:
+            c0 = children_cpu()
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd + [tmp], capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            cpu = children_cpu() - c0
+            rho, passed, iters, ipopt = None, None, None, None
+            path = Path(tmp) / "cycle.json"
+            if path.exists():
+                data = json.loads(path.read_text())
+                rho = data.get("spectral_radius")
+                passed = data.get("verification", {}).get("passed")
+                iters = data.get("solver", {}).get("iterations")
+                ipopt = data.get("solver", {}).get("ipopt_wall_s")
+        runs.append({"wall_s": wall, "cpu_s": cpu, "rc": proc.returncode, "spectral_radius": rho,
+                     "verified": passed, "iterations": iters, "ipopt_wall_s": ipopt})
+        rho_s = f"{rho:.4f}" if rho is not None else "n/a (no cycle.json)"
+        ipopt_s = ms(ipopt) if ipopt is not None else "n/a"
+        print(f"  run {i + 1}: wall {sec(wall)}   cpu {sec(cpu)}   exit code {proc.returncode}   "
+              f"spectral radius {rho_s}   verification.passed {passed}   IPOPT {iters} it, {ipopt_s}")
+        if proc.returncode != 0 and proc.stderr.strip():
+            print("    stderr: " + proc.stderr.strip().splitlines()[-1])
+    walls = [r["wall_s"] for r in runs]
+    out = {"runs": runs, "median_s": statistics.median(walls), "min_s": min(walls), "max_s": max(walls),
+           "median_cpu_s": statistics.median(r["cpu_s"] for r in runs),
+           "all_ok": all(r["rc"] == 0 and r["verified"] for r in runs)}
+    rhos = [r["spectral_radius"] for r in runs if r["spectral_radius"] is not None]
+    out["spectral_radius"] = statistics.median(rhos) if rhos else None
+    print(f"  median wall {sec(out['median_s'])} (min {sec(out['min_s'])}, max {sec(out['max_s'])}); "
+          f"median cpu {sec(out['median_cpu_s'])}; all exit 0 and verified: {out['all_ok']}")
+    return out
+
+
+def import_times(reps: int) -> dict:
+    """Interpreter start-up, and who the imports of `optcycle solve` belong to (fresh processes)."""
+    starts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "pass"], check=True)
+        starts.append(time.perf_counter() - t0)
+    # who the import time belongs to: self times of -X importtime, by top-level package
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-c", "import optcycle.cli, optcycle.design.solve"],
+                          capture_output=True, text=True, check=True)
+    by_pkg: Counter = Counter()
+    total = 0
+    for line in proc.stderr.splitlines():
+        m = re.match(r"import time:\s+(\d+)\s+\|\s+(\d+)\s+\|(\s+)(\S+)", line)
+        if not m:
+            continue
+        self_us, name = int(m.group(1)), m.group(4)
+        by_pkg[name.split(".")[0].lstrip("_") or name] += self_us
+        total += self_us
+    return {"startup_s": statistics.median(starts),
+            "by_package_s": {k: v / 1e6 for k, v in by_pkg.most_common()}, "importtime_total_s": total / 1e6}
+
+
+def breakdown(problem_path: str | None, reps: int) -> dict:
+    """One cold `optcycle solve`, step by step, in a fresh interpreter (bench/_cold_breakdown.py)."""
+    print()
+    print("  Breakdown of one cold process, measured once in a fresh interpreter (bench/_cold_breakdown.py "
+          "does what `optcycle solve` does, step by step):")
+    imp = import_times(reps)
+    with tempfile.TemporaryDirectory(prefix="optcycle-bench-") as tmp:
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, str(Path(__file__).with_name("_cold_breakdown.py")), tmp,
+                               problem_path or "", str(VERIFY_CYCLES)], capture_output=True, text=True)
+        t_gone, whole = time.time(), time.perf_counter() - t0
+    line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("BREAKDOWN ")), None)
+    if proc.returncode != 0 or line is None:
+        print(f"    the breakdown process failed (exit code {proc.returncode}): "
+              + (proc.stderr.strip().splitlines() or ["no output"])[-1])
+        return {"failed": True}
+    info = json.loads(line[len("BREAKDOWN "):])
+    steps = [{"step": "interpreter start-up (python -c pass, median of %d)" % reps, "wall_s": imp["startup_s"],
+              "cpu_s": None}] + info["steps"]
+    steps.append({"step": "interpreter exit (finalisation, seen from the parent)",
+                  "wall_s": t_gone - info["t_end_epoch"], "cpu_s": None})
+    w = 76
+    for st in steps:
+        cpu = f"   (cpu {ms(st['cpu_s'])})" if st["cpu_s"] is not None else ""
+        extra = ""
+        if "cold IPOPT" in st["step"]:
+            extra = (f"   {info['iterations']} iterations, {info['status']}, "
+                     f"{ms(info['ipopt_wall_s'] / max(info['iterations'], 1))}/iteration")
+        print(f"    {st['step']:<{w}} {ms(st['wall_s']):>10}{cpu}{extra}")
+        if "cold IPOPT" in st["step"] and info.get("evals"):
+            print(f"      (IPOPT's time: {eval_split(info['evals'], info['ipopt_wall_s'])})")
+        if st["step"] == "import optcycle.design.solve":
+            shown = [(k, v) for k, v in imp["by_package_s"].items() if v >= 0.01]
+            rest = imp["importtime_total_s"] - sum(v for _, v in shown)
+            parts = ", ".join(f"{k} {v * 1e3:.0f}" for k, v in shown) + f", other {rest * 1e3:.0f}"
+            print(f"      (both imports, -X importtime self time by top-level package, ms: {parts}; "
+                  f"total {ms(imp['importtime_total_s'])}, inflated by importtime itself)")
+    total = sum(st["wall_s"] for st in steps)
+    print(f"    {'sum':<{w}} {ms(total):>10}")
+    whole_net = whole - (info.get("cross_check") or {}).get("wall_s", 0.0)
+    print(f"    {'the breakdown process, parent clock, less the cross-check below':<{w}} {ms(whole_net):>10}")
+    print(f"    NLP size: {info['n_vars']} variables, {info['n_constraints']} constraints; result: spectral radius "
+          f"{info['spectral_radius']:.4f}, verification.passed {info['verified']}")
+    groups = {"start-up + imports": ("interpreter start-up", "import "),
+              "Designer.build": ("Designer.build",), "guess + IPOPT": ("designer.guess", "designer.nlp.solve"),
+              "verification + result + save": ("designer.result", "result.save", "summary text"),
+              "free + exit": ("free the Designer", "interpreter exit")}
+    shares = {g: sum(st["wall_s"] for st in steps if st["step"].startswith(keys)) for g, keys in groups.items()}
+    print("    shares: " + ", ".join(f"{g} {v / total:.0%}" for g, v in shares.items()))
+    cc = info.get("cross_check")
+    if cc:
+        steps_s = shares["guess + IPOPT"]
+        print(f"    cross-check, not in the sum: designer.solve(theta, X), the solve path design() and the CLI run, "
+              f"took {ms(cc['wall_s'])} (last solve {cc['iterations']} iterations; start: {cc['how']}) against "
+              f"{ms(steps_s)} for guess + cold IPOPT above")
+        if cc["wall_s"] > 1.3 * steps_s + 0.05:
+            print("      -> the CLI's solve path does more than guess + one cold IPOPT solve (a homotopy, or a polish "
+                  "that builds the warm-start instance): the steps above under-count it by "
+                  f"{ms(cc['wall_s'] - steps_s)}")
+    return {**info, "steps": steps, "sum_s": total, "whole_s": whole, "shares_s": shares,
+            "import_by_package_s": imp["by_package_s"], "startup_s": imp["startup_s"]}
+
+
+# --- part 2: warm-started designs --------------------------------------------------------------
+
+def warm_sweep(problem_path: str | None) -> dict:
+    header("2. Warm-started designs: sweep 5.5, 6, ..., 10 deg, each from the previous solution")
+    pb = load_problem(problem_path)
+    X = pb.target.X
+    with Timer() as tb:
+        designer = Designer.build(pb)
+    with Timer() as tc:
+        start, _ = designer.guess(pb.target.theta)
+        cold = designer.nlp.solve(start, (pb.target.theta, X))
+    print(f"  Designer built once in this process: {ms(tb.wall)}; cold start at {pb.target.theta_deg:g} deg "
+          f"(guess + IPOPT): {ms(tc.wall)}, IPOPT {cold.iterations} iterations, {ms(cold.wall_s)}, {cold.status}"
+          f"   ({load()})")
+    if not cold.success:
+        print("  the cold solve failed: the sweep starts from it anyway")
+    with Timer() as t:
+        designer.nlp.warm_solver                     # built on first use: its one-time cost, outside the solves
+    print(f"  one-time build of the warm-start IPOPT instance: {ms(t.wall)} (cpu {ms(t.cpu)}), not in the per-solve times")
+    build_s = t.wall
+
+    print("  a) designer.nlp.solve(prev.x, target, lam=(prev.lam_x, prev.lam_g)):")
+    print(f"     {'target':>7} {'solve call':>11} {'IPOPT':>10} {'iter':>5}  status")
+    prev, rows = cold, []
+    for deg in SWEEP_DEG:
+        with Timer() as t:
+            s = designer.nlp.solve(prev.x, (math.radians(deg), X), lam=(prev.lam_x, prev.lam_g))
+        rows.append({"deg": deg, "wall_s": t.wall, "ipopt_s": s.wall_s, "iterations": s.iterations,
+                     "status": s.status, "success": s.success, "violations": s.violations,
+                     "evals": solver_evals(designer.nlp.warm_solver)})
+        viol = f"  violated: {', '.join(s.violations)}" if s.violations else ""
+        print(f"     {deg:>5.1f}deg {ms(t.wall):>11} {ms(s.wall_s):>10} {s.iterations:>5}  {s.status}"
+              f"{'' if s.success else '  (FAILED)'}{viol}")
+        if s.success:
+            prev = s
+    ok = [r for r in rows if r["success"]]
+    solve_med = statistics.median(r["wall_s"] for r in rows)
+    print(f"     median per solve {ms(solve_med)} (IPOPT {ms(statistics.median(r['ipopt_s'] for r in rows))}), "
+          f"median {statistics.median(r['iterations'] for r in rows):g} iterations; "
+          f"{len(ok)}/{len(rows)} succeeded")
+    tot: dict = {}
+    for r in rows:
+        for k, (tt, nn) in r["evals"].items():
+            tot[k] = [tot.get(k, [0.0, 0])[0] + tt, tot.get(k, [0.0, 0])[1] + nn]
+    print(f"     IPOPT's time over the {len(rows)} solves: {eval_split(tot, sum(r['ipopt_s'] for r in rows))}")
+
+    print(f"  b) designer.design(theta, warm=prev, verify_cycles={VERIFY_CYCLES}): solve + verification + result:")
+    print(f"     {'target':>7} {'design':>10} {'IPOPT':>10} {'iter':>5}  {'rho':>7}  verified  start")
+    prev, drows = cold, []
+    for deg in SWEEP_DEG:
+        with Timer() as t:
+            r = designer.design(math.radians(deg), X, warm=prev, verify_cycles=VERIFY_CYCLES)
+        sv = r.solver
+        drows.append({"deg": deg, "wall_s": t.wall, "ipopt_s": sv["ipopt_wall_s"], "iterations": sv["iterations"],
+                      "spectral_radius": r.spectral_radius, "verified": r.verification.passed, "start": sv["start"]})
+        print(f"     {deg:>5.1f}deg {ms(t.wall):>10} {ms(sv['ipopt_wall_s']):>10} {sv['iterations']:>5}  "
+              f"{r.spectral_radius:>7.4f}  {str(r.verification.passed):<8}  {sv['start']}")
+        prev = designer.last
+    design_med = statistics.median(r["wall_s"] for r in drows)
+    print(f"     median per design {ms(design_med)}; {sum(r['verified'] for r in drows)}/{len(drows)} verified")
+    return {"designer_build_s": tb.wall, "cold_s": tc.wall, "warm_build_s": build_s, "solves": rows, "median_solve_s": solve_med,
+            "median_iterations": statistics.median(r["iterations"] for r in rows),
+            "all_success": len(ok) == len(rows), "designs": drows, "median_design_s": design_med,
+            "all_verified": all(r["verified"] for r in drows)}
+
+
+# --- part 3: random-search baseline -----------------------------------------------------------
+
+def baseline(problem_path: str | None, budget_s: float, stop_rho: float, seed: int) -> dict:
+    header(f"3. Baseline: random search over plate parameters and K, budget {budget_s:g} s, seed {seed}")
+    pb = load_problem(problem_path)
+    with Timer() as t:
+        sim = Simulator(Cycle(pb))
+    lo, hi, free = [], [], []
+    for k, v in zip(PLATE_PARAMS, pb.plate.values()):
+        b = getattr(pb.bounds, k)
+        lo.append(b[0] if b else v)
+        hi.append(b[1] if b else v)
+        if b:
+            free.append(k)
+    lo, hi = np.array(lo), np.array(hi)
+    fb = tuple(pb.feedback.parameters)
+    scale = np.array(pb.design.scales.vector())
+    kmax = pb.feedback.max_correction / scale                       # |K_ij| * scale_j <= max_correction
+    guess = np.array([pb.target.theta, 0.0, pb.target.X])
+    tol = math.radians(THETA_TOL_DEG)
+    print(f"  free: {', '.join(free)} (uniform in problem.bounds); fixed: "
+          f"{', '.join(k for k in PLATE_PARAMS if k not in free)}; K {len(fb)}x3 (rows {', '.join(fb)}) uniform in "
+          f"|K_ij| <= max_correction / scale_j = [{', '.join(f'{k:.4g}' for k in kmax)}] (rad, rad/s, m)")
+    print(f"  each sample: find_fixed_point (scipy hybr on the simulator) from (theta_target, 0, X_target), "
+          f"fd_jacobian, eigvals; counts if |theta* - target| <= {THETA_TOL_DEG} deg and no physics violations")
+    print(f"  stops at rho <= {stop_rho:.4f} (the designed radius) or after {budget_s:g} s; "
+          f"simulator build {ms(t.wall)} (outside the budget)   ({load()})")
+
+    rng = np.random.default_rng(seed)
+    outcome: Counter = Counter()
+    best, t_best, t_goal, t_stable, n = math.inf, None, None, None, 0
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        while time.perf_counter() - t0 < budget_s:
+            n += 1
+            p = Plate(*(lo + rng.random(lo.size) * (hi - lo)))
+            K = (2 * rng.random((len(fb), 3)) - 1) * kmax
+            law = FeedbackLaw(fb, K, guess, p)
+            try:
+                fp = find_fixed_point(sim, p, guess, law)
+            except (AnalysisError, PhaseError):
+                outcome["no fixed point"] += 1
+                continue
+            except Exception:              # the simulator refusing a sample (e.g. integration errors)
+                outcome["simulator error"] += 1
+                continue
+            if abs(fp.s[0] - guess[0]) > tol:
+                outcome[f"fixed point off target (> {THETA_TOL_DEG} deg)"] += 1
+                continue
+            if fp.record.violations:
+                outcome["physics violated"] += 1
+                continue
+            try:
+                J = fd_jacobian(sim, fp.s, p, law)
+            except Exception:
+                outcome["FD Jacobian failed"] += 1
+                continue
+            rho = float(np.max(np.abs(np.linalg.eigvals(J))))
+            outcome["feasible"] += 1
+            el = time.perf_counter() - t0
+            if rho < 1 and t_stable is None:
+                t_stable = el
+            if rho <= GOAL_BASELINE_RHO and t_goal is None:
+                t_goal = el
+            if rho < best:
+                best, t_best = rho, el
+                print(f"    {el:7.2f} s  sample {n:5d}: new best rho {rho:.4g} at theta* "
+                      f"{math.degrees(fp.s[0]):.3f} deg")
+            if rho <= stop_rho:
+                break
+    elapsed = time.perf_counter() - t0
+    feasible = outcome["feasible"]
+    print(f"  {n} samples in {sec(elapsed)} ({n / elapsed:.1f} samples/s); feasible {feasible}; "
+          + "; ".join(f"{k} {v}" for k, v in outcome.most_common() if k != "feasible"))
+    print("  best rho " + (f"{best:.4g} (at {sec(t_best)})" if t_best is not None else "n/a (no feasible sample)")
+          + f"; rho <= {GOAL_BASELINE_RHO}: " + (f"reached at {sec(t_goal)}" if t_goal is not None
+                                                  else f"not reached in {budget_s:g} s")
+          + "; stable (rho < 1): " + (f"first at {sec(t_stable)}" if t_stable is not None else "never"))
+    return {"budget_s": budget_s, "elapsed_s": elapsed, "samples": n, "feasible": feasible,
+            "outcomes": dict(outcome), "best_rho": best if math.isfinite(best) else None,
+            "t_best_s": t_best, "t_goal_s": t_goal, "t_stable_s": t_stable, "seed": seed}
+
+
+# --- part 4: goals -----------------------------------------------------------------------------
+
+def summary(cold: dict, warm: dict, base: dict) -> list[dict]:
+    header("4. Goals vs measured")
+    rows = []
+
+    def add(what, goal, measured, met, how):
+        rows.append({"what": what, "goal": goal, "measured": measured, "met": met, "by": how})
+
+    r = cold["median_s"] / GOAL_COLD_S
+    ok = cold["median_s"] <= GOAL_COLD_S and cold["all_ok"]
+    add("whole `optcycle solve` process, verified feedback design", f"<= {GOAL_COLD_S:g} s",
+        f"{sec(cold['median_s'])} median" + ("" if cold["all_ok"] else " (NOT all verified)"), ok,
+        f"{r:.2f}x the goal" + ("" if ok or r > 1 else " (verification failed)"))
+    r = warm["median_solve_s"] / GOAL_WARM_S
+    ok = warm["median_solve_s"] <= GOAL_WARM_S and warm["all_success"]
+    add("warm-started design (IPOPT solve from the previous target)", f"<= {GOAL_WARM_S * 1e3:g} ms",
+        f"{ms(warm['median_solve_s'])} median, {warm['median_iterations']:g} it", ok,
+        f"{r:.2f}x the goal" + ("" if ok or r > 1 else " (a solve failed)"))
+    r = warm["median_design_s"] / GOAL_WARM_S
+    ok = warm["median_design_s"] <= GOAL_WARM_S and warm["all_verified"]
+    add("  same, with verification (designer.design, warm)", f"<= {GOAL_WARM_S * 1e3:g} ms",
+        f"{ms(warm['median_design_s'])} median", ok,
+        f"{r:.2f}x the goal" + ("" if ok or r > 1 else " (not all verified)"))
+    best = base["best_rho"]
+    reached = base["t_goal_s"] is not None
+    short = base["budget_s"] < GOAL_BASELINE_S
+    meas = (f"rho {best:.4g} best" if best is not None else "no feasible sample") + \
+        f", {base['samples']} samples in {base['elapsed_s']:.0f} s"
+    how = (f"reached at {base['t_goal_s']:.1f} s" if reached else
+           (f"best is {best / GOAL_BASELINE_RHO:.3g}x the threshold" if best is not None else "nothing feasible"))
+    if short:
+        how += f" (budget {base['budget_s']:g} s < {GOAL_BASELINE_S:g} s: indicative only)"
+    add(f"random-search baseline", f"does not reach rho <= {GOAL_BASELINE_RHO} in {GOAL_BASELINE_S:g} s", meas,
+        not reached, how)
+
+    w = [max(len(r[k]) for r in rows) for k in ("what", "goal", "measured")]
+    print(f"  {'what':<{w[0]}}  {'goal':<{w[1]}}  {'measured':<{w[2]}}  verdict  by how much")
+    for r in rows:
+        print(f"  {r['what']:<{w[0]}}  {r['goal']:<{w[1]}}  {r['measured']:<{w[2]}}  "
+              f"{'met    ' if r['met'] else 'NOT met'}  {r['by']}")
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smoke run: 2 cold processes, 1 import rep, 5 s baseline")
+    ap.add_argument("--runs", type=int, default=None, help="cold `optcycle solve` processes (default 5; quick 2)")
+    ap.add_argument("--baseline-seconds", type=float, default=None,
+                    help=f"random-search time budget, s (default {GOAL_BASELINE_S:g}; quick 5)")
+    ap.add_argument("--seed", type=int, default=0, help="random-search seed (default 0)")
+    ap.add_argument("--problem", default=None,
+                    help="problem file (default: the shipped one, which is what `optcycle solve` uses without one)")
+    ap.add_argument("--json", default=None, metavar="PATH", help="also write every measured figure to PATH")
+    args = ap.parse_args(argv)
+    runs = args.runs or (2 if args.quick else 5)
+    budget = args.baseline_seconds if args.baseline_seconds is not None else (5.0 if args.quick else GOAL_BASELINE_S)
+    reps = 1 if args.quick else 3
+
+    exe = shutil.which("optcycle")
+    if exe is None:
+        print("bench: the `optcycle` command is not on PATH (pip install -e .)", file=sys.stderr)
+        return 2
+    now = _dt.datetime.now().astimezone()
+    print(f"optcycle design benchmark{' (--quick)' if args.quick else ''}: {now:%Y-%m-%d %H:%M %Z}")
+    print(f"  machine: {os.cpu_count()} cores, {platform.machine()}, {platform.system()} {platform.release()}; "
+          f"{versions()}")
+    print(f"  optcycle {metadata.version('optcycle')} at {install_state()}; repository git {git_state()}")
+    print(f"  problem: {args.problem or default_problem_path()}; `optcycle` = {exe}; {load()}")
+    print(f"  {cpu_busy()}")
+    t_all = time.perf_counter()
+    others = {}
+    with Others() as o:
+        cold = cold_runs(runs, exe, args.problem)
+        bd = breakdown(args.problem, reps)
+    print(o.line())
+    others["1"] = o.cores
+    with Others() as o:
+        warm = warm_sweep(args.problem)
+    print(o.line())
+    others["2"] = o.cores
+    stop = cold["spectral_radius"] if cold["spectral_radius"] is not None else bd.get("spectral_radius", 0.0)
+    with Others() as o:
+        base = baseline(args.problem, budget, stop, args.seed)
+    print(o.line())
+    others["3"] = o.cores
+    goals = summary(cold, warm, base)
+    print("  CPU used by other processes (cores, average): " + ", ".join(
+        f"part {k} {'?' if v is None else f'{v:.2f}'}" for k, v in others.items()))
+    print(f"\n  benchmark wall time {time.perf_counter() - t_all:.0f} s; {load()}")
+    print(f"  {cpu_busy()}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"date": now.isoformat(), "cores": os.cpu_count(), "quick": args.quick,
+                                               "cold": cold, "breakdown": bd, "warm": warm, "baseline": base, "other_cores": others,
+                                               "goals": goals}, indent=2, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
