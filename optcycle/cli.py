@@ -93,10 +93,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         figures = write_simulation(pb, run, out, svg=args.svg)
         text += f"\n  wrote {len(figures)} figures in {out}"
     data = {"problem": pb.name, "model": pb.model, "states": run.states.tolist(), "stopped": run.stopped,
-            "cycles": [{"t_liftoff": r.t_liftoff, "t_flight": r.t_flight, "dt3": r.dt3,
-                        "min_normal_force": r.min_normal_force, "max_friction_ratio": r.max_friction_ratio,
-                        "slip_window_s": r.slip_window_s, "min_clearance": r.min_clearance,
-                        "violations": r.violations} for r in run.records],
+            "cycles": [r.summary() for r in run.records],
             "files": [str(f) for f in figures]}
     _emit(args, text, data)
     return EXIT_OK
@@ -143,10 +140,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         "monodromy": a.M_ad.tolist(), "fd_monodromy": a.M_fd.tolist(), "agreement": a.agreement,
         "det": float(np.linalg.det(a.M_ad[:2, :2])), "cos2_theta": math.cos(theta) ** 2,
         "spectral_radius": rho, "stable": rho < 1,
-        "physics": {"min_normal_force": rec.min_normal_force, "roll_friction_ratio": rec.roll_friction_ratio,
-                    "max_friction_ratio": rec.max_friction_ratio, "slip_window_s": rec.slip_window_s,
-                    "min_clearance": rec.min_clearance, "apex": rec.apex,
-                    "liftoff_gap_accel": rec.liftoff_gap_accel, "violations": rec.violations},
+        "physics": rec.summary(),
     }
     _emit(args, text, data)
     return EXIT_OK

@@ -65,6 +65,12 @@ class CycleRecord:
     trace: Trace | None = None
     dense: tuple | None = field(default=None, repr=False)   # (roll, hop, flight) dense solutions
 
+    def summary(self) -> dict:
+        """Events and physics checks of the cycle (SI units), for JSON output."""
+        keys = ("t_liftoff", "t_flight", "dt3", "t_nmin", "min_normal_force", "max_friction_ratio",
+                "roll_friction_ratio", "slip_window_s", "min_clearance", "apex", "liftoff_gap_accel")
+        return {**{k: float(getattr(self, k)) for k in keys}, "violations": list(self.violations)}
+
 
 @dataclass
 class Simulation:
