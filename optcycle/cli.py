@@ -42,7 +42,10 @@ def _load(args: argparse.Namespace) -> Problem:
         changes["target"] = target
     if getattr(args, "open_loop", False):
         changes["feedback"] = None
-    return problem.with_changes(**changes) if changes else problem
+    try:
+        return problem.with_changes(**changes) if changes else problem
+    except ProblemError as exc:
+        raise ProblemError(f"command-line option: {exc}") from None
 
 
 def _emit(args: argparse.Namespace, text: str, data: dict[str, Any]) -> None:

@@ -216,10 +216,13 @@ class Problem(_Frozen):
     simulation: SimulationSpec = SimulationSpec()
 
     def with_changes(self, **changes: Any) -> "Problem":
-        """A copy with top-level fields replaced, validated again."""
+        """A copy with top-level fields replaced, validated again (:class:`ProblemError` if invalid)."""
         data = self.model_dump()
         data.update({k: (v.model_dump() if isinstance(v, BaseModel) else v) for k, v in changes.items()})
-        return Problem.model_validate(data)
+        try:
+            return Problem.model_validate(data)
+        except ValidationError as exc:
+            raise ProblemError(_describe(_first(exc.errors()))) from None
 
 
 @dataclass(frozen=True)
@@ -274,6 +277,11 @@ def _allowed_keys(parent: tuple[Any, ...]) -> list[str]:
     return list(model.model_fields)
 
 
+def _first(errs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The error to report: an unknown key first (a misspelt key also shows up as a missing one)."""
+    return next((e for e in errs if e["type"] == "extra_forbidden"), errs[0])
+
+
 def _describe(err: dict[str, Any]) -> str:
     loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and x.startswith("function-")))
     path = ".".join(str(x) for x in loc) or "(top level)"
@@ -303,7 +311,7 @@ def parse_problem(text: str, source: str = "<string>") -> Problem:
         return Problem.model_validate(data)
     except ValidationError as exc:
         errs = exc.errors()
-        first = errs[0]
+        first = _first(errs)
         line = _line_of(root, tuple(first["loc"]))
         where = f" (line {line})" if line else ""
         more = f" [and {len(errs) - 1} more]" if len(errs) > 1 else ""

@@ -157,3 +157,21 @@ def test_subprocess_no_traceback(tmp_path, paper_dict):
     assert proc.stderr.strip().count("\n") == 0
     assert "missing key 'object.m'" in proc.stderr
     assert proc.stdout == ""
+
+
+def test_command_line_target_outside_the_range_is_bad_input(capsys):
+    from optcycle.cli import main
+
+    code = main(["solve", "--theta", "95", "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "command-line option" in err and "target.theta_deg = 95.0" in err and "less than 90" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_misspelt_key_is_reported_as_unknown_not_missing():
+    from optcycle.problem import ProblemError, parse_problem
+
+    text = "name: x\nobject:\n  mass: 0.3\n  r: 0.05\n  rc: 0.03\nplate: {dt1: 0.1, dx1: 0.03, dt2: 0.03, dx2: 0, dy2: 0.05}\ntarget: {theta_deg: 5}\n"
+    with pytest.raises(ProblemError, match=r"\(line 3\): unknown key 'object.mass'; allowed here: m, r, rc, I, mu, g"):
+        parse_problem(text, "p.yaml")
