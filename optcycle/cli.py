@@ -156,6 +156,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / pb.name
     try:
         designer = Designer.build(pb)
+        if _interactive(args):
+            designer.say = lambda msg: sys.stderr.write(f"  {msg}\n")
         result = designer.design(progress=_progress(args, pb.simulation.cycles, "verifying: perturbed cycle"))
     except DesignError as exc:
         raise CliError(f"solve: no stable cycle: {exc}", EXIT_NO_CYCLE) from None
@@ -219,13 +221,18 @@ def _plots(result, out: Path, args: argparse.Namespace) -> list[Path]:
     """Figures of a result (the plots package reads the result only)."""
     from .plots import write_all
 
-    if not (args.json or getattr(args, "quiet", False)) and sys.stderr.isatty():
+    if _interactive(args):
         sys.stderr.write(f"  writing figures to {out} ...\n")
     return write_all(result, out, svg=getattr(args, "svg", False))
 
 
+def _interactive(args: argparse.Namespace) -> bool:
+    """Progress goes to a terminal only, never into --json or --quiet output."""
+    return not (args.json or getattr(args, "quiet", False)) and sys.stderr.isatty()
+
+
 def _progress(args: argparse.Namespace, total: int, what: str = "simulating cycle"):
-    if args.json or getattr(args, "quiet", False) or total < 10 or not sys.stderr.isatty():
+    if total < 10 or not _interactive(args):
         return None
 
     def show(k: int) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -53,6 +54,11 @@ class Designer:
     nlp: CycleNLP
     sim: Simulator
     last: Solution | None = None
+    say: Callable[[str], None] | None = None      # progress messages (starts, homotopy steps)
+
+    def _say(self, msg: str) -> None:
+        if self.say is not None:
+            self.say(msg)
 
     @classmethod
     def build(cls, problem: Problem, model: str | None = None, open_loop: bool | None = None) -> "Designer":
@@ -152,7 +158,8 @@ class Designer:
             if sol.success:
                 return sol, "warm start"
         failures: list[DesignError] = []
-        for start, theta0 in self.starts(theta):
+        for k, (start, theta0) in enumerate(self.starts(theta), 1):
+            self._say(f"start {k}: {start.how}")
             sol = self.nlp.solve(start, (theta, X))
             if sol.success:
                 return sol, start.how
@@ -197,6 +204,7 @@ class Designer:
         reached, step = theta0, math.copysign(STEP, theta - theta0)
         while reached != theta:
             nxt = theta if abs(theta - reached) <= abs(step) else reached + step
+            self._say(f"homotopy: theta {math.degrees(nxt):.3g} deg")
             trial = self.nlp.solve(sol.x, (nxt, X), lam=(sol.lam_x, sol.lam_g), weights=self._weak)
             if trial.success:
                 sol, reached = trial, nxt
