@@ -39,8 +39,7 @@ SIZES = {
 
 @pytest.fixture(scope="module")
 def result():
-    if not RESULT.exists():
-        pytest.skip(f"{RESULT} missing: run `optcycle solve --no-plots` first")
+    assert RESULT.exists(), f"{RESULT} missing: run `optcycle gallery` (the gallery is committed)"
     return load_result(RESULT)
 
 
