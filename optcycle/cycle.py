@@ -43,9 +43,6 @@ class Plate(NamedTuple):
         return ca.atan2(self.dy2, self.dx2) if isinstance(self.dy2, (ca.SX, ca.MX)) else math.atan2(self.dy2, self.dx2)
 
 
-PHASES: tuple[str, ...] = ("roll", "hop", "flight", "collision")
-
-
 def contact_plate(phase: str, t: Any, p: Plate) -> tuple[tuple[Any, Any], tuple[Any, Any], tuple[Any, Any]]:
     """Plate displacement from the cycle's start, velocity and acceleration in a contact phase."""
     if phase == "roll":
@@ -70,15 +67,20 @@ def flight_plate(t: Any, t_liftoff: float, dt3: float, dx3: float, p: Plate) -> 
     return np.where(hop, xh, p.dx1 + p.dx2 + x3), np.where(hop, yh, p.dy2 - y3)
 
 
-def plate_peaks(p: Plate) -> dict[str, Any]:
-    """Peak plate speed (m/s) and acceleration (m/s^2) of the roll and the hop, closed form."""
+def plate_peaks(p: Plate, dt3: float | None = None, dx3: float | None = None) -> dict[str, Any]:
+    """Peak plate speed (m/s) and acceleration (m/s^2) of the roll, the hop and (given ``dt3``,
+    ``dx3``) the return after the hop, closed form: each is a straight-line quintic."""
     hop = (p.dx2**2 + p.dy2**2) ** 0.5
-    return {
+    peaks = {
         "roll_speed": PEAK_SPEED * abs(p.dx1) / p.dt1,
         "roll_accel": PEAK_ACCEL * abs(p.dx1) / p.dt1**2,
         "hop_speed": PEAK_SPEED * hop / p.dt2,
         "hop_accel": PEAK_ACCEL * hop / p.dt2**2,
     }
+    if dt3 is not None and dx3 is not None:
+        ret = (dx3**2 + p.dy2**2) ** 0.5
+        peaks.update(return_speed=PEAK_SPEED * ret / dt3, return_accel=PEAK_ACCEL * ret / dt3**2)
+    return peaks
 
 
 @dataclass(frozen=True)
@@ -159,5 +161,5 @@ def plate_of(problem: Problem) -> Plate:
     return Plate(*problem.plate.values())
 
 
-__all__ = ["Cycle", "Plate", "FeedbackLaw", "PHASES", "STATE_NAMES", "contact_plate", "flight_plate",
+__all__ = ["Cycle", "Plate", "FeedbackLaw", "STATE_NAMES", "contact_plate", "flight_plate",
            "plate_peaks", "plate_of"]

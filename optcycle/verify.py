@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .analysis import fd_jacobian, multipliers, relative_error
-from .cycle import FeedbackLaw, Plate
+from .cycle import FeedbackLaw, Plate, plate_peaks
 from .problem import Problem
 from .result import Verification, complex_list
 from .simulate import PhaseError, Simulator
@@ -84,8 +84,17 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30,
         physics.append(f"the disk meets the plate in flight ({rec.min_clearance:.3g} m)")
     if rec.liftoff_gap_accel < -1e-9:
         physics.append(f"re-contact after lift-off (gap'' = {rec.liftoff_gap_accel:.3g} m/s^2)")
-    if rec.apex > problem.limits.apex * (1 + 1e-6):
-        physics.append(f"apex {rec.apex:.3g} m above the limit {problem.limits.apex:g} m")
+    lim = problem.limits
+    if rec.apex > lim.apex * (1 + 1e-6):
+        physics.append(f"apex {rec.apex:.3g} m above the limit {lim.apex:g} m")
+    for name, value in plate_peaks(d.plate, rec.dt3, rec.dx3).items():
+        limit = lim.speed if name.endswith("speed") else lim.accel
+        if value > limit * (1 + 1e-6):
+            physics.append(f"plate {name.replace('_', ' ')} {value:.4g} above the limit {limit:g}")
+    strokes = {"dx1": d.plate.dx1, "dx2": d.plate.dx2, "dx3": rec.dx3}
+    for name, value in strokes.items():
+        if abs(value) > lim.stroke * (1 + 1e-6):
+            physics.append(f"plate stroke {name} = {value:.4g} m beyond the limit {lim.stroke:g} m")
     failures += physics
     warnings = [f"perturbed start, {len(viol)} cycle(s): {viol[0]}"] if viol else []
     return Verification(

@@ -182,3 +182,17 @@ def test_other_objectives_design_verified_cycles(paper, objective):
         assert r.spectral_radius > pb.design.rho_floor      # a constraint, not minimised
     else:
         assert r.spectral_radius < 0.5
+
+
+def test_verification_checks_the_plate_limits(paper, feedback_designs, feedback_designer):
+    """The verdict checks the plate's speed, acceleration and strokes itself, not trusting the NLP."""
+    from optcycle.verify import Design, verify
+
+    r = feedback_designs[5.0]
+    d = Design(r.plate_params(), r.s_star(), r.feedback_law(), np.array(r.monodromy), 3)
+    assert verify(paper, feedback_designer.sim, d, cycles=3).passed
+    tight = paper.with_changes(limits={**paper.limits.model_dump(), "speed": 1.0, "stroke": 0.01})
+    v = verify(tight, feedback_designer.sim, d, cycles=3)
+    assert not v.passed
+    assert any("plate hop speed" in f for f in v.failures)
+    assert any("plate stroke dx3" in f for f in v.failures)

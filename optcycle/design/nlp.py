@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from ..cycle import Cycle, Plate, plate_peaks
+from ..cycle import Cycle, Plate
 from ..physics.plate import PEAK_ACCEL, PEAK_SPEED, quintic
 from ..problem import PLATE_PARAMS, Problem
 from ..transcription import Grid, Transcription

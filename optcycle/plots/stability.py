@@ -120,7 +120,7 @@ def poincare(data: PlotData, samples: int = 21, span_deg: float = 3.0, span_mm: 
         lim = (conv(c - span), conv(c + span))
         ax.plot(lim, lim, color="0.5", lw=1, ls="--", label=f"identity {name}[k+1] = {name}[k]")
         ax.plot(conv(v), conv(nxt), "o-", color=RUN_COLOURS[0], ms=4,
-                label=f"simulated map (other states at s*)")
+                label="simulated map (other states at s*)")
         slope = M[i, i]
         ax.plot(lim, conv(c) + slope * (np.array(lim) - conv(c)), color=RUN_COLOURS[1], lw=1.6,
                 label=f"slope at s* (monodromy M[{name},{name}]) = {slope:.4g}")
