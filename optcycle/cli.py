@@ -246,7 +246,13 @@ def _progress(args: argparse.Namespace, total: int, what: str = "simulating cycl
 # --- parser ----------------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="optcycle", description=__doc__.splitlines()[0] if __doc__ else None)
+    ap = argparse.ArgumentParser(
+        prog="optcycle",
+        description="Design stable periodic motions of an active plate that rolls, tosses and catches a passive "
+                    "disk (CasADi + IPOPT), verified by event-located simulation. Without a problem file every verb "
+                    "uses the shipped paper problem.",
+        epilog="exit codes: 0 success; 2 bad input; 3 solved but verification failed; 4 no stable cycle found or "
+               "the solver failed; 1 internal error")
     ap.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = ap.add_subparsers(dest="verb", required=True, metavar="VERB")
 
