@@ -116,7 +116,7 @@ def design_summary(r) -> str:
         ["fixed-point residual", f"{v.fixed_point_residual:.2e}", "(simulator, max over s)"],
         ["monodromy NLP vs FD", f"{v.monodromy_agreement:.2e}", "(relative, scaled coordinates)"],
         ["perturbed start", pert, f"{'converged' if v.converged else 'did NOT converge'} at {v.observed_rate:.4g}/cycle"
-                                  f" (predicted {r.spectral_radius:.4g})"],
+                                  f" (linearisation: {v.predicted_rate:.4g} over the same cycles)"],
         ["min normal force", f"{v.min_normal_force:.4g} N", ""],
         ["max |f|/N", f"{v.max_friction_ratio:.4g}", f"(mu = {r.object['mu']:g}, where N >= n_min)"],
         ["slip window", f"{v.slip_window_s * 1e6:.3g} us", "(before lift-off)"],

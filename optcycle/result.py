@@ -32,7 +32,7 @@ class Verification:
     fd_monodromy: list[list[float]]
     monodromy_agreement: float             # |M_NLP - M_FD| / |M_FD| in scaled coordinates
     converged: bool                        # the perturbed start converged at the predicted rate
-    observed_rate: float                   # geometric-mean contraction of the perturbed start
+    observed_rate: float                   # contraction per cycle of the perturbed start (log-linear fit)
     perturbation: list[float]              # the perturbed start's offset from s* (rad, rad/s, m)
     min_normal_force: float                # N
     max_friction_ratio: float              # |f|/N where N >= n_min m g
@@ -43,6 +43,7 @@ class Verification:
     drift: float                           # m per cycle of the orbit itself (zero for a cycle)
     failures: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)       # e.g. slip during the perturbed transient
+    predicted_rate: float = float("nan")   # the same fit of the linearisation M^k delta over the same cycles
 
 
 @dataclass

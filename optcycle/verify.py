@@ -66,13 +66,21 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30,
     delta = np.array([PERTURB_THETA, 0.0, PERTURB_X if n == 3 else 0.0])
     run = sim.run(d.s_star + delta, d.plate, cycles, feedback=d.law, progress=progress)
     errs = np.array([np.linalg.norm(((s - d.s_star) / scales)[:n]) for s in run.states])
-    rate = _rate(errs)
+    # the linear prediction of the same start: M^k delta (non-normal and merged-multiplier transients
+    # included), fitted over the same cycles as the observation
+    pred, x = [], delta.copy()
+    for _ in range(errs.size):
+        pred.append(np.linalg.norm((x / scales)[:n]))
+        x = d.M_design @ x
+    window = _window(errs)
+    rate, predicted = _rate(errs, window), _rate(np.array(pred), window)
     converged = (run.stopped is None and errs[-1] < errs[0] and rate < 1
-                 and rate <= rho_fd + RATE_TOL)
+                 and rate <= max(predicted, rho_fd) + RATE_TOL)
     if run.stopped:
         failures.append(f"the perturbed start did not survive: {run.stopped}")
     elif not converged:
-        failures.append(f"the perturbed start converges at {rate:.4g} per cycle, predicted {rho_fd:.4g}")
+        failures.append(f"the perturbed start converges at {rate:.4g} per cycle, predicted {predicted:.4g} "
+                        f"(linearisation over the same cycles; spectral radius {rho_fd:.4g})")
     viol = [v for r in run.records for v in r.violations]
 
     physics = []
@@ -100,24 +108,28 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30,
     return Verification(
         passed=not failures, fixed_point_residual=residual, fd_multipliers=complex_list(multipliers(M_fd)),
         fd_monodromy=M_fd.tolist(), monodromy_agreement=agreement, converged=bool(converged),
-        observed_rate=rate, perturbation=delta.tolist(), min_normal_force=rec.min_normal_force,
+        observed_rate=rate, predicted_rate=predicted, perturbation=delta.tolist(), min_normal_force=rec.min_normal_force,
         max_friction_ratio=rec.max_friction_ratio, slip_window_s=rec.slip_window_s,
         min_clearance=rec.min_clearance, apex=rec.apex, liftoff_gap_accel=rec.liftoff_gap_accel,
         drift=float(rec.s1[2] - d.s_star[2]), failures=failures, warnings=warnings)
 
 
-def _rate(errs: np.ndarray) -> float:
-    """Asymptotic contraction per cycle: log-linear fit over the cycles above the noise floor,
-    after the first (non-normal transients)."""
+def _window(errs: np.ndarray) -> np.ndarray:
+    """Cycles that measure a rate: after the first (transients), above the simulator's noise floor."""
+    k = np.arange(errs.size)
+    return (errs > NOISE_FLOOR) & (k >= 1) & np.isfinite(errs)
+
+
+def _rate(errs: np.ndarray, window: np.ndarray) -> float:
+    """Contraction per cycle: log-linear fit of ``errs`` over ``window``; with fewer than two
+    cycles there, the first step's contraction."""
     errs = np.asarray(errs, float)
     if not np.all(np.isfinite(errs)) or errs.size < 3:
         return float("inf")
     k = np.arange(errs.size)
-    use = (errs > NOISE_FLOOR) & (k >= 1)
-    if use.sum() < 2:
-        # converged to the noise floor within a couple of cycles: the first step's contraction
-        return float((max(errs[1], NOISE_FLOOR * 1e-3) / errs[0]))
-    slope = np.polyfit(k[use], np.log(errs[use]), 1)[0]
+    if window.sum() < 2:
+        return float(max(errs[1], NOISE_FLOOR * 1e-3) / errs[0])
+    slope = np.polyfit(k[window], np.log(np.maximum(errs[window], 1e-300)), 1)[0]
     return float(np.exp(slope))
 
 

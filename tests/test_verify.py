@@ -1,0 +1,23 @@
+"""The verifier's rate estimate: a merged (Jordan) pair decays like k rho^k, which a short fit
+reads as slower than rho; the linearised prediction over the same cycles must be compared."""
+
+import numpy as np
+
+from optcycle.verify import NOISE_FLOOR, _rate, _window
+
+
+def test_rate_of_a_geometric_sequence_is_its_ratio():
+    errs = 0.3 ** np.arange(30) * 2.0
+    assert abs(_rate(errs, _window(errs)) - 0.3) < 1e-9
+
+
+def test_merged_multipliers_decay_slower_over_a_short_window_than_their_modulus():
+    M = np.array([[0.1, 5.0], [0.0, 0.1]])               # both multipliers 0.1, one Jordan block
+    x, errs = np.array([0.0, 1.0]), []
+    for _ in range(30):
+        errs.append(np.linalg.norm(x))
+        x = M @ x
+    errs = np.array(errs)
+    window = _window(errs)
+    assert window.sum() >= 2 and errs[window].min() > NOISE_FLOOR
+    assert _rate(errs, window) > 0.12                    # what the perturbed start would show
