@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import datetime as _dt
 import os
 import platform
-import re
 import resource
-import shutil
-import statistics
 import subprocess
-import sys
 import time
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np

@@ -17,14 +17,12 @@ import numpy as np
 from scipy.optimize import root
 
 from .cycle import Cycle, FeedbackLaw, Plate
-from .problem import PLATE_PARAMS, Problem
+from .problem import Problem
 from .simulate import CycleRecord, PhaseError, Simulator
 from .transcription import Grid, Transcription
 
 FD_STEP = np.array([1e-5, 1e-4, 1e-5])
 """Central-difference steps for (theta, dtheta, X): rad, rad/s, m."""
-FD_STEP_PLATE = 1e-6
-"""Central-difference step of a plate parameter (s or m)."""
 
 
 class AnalysisError(RuntimeError):
@@ -84,16 +82,6 @@ def fd_jacobian(sim: Simulator, s, p: Plate, law: FeedbackLaw | None = None,
     return J
 
 
-def fd_plate_jacobian(sim: Simulator, s, p: Plate, names: tuple[str, ...]) -> np.ndarray:
-    """Central finite differences of the map with respect to the named plate parameters, 3 x n."""
-    J = np.zeros((3, len(names)))
-    for j, name in enumerate(names):
-        hi = p._replace(**{name: getattr(p, name) + FD_STEP_PLATE})
-        lo = p._replace(**{name: getattr(p, name) - FD_STEP_PLATE})
-        J[:, j] = (sim.cycle_map(s, hi).s1 - sim.cycle_map(s, lo).s1) / (2 * FD_STEP_PLATE)
-    return J
-
-
 class ShootingJacobian:
     """AD Jacobians of the cycle map from the shooting transcription, closed at the simulator's orbit."""
 
@@ -127,10 +115,6 @@ class ShootingJacobian:
         _, s_next, M, B, dtau = self.fn(rec.s0, np.array(rec.plate, float), w)
         return {"w": w, "s_next": np.asarray(s_next).ravel(), "M": np.asarray(M), "B": np.asarray(B),
                 "dtau": np.asarray(dtau)}
-
-
-def plate_columns(names: tuple[str, ...]) -> list[int]:
-    return [PLATE_PARAMS.index(n) for n in names]
 
 
 def multipliers(M: np.ndarray) -> np.ndarray:

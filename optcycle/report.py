@@ -49,7 +49,7 @@ def multiplier_rows(labelled: Sequence[tuple[str, np.ndarray]]) -> str:
     return table(rows)
 
 
-def matrix_rows(M: np.ndarray, labels: Sequence[str] = ("theta", "dtheta", "X")) -> list[str]:
+def matrix_rows(M: np.ndarray) -> list[str]:
     return ["[" + " ".join(f"{v:+.8e}" for v in row) + "]" for row in np.asarray(M)]
 
 

@@ -319,9 +319,3 @@ def _status(status: str) -> str:
              "Invalid_Number_Detected": "IPOPT met an invalid number (NaN/Inf) in the model",
              "Search_Direction_Becomes_Too_Small": "IPOPT's search direction became too small"}
     return words.get(status, status.replace("_", " ").lower())
-
-
-def design_cycle(problem: Problem, model: str | None = None, open_loop: bool | None = None,
-                 progress=None) -> Result:
-    """Design and verify a cycle for ``problem`` at its target (the main job)."""
-    return Designer.build(problem, model, open_loop).design(progress=progress)
