@@ -13,7 +13,7 @@ import numpy as np
 from optcycle.analysis import AnalysisError, fd_jacobian, find_fixed_point
 from optcycle.cycle import Cycle, FeedbackLaw, Plate
 from optcycle.problem import PLATE_PARAMS, load_problem
-from optcycle.simulate import PhaseError, Simulator
+from optcycle.simulator import PhaseError, Simulator
 
 from _measure import Timer, header, load, ms, sec  # noqa: E402
 

@@ -32,8 +32,8 @@ def main() -> None:
     w, c = _W0, _C0
     import optcycle.cli  # noqa: F401  (what the `optcycle` entry point imports)
     w, c = mark("import optcycle.cli", w, c)
-    from optcycle.design.solve import Designer      # imported by cmd_solve
-    w, c = mark("import optcycle.design.solve", w, c)
+    from optcycle.optimize.solve import Designer      # imported by cmd_solve
+    w, c = mark("import optcycle.optimize.solve", w, c)
     from pathlib import Path
 
     from optcycle import report

@@ -48,7 +48,7 @@ from collections import Counter
 from importlib import metadata
 from pathlib import Path
 
-from optcycle.design.solve import Designer
+from optcycle.optimize.solve import Designer
 from optcycle.problem import default_problem_path, load_problem
 
 GOAL_COLD_S = 0.6          # whole `optcycle solve` process, verified feedback design
@@ -110,7 +110,7 @@ def import_times(reps: int) -> dict:
         subprocess.run([sys.executable, "-c", "pass"], check=True)
         starts.append(time.perf_counter() - t0)
     # who the import time belongs to: self times of -X importtime, by top-level package
-    proc = subprocess.run([sys.executable, "-X", "importtime", "-c", "import optcycle.cli, optcycle.design.solve"],
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-c", "import optcycle.cli, optcycle.optimize.solve"],
                           capture_output=True, text=True, check=True)
     by_pkg: Counter = Counter()
     total = 0
@@ -156,7 +156,7 @@ def breakdown(problem_path: str | None, reps: int) -> dict:
         print(f"    {st['step']:<{w}} {ms(st['wall_s']):>10}{cpu}{extra}")
         if "cold IPOPT" in st["step"] and info.get("evals"):
             print(f"      (IPOPT's time: {eval_split(info['evals'], info['ipopt_wall_s'])})")
-        if st["step"] == "import optcycle.design.solve":
+        if st["step"] == "import optcycle.optimize.solve":
             shown = [(k, v) for k, v in imp["by_package_s"].items() if v >= 0.01]
             rest = imp["importtime_total_s"] - sum(v for _, v in shown)
             parts = ", ".join(f"{k} {v * 1e3:.0f}" for k, v in shown) + f", other {rest * 1e3:.0f}"

@@ -1,4 +1,32 @@
 """optcycle: design stable periodic motions of an active plate that rolls, tosses and catches a
-passive disk, as a CasADi / IPOPT nonlinear program, and verify them by independent simulation."""
+passive disk, as a CasADi / IPOPT nonlinear program, and verify them by independent simulation.
 
-__version__ = "0.1.0"
+The public API (degrees where a name says ``_deg``, SI otherwise)::
+
+    import optcycle
+    problem = optcycle.load_problem()                 # the shipped paper problem (or a path, or a dict)
+    result = optcycle.design(problem, theta_deg=10)   # a verified cycle (optcycle.Result)
+    optcycle.plot(result, "out/")                     # the figures
+"""
+
+from __future__ import annotations
+
+__version__ = "0.2.0"
+
+_API = ("analyze", "design", "load_problem", "plot", "simulate", "verify", "with_target")
+_TYPES = {"Problem": "problem", "ProblemError": "problem", "Result": "result", "ResultError": "result",
+          "load_result": "result", "DesignError": "optimize.homotopy"}
+
+
+def __getattr__(name: str):
+    """Import on first use, so that ``import optcycle`` stays fast and a verb loads only what it needs."""
+    import importlib
+
+    if name in _API:
+        return getattr(importlib.import_module(".api", __name__), name)
+    if name in _TYPES:
+        return getattr(importlib.import_module(f".{_TYPES[name]}", __name__), name)
+    raise AttributeError(f"module 'optcycle' has no attribute {name!r}")
+
+
+__all__ = list(_API) + list(_TYPES)

@@ -16,8 +16,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import report
-from .problem import Problem, ProblemError, default_problem_path, load_problem
+from . import api, report
+from .problem import Problem, ProblemError, default_problem_path
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_UNVERIFIED, EXIT_NO_CYCLE = 0, 1, 2, 3, 4
 
@@ -29,21 +29,10 @@ class CliError(Exception):
 
 
 def _load(args: argparse.Namespace) -> Problem:
-    problem = load_problem(args.problem)
-    changes: dict[str, Any] = {}
-    if getattr(args, "model", None):
-        changes["model"] = args.model
-    target = problem.target.model_dump()
-    if getattr(args, "theta", None) is not None:
-        target["theta_deg"] = args.theta
-    if getattr(args, "x", None) is not None:
-        target["X"] = args.x
-    if target != problem.target.model_dump():
-        changes["target"] = target
-    if getattr(args, "open_loop", False):
-        changes["feedback"] = None
+    problem = api.load_problem(args.problem)
     try:
-        return problem.with_changes(**changes) if changes else problem
+        return api.with_target(problem, getattr(args, "theta", None), getattr(args, "x", None),
+                               getattr(args, "model", None), getattr(args, "open_loop", False))
     except ProblemError as exc:
         raise ProblemError(f"command-line option: {exc}") from None
 
@@ -69,23 +58,22 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .cycle import Cycle, plate_of
-    from .simulate import Simulator
-
     pb = _load(args)
-    sim = Simulator(Cycle(pb))
-    s0 = np.array(pb.initial.vector())
     n = args.cycles or pb.simulation.cycles
+    if n < 1:
+        raise ProblemError(f"command-line option: --cycles = {n}: must be at least 1")
     plots = not args.no_plots
-    run = sim.run(s0, plate_of(pb), n, trace=plots, progress=_progress(args, n))
+    run = api.simulate(pb, n, trace=plots, progress=_progress(args, n))
+    X0 = pb.target.X
     rows = []
     for k, rec in enumerate(run.records, 1):
         rows.append([str(k), f"{math.degrees(rec.s1[0]):+.5f}", f"{math.degrees(rec.s1[1]):+.4f}",
-                     f"{rec.s1[2]:+.6f}", f"{rec.t_liftoff:.6f}", f"{rec.t_flight:.6f}",
+                     f"{rec.s1[2] + X0:+.6f}", f"{rec.t_liftoff:.6f}", f"{rec.t_flight:.6f}",
                      "; ".join(rec.violations) or "ok"])
+    s0 = np.array(pb.initial.vector())
     text = "\n".join([
         f"optcycle simulate: {pb.name} (model {pb.model}), open loop from the initial state, {n} cycles",
-        "  plate  " + report.plate_line(plate_of(pb)),
+        "  plate  " + report.plate_line(_plate(pb)),
         "  start  " + report.state_line(s0),
         report.table(rows, ["k", "theta deg", "dtheta deg/s", "X m", "t_liftoff s", "t_flight s", "checks"]),
     ] + ([f"  stopped: {run.stopped}"] if run.stopped else []))
@@ -95,7 +83,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else Path("results") / pb.name / "simulate"
         figures = write_simulation(pb, run, out, svg=args.svg)
         text += f"\n  wrote {len(figures)} figures in {out}"
-    data = {"problem": pb.name, "model": pb.model, "states": run.states.tolist(), "stopped": run.stopped,
+    states = run.states + np.array([0.0, 0.0, X0]) if len(run.records) else np.zeros((0, 3))
+    data = {"problem": pb.name, "model": pb.model, "states": states.tolist(), "stopped": run.stopped,
             "cycles": [r.summary() for r in run.records],
             "files": [str(f) for f in figures]}
     _emit(args, text, data)
@@ -103,21 +92,22 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from .analysis import AnalysisError, analyze
+    from .analysis import AnalysisError
 
     pb = _load(args)
     try:
-        a = analyze(pb)
+        a = api.analyze(pb)
     except AnalysisError as exc:
         raise CliError(f"analyze: {exc}", EXIT_NO_CYCLE) from None
     fp, rec = a.fixed_point, a.fixed_point.record
     theta = fp.s[0]
-    rho = float(np.max(np.abs(a.multipliers[np.abs(a.multipliers - 1) > 1e-9]))) if a.multipliers.size else 0.0
+    s_world = fp.s + np.array([0.0, 0.0, pb.target.X])
+    rho = a.designed_radius
     text = "\n".join([
         f"optcycle analyze: {pb.name} (model {a.model}, I = {pb.object.inertia:.4g} kg m^2"
         f"{', default m r^2/2' if pb.object.I is None else ''}), open loop",
         "  plate        " + report.plate_line(a.plate),
-        "  fixed point  " + report.state_line(fp.s) + f"   residual {fp.residual:.1e}",
+        "  fixed point  " + report.state_line(s_world) + f"   residual {fp.residual:.1e}",
         f"  drift        X moves {fp.drift:+.6f} m per cycle (open loop the position is neutral: "
         "translation invariance)",
         "  events       " + report.events_line(rec),
@@ -130,12 +120,15 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         f"   lower bound on rho: sqrt|det A| = {a.det_bound:.6f}",
         f"  stability    spectral radius of the (theta, dtheta) modes {rho:.6g}: "
         + ("STABLE" if rho < 1 else "UNSTABLE"),
-        "  physics checks at the fixed point",
-        report.physics_rows(rec, pb.object.mu, pb.limits.n_min),
+        "  checks at the fixed point",
+        report.check_rows(rec.checks, "    "),
+        f"    the roll needs mu >= {rec.roll_friction_ratio:.4g}"
+        + (f": it slips at mu = {pb.object.mu:g}" if rec.roll_friction_ratio > pb.object.mu else ""),
+        f"    slip window {rec.slip_window_s * 1e6:.3g} us before lift-off (N -> 0 while f stays finite: reported)",
     ])
     data = {
-        "problem": pb.name, "model": a.model, "plate": dict(zip(("dt1", "dx1", "dt2", "dx2", "dy2", "alpha"), a.plate)),
-        "fixed_point": dict(zip(("theta", "dtheta", "X"), fp.s.tolist())), "residual": fp.residual,
+        "problem": pb.name, "model": a.model, "plate": a.plate.floats(),
+        "fixed_point": dict(zip(("theta", "dtheta", "X"), s_world.tolist())), "residual": fp.residual,
         "drift": fp.drift,
         "events": {"t_liftoff": rec.t_liftoff, "t_flight": rec.t_flight, "dt3": rec.dt3},
         "multipliers": [{"re": z.real, "im": z.imag} for z in a.multipliers],
@@ -150,24 +143,26 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from .design.solve import DesignError, Designer
+    import time
+
+    from .optimize.homotopy import DesignError
 
     pb = _load(args)
     out = Path(args.out) if args.out else Path("results") / pb.name
+    say = (lambda msg: sys.stderr.write(f"  {msg}\n")) if _interactive(args) else None
+    t0 = time.perf_counter()
     try:
-        designer = Designer.build(pb)
-        if _interactive(args):
-            designer.say = lambda msg: sys.stderr.write(f"  {msg}\n")
-        result = designer.design(progress=_progress(args, pb.simulation.cycles, "verifying: perturbed cycle"))
+        result = api.design(pb, say=say, progress=_progress(args, pb.simulation.cycles, "verifying: perturbed cycle"))
     except DesignError as exc:
         raise CliError(f"solve: no stable cycle: {exc}", EXIT_NO_CYCLE) from None
+    wall = time.perf_counter() - t0
     path = result.save(out / "cycle.json")
     figures = []
     if not args.no_plots:
         figures = _plots(result, out, args)
     data = result.to_dict()
     data["files"] = [str(path)] + [str(f) for f in figures]
-    _emit(args, report.design_summary(result) + f"\n  wrote {path}" +
+    _emit(args, report.design_summary(result, wall) + f"\n  wrote {path}" +
           (f" and {len(figures)} figures in {out}" if figures else ""), data)
     if result.spectral_radius >= 1:
         raise CliError(f"solve: no stable cycle found: the best cycle has spectral radius {result.spectral_radius:.6g}"
@@ -185,31 +180,26 @@ def _bound_text(result) -> str:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from .plots import write_all
     from .result import load_result
 
     path = Path(args.result)
     try:
         result = load_result(path)
-        result.problem_spec()
-    except OSError as exc:
-        raise CliError(f"plot: {path}: cannot read the result file ({exc.strerror or exc})", EXIT_INPUT) from None
-    except (ValueError, KeyError, TypeError) as exc:   # bad JSON, missing keys, an invalid embedded problem
-        detail = f"missing key {exc}" if isinstance(exc, KeyError) else (str(exc).splitlines() or [type(exc).__name__])[0]
-        raise CliError(f"plot: {path}: not an optcycle result (cycle.json): {detail}", EXIT_INPUT) from None
+    except ProblemError as exc:                 # a bad file: one line, exit 2, no figure
+        raise CliError(f"plot: {exc}", EXIT_INPUT) from None
     out = Path(args.out) if args.out else path.parent
-    figures = write_all(result, out, svg=args.svg)
+    figures = api.plot(result, out, svg=args.svg)
     _emit(args, "\n".join(f"  wrote {f}" for f in figures), {"result": str(path), "files": [str(f) for f in figures]})
     return EXIT_OK
 
 
 def cmd_gallery(args: argparse.Namespace) -> int:
     from . import gallery
-    from .design.solve import DesignError
+    from .optimize.homotopy import DesignError
 
     say = (lambda msg: None) if args.quiet or args.json else print
     try:
-        results = gallery.build(args.out, say)
+        results = gallery.build(args.out, say, args.names or None)
     except DesignError as exc:
         raise CliError(f"gallery: {exc}", EXIT_NO_CYCLE) from None
     if args.json:
@@ -217,13 +207,26 @@ def cmd_gallery(args: argparse.Namespace) -> int:
     return EXIT_OK if all(r.verification.passed for r in results) else EXIT_UNVERIFIED
 
 
+def cmd_schema(args: argparse.Namespace) -> int:
+    from .result import json_schema, write_json_atomic
+
+    if args.out:
+        write_json_atomic(args.out, json_schema())
+    else:
+        print(json.dumps(json_schema(), indent=2))
+    return EXIT_OK
+
+
 def _plots(result, out: Path, args: argparse.Namespace) -> list[Path]:
     """Figures of a result (the plots package reads the result only)."""
-    from .plots import write_all
-
     if _interactive(args):
         sys.stderr.write(f"  writing figures to {out} ...\n")
-    return write_all(result, out, svg=getattr(args, "svg", False))
+    return api.plot(result, out, svg=getattr(args, "svg", False))
+
+
+def _plate(pb: Problem):
+    from .plates import Plate
+    return Plate(pb.plate_family, pb.plate.values())
 
 
 def _interactive(args: argparse.Namespace) -> bool:
@@ -275,6 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--model", choices=["paper", "rigid"], default=None)
     g = sub.add_parser("gallery", help="design, verify and plot every shipped problem into results/ "
                        "(and write results/README.md)")
+    g.add_argument("names", nargs="*", metavar="NAME", help="only these shipped problems (the others' committed "
+                   "results stay and are listed)")
     g.add_argument("--out", default="results", metavar="DIR", help="gallery folder (default results)")
     g.add_argument("--json", action="store_true")
     g.add_argument("--quiet", action="store_true")
@@ -295,6 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     pl.add_argument("--quiet", action="store_true", help="print nothing but errors")
     pl.set_defaults(fn=cmd_plot)
+    sc = sub.add_parser("schema", help="print the JSON Schema of cycle.json (docs/cycle.schema.json)",
+                        description="print the JSON Schema of cycle.json, generated from the result model")
+    sc.add_argument("--out", default=None, metavar="FILE", help="write it to FILE instead")
+    sc.set_defaults(fn=cmd_schema, json=True)
     return ap
 
 

@@ -13,10 +13,10 @@ from typing import Callable
 
 import numpy as np
 
-from .problem import Problem, load_problem, problems_dir
+from .problem import Problem, ProblemError, load_problem, problems_dir
 from .result import Result
 
-ORDER = ("paper", "paper_open_loop", "rigid")
+ORDER = ("paper", "paper_open_loop", "rigid", "paper_via")
 """Shipped problems in the order shown (the paper's case first); others follow alphabetically."""
 
 
@@ -26,19 +26,30 @@ def shipped_problems() -> list[Path]:
 
 
 def design(problem: Problem) -> Result:
-    from .design.solve import Designer
+    from .api import design as _design
 
-    return Designer.build(problem).design()
+    return _design(problem)
 
 
-def build(out: str | Path = "results", say: Callable[[str], None] = print) -> list[Result]:
-    """Design every shipped problem into ``out/<name>/`` (result, figures) and write ``out/README.md``."""
+def build(out: str | Path = "results", say: Callable[[str], None] = print,
+          only: list[str] | None = None) -> list[Result]:
+    """Design every shipped problem (or those named in ``only``) into ``out/<name>/`` (result, figures) and
+    write ``out/README.md`` (from the committed results of the others)."""
     from .plots import write_all
+    from .result import load_result
 
     out = Path(out)
+    names = [load_problem(p).name for p in shipped_problems()]
+    unknown = sorted(set(only or ()) - set(names))
+    if unknown:
+        raise ProblemError(f"gallery: no shipped problem named {', '.join(unknown)}; the shipped ones: "
+                           f"{', '.join(names)}")
     results = []
     for path in shipped_problems():
         pb = load_problem(path)
+        if only and pb.name not in only:
+            results.append(load_result(out / pb.name / "cycle.json"))
+            continue
         say(f"designing {pb.name} ({path.name}) ...")
         r = design(pb)
         r.save(out / pb.name / "cycle.json")
@@ -59,7 +70,10 @@ def differences(committed: Result, fresh: Result, rtol: float = 1e-5) -> list[st
         if a.shape != b.shape or not np.allclose(a, b, rtol=rtol, atol=atol):
             out.append(f"{what}: committed {a.round(9).tolist()} vs now {b.round(9).tolist()}")
 
-    close([committed.plate[k] for k in sorted(committed.plate)], [fresh.plate[k] for k in sorted(fresh.plate)], "plate")
+    if committed.plate.get("family") != fresh.plate.get("family"):
+        out.append(f"plate family: committed {committed.plate.get('family')} vs now {fresh.plate.get('family')}")
+        return out
+    close(committed.plate_params().vector(), fresh.plate_params().vector(), "plate")
     close(committed.s_star(), fresh.s_star(), "fixed point")
     close([committed.events[k] for k in sorted(committed.events)], [fresh.events[k] for k in sorted(fresh.events)],
           "events")
@@ -69,7 +83,7 @@ def differences(committed: Result, fresh: Result, rtol: float = 1e-5) -> list[st
     if (committed.feedback is None) != (fresh.feedback is None):
         out.append("feedback: one result has a gain, the other none")
     elif committed.feedback is not None:
-        close(committed.feedback["K"], fresh.feedback["K"], "gain K", atol=1e-6)
+        close(committed.feedback.K, fresh.feedback.K, "gain K", atol=1e-6)
     if committed.verification.passed != fresh.verification.passed:
         out.append(f"verification: committed {committed.verification.passed} vs now {fresh.verification.passed}")
     return out
@@ -102,7 +116,7 @@ def readme(results: list[Result]) -> str:
              "what the code produces.", ""]
     for r in results:
         v = r.verification
-        mode = "open loop (blind)" if r.feedback is None else "event feedback on " + ", ".join(r.feedback["parameters"])
+        mode = "open loop (blind)" if r.feedback is None else "event feedback on " + ", ".join(r.feedback.parameters)
         bound = ""
         if r.feedback is None:
             name, value = (("|cos theta*|", r.bound["abs_cos_theta"]) if "abs_cos_theta" in r.bound

@@ -7,14 +7,15 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .problem import PLATE_PARAMS
-
-UNITS = {"dt1": "s", "dx1": "m", "dt2": "s", "dx2": "m", "dy2": "m", "alpha": "m"}
+from .checks import Check
+from .plates import Plate, end
 
 
 def table(rows: Sequence[Sequence[str]], header: Sequence[str] | None = None, indent: str = "  ") -> str:
     """A compact left-aligned text table."""
     allrows = ([list(header)] if header else []) + [list(r) for r in rows]
+    if not allrows:
+        return ""
     widths = [max(len(r[i]) for r in allrows if i < len(r)) for i in range(max(len(r) for r in allrows))]
     lines = []
     for j, r in enumerate(allrows):
@@ -24,11 +25,13 @@ def table(rows: Sequence[Sequence[str]], header: Sequence[str] | None = None, in
     return "\n".join(lines)
 
 
-def plate_line(p: Iterable[float]) -> str:
-    vals = dict(zip(PLATE_PARAMS, p))
-    parts = [f"{k} {vals[k]:.5g} {UNITS[k]}" for k in PLATE_PARAMS]
-    phi = math.degrees(math.atan2(vals["dy2"], vals["dx2"]))
-    return "   ".join(parts) + f"   (phi = {phi:.2f} deg)"
+def plate_line(p: Plate) -> str:
+    units = p.family.units()
+    parts = [f"{k} {float(v):.5g} {units[k]}" for k, v in p.items()]
+    ex, ey = end(p.segment("hop"))
+    phi = math.degrees(math.atan2(float(ey), float(ex)))
+    fam = "" if p.family.name == "quintic" else f"   [family {p.family.name}]"
+    return "   ".join(parts) + f"   (phi = {phi:.2f} deg){fam}"
 
 
 def state_line(s: Sequence[float]) -> str:
@@ -43,10 +46,7 @@ def complex_str(z: complex) -> str:
 
 
 def multiplier_rows(labelled: Sequence[tuple[str, np.ndarray]]) -> str:
-    rows = []
-    for label, ev in labelled:
-        rows.append([label] + [f"{complex_str(z)} (|{abs(z):.6f}|)" for z in ev])
-    return table(rows)
+    return table([[label] + [f"{complex_str(z)} (|{abs(z):.6f}|)" for z in ev] for label, ev in labelled])
 
 
 def matrix_rows(M: np.ndarray) -> list[str]:
@@ -60,20 +60,16 @@ def side_by_side(A: np.ndarray, B: np.ndarray, names: tuple[str, str] = ("AD", "
     return "\n".join([head] + [f"  {a:<{w}}   {b}" for a, b in zip(la, lb)])
 
 
-def physics_rows(rec, mu: float, n_min_frac: float) -> str:
-    """The physics checks of one simulated cycle, as a table."""
-    rows = [
-        ["normal force", f"min {rec.min_normal_force:.4g} N", "ok" if rec.min_normal_force >= 0 else "NEGATIVE"],
-        ["friction (roll)", f"needs mu >= {rec.roll_friction_ratio:.4g}",
-         "ok" if rec.roll_friction_ratio <= mu else f"slips at mu = {mu:g}"],
-        [f"friction (N >= {n_min_frac:g} m g)", f"|f|/N up to {rec.max_friction_ratio:.4g}",
-         "ok" if rec.max_friction_ratio <= mu else f"slips at mu = {mu:g}"],
-        ["slip window", f"{rec.slip_window_s * 1e6:.3g} us before lift-off", "reported (N -> 0 while f stays finite)"],
-        ["lift-off gap accel", f"{rec.liftoff_gap_accel:+.4g} m/s^2", "ok" if rec.liftoff_gap_accel >= -1e-9 else "re-contact"],
-        ["flight clearance", f"min {rec.min_clearance:.4g} m", "ok" if rec.min_clearance >= -1e-9 else "HITS PLATE"],
-        ["flight apex", f"{rec.apex:.4g} m above y1", ""],
-    ]
-    return table(rows)
+def check_rows(checks: Iterable[Check], indent: str = "  ") -> str:
+    """Each check's value beside its limit and the problem-file key that sets it."""
+    rows = []
+    for c in checks:
+        unit = f" {c.unit}" if c.unit else ""
+        state = "ok" if c.ok else "VIOLATED"
+        if c.ok and c.binding():
+            state = "at the limit"
+        rows.append([c.what, f"{c.value:.4g}{unit}", f"{c.sense} {c.limit:.4g}{unit}", c.key or "physics", state])
+    return table(rows, ["check", "value", "limit", "set by", ""], indent)
 
 
 def events_line(rec) -> str:
@@ -81,25 +77,26 @@ def events_line(rec) -> str:
             f"   dx3 {rec.dx3:.6g} m")
 
 
-def design_summary(r) -> str:
+def design_summary(r, wall_s: float | None = None) -> str:
     """The summary ``optcycle solve`` prints: plate, fixed point, multipliers, solver, verdict."""
     v = r.verification
     fb = r.feedback
-    mode = "open loop (blind)" if fb is None else "event feedback on " + ", ".join(fb["parameters"])
-    s = [r.fixed_point[k] for k in ("theta", "dtheta", "X")]
+    mode = "open loop (blind)" if fb is None else "event feedback on " + ", ".join(fb.parameters)
     lines = [
         f"optcycle solve: {r.name} (model {r.model}, {mode}), target theta {math.degrees(r.target['theta']):.4g} deg,"
         f" X {r.target['X']:.4g} m",
-        "  plate        " + plate_line([r.plate[k] for k in PLATE_PARAMS]),
-        "  fixed point  " + state_line(s),
+        "  plate        " + plate_line(r.plate_params()),
+        "  fixed point  " + state_line(r.s_star()),
         f"  events       t_liftoff {r.events['t_liftoff']:.6f} s   t_flight {r.events['t_flight']:.6f} s"
         f"   dt3 {r.events['dt3']:.6f} s",
     ]
+    if r.plate_travel is not None:
+        lines.append(f"  stage        net travel {r.plate_travel * 1e3:+.4g} mm per cycle at the fixed point")
     if fb is not None:
-        rows = [[name] + [f"{k:+.4e}" for k in row] for name, row in zip(fb["parameters"], fb["K"])]
-        lines += ["  gain K       p_k = p* + K (s_k - s*)", table(rows, ["", "theta (/rad)", "dtheta (/(rad/s))", "X (/m)"], "    ")]
-    ev = [complex(z["re"], z["im"]) for z in r.multipliers]
-    rows = [[complex_str(z), f"{abs(z):.6f}"] for z in ev]
+        rows = [[name] + [f"{k:+.4e}" for k in row] for name, row in zip(fb.parameters, fb.K)]
+        lines += ["  gain K       p_k = p* + K (s_k - s*)",
+                  table(rows, ["", "theta (/rad)", "dtheta (/(rad/s))", "X (/m)"], "    ")]
+    rows = [[complex_str(z), f"{abs(z):.6f}"] for z in r.multiplier_array()]
     lines += ["  multipliers", table(rows, ["z", "|z|"], "    ")]
     bound = ""
     if fb is None:
@@ -108,21 +105,36 @@ def design_summary(r) -> str:
         bound = f"   (open-loop lower bound {name} = {b:.6f}; the position multiplier is 1: neutral)"
     lines.append(f"  spectral radius {r.spectral_radius:.6f} of the designed modes{bound}")
     sv = r.solver
-    lines.append(f"  solver       {sv['status']}, {sv['iterations']} iterations, {sv['wall_s']:.2f} s "
-                 f"({sv['objective']} objective; start: {sv['start']})")
-    verdict = "PASSED" if v.passed else "FAILED"
-    pert = f"+{math.degrees(v.perturbation[0]):.3g} deg" + (f", +{v.perturbation[2] * 1e3:.3g} mm" if len(v.perturbation) > 2 and v.perturbation[2] else "") if v.perturbation else "-"
-    rows = [
-        ["fixed-point residual", f"{v.fixed_point_residual:.2e}", "(simulator, max over s)"],
-        ["monodromy NLP vs FD", f"{v.monodromy_agreement:.2e}", "(relative, scaled coordinates)"],
-        ["perturbed start", pert, f"{'converged' if v.converged else 'did NOT converge'} at {v.observed_rate:.4g}/cycle"
-                                  f" (linearisation: {v.predicted_rate:.4g} over the same cycles)"],
-        ["min normal force", f"{v.min_normal_force:.4g} N", ""],
-        ["max |f|/N", f"{v.max_friction_ratio:.4g}", f"(mu = {r.object['mu']:g}, where N >= n_min)"],
-        ["slip window", f"{v.slip_window_s * 1e6:.3g} us", "(before lift-off)"],
-        ["min flight clearance", f"{v.min_clearance:.3g} m", ""],
-        ["flight apex", f"{v.apex:.4g} m", ""],
-    ]
-    lines += [f"  verification {verdict}", table(rows, indent="    ")]
+    took = f", {wall_s:.2f} s" if wall_s is not None else ""
+    lines.append(f"  solver       {sv['status']}, {sv['iterations']} iterations{took} ({sv['objective']} objective; "
+                 f"start: {sv['start']})")
+    lines += [f"  verification {'PASSED' if v.passed else 'FAILED'}", verification_rows(v, r.object["mu"])]
     lines += [f"    FAILED: {f}" for f in v.failures] + [f"    warning: {w}" for w in v.warnings]
     return "\n".join(lines)
+
+
+def verification_rows(v, mu: float) -> str:
+    def num(x, fmt):
+        return "-" if x is None else format(x, fmt)
+    pert = "-"
+    if v.perturbation:
+        pert = f"+{math.degrees(v.perturbation[0]):.3g} deg" + (f", +{v.perturbation[2] * 1e3:.3g} mm"
+                                                              if v.perturbation[2] else "")
+    rows = [
+        ["fixed-point residual", num(v.fixed_point_residual, ".2e"), "(simulator, max over s)"],
+        ["monodromy NLP vs FD", num(v.monodromy_agreement, ".2e"), "(relative, scaled coordinates)"],
+        ["perturbed start", pert, f"{'converged' if v.converged else 'did NOT converge'} at "
+                                  f"{num(v.observed_rate, '.4g')}/cycle (linearisation: {num(v.predicted_rate, '.4g')}"
+                                  " over the same cycles)"],
+        ["min normal force", f"{num(v.min_normal_force, '.4g')} N", ""],
+        ["max |f|/N", num(v.max_friction_ratio, ".4g"), f"(mu = {mu:g}, where N >= n_min)"],
+        ["slip window", f"{num(None if v.slip_window_s is None else v.slip_window_s * 1e6, '.3g')} us",
+         "(before lift-off)"],
+        ["min flight clearance", f"{num(v.min_clearance, '.3g')} m", ""],
+        ["flight apex", f"{num(v.apex, '.4g')} m", ""],
+    ]
+    return table(rows, indent="    ")
+
+
+__all__ = ["check_rows", "complex_str", "design_summary", "events_line", "matrix_rows", "multiplier_rows",
+           "plate_line", "side_by_side", "state_line", "table", "verification_rows"]

@@ -1,135 +1,317 @@
-"""The result of a design: a typed object with a stable JSON form (``cycle.json``).
+"""The result of a design: a typed, versioned pydantic model with a stable JSON form (``cycle.json``).
 
-SI units and radians throughout. Plots and reports read this object or its file, never the NLP.
-The file also carries the whole validated problem (key ``problem``), so a result can be
-re-simulated and reproduced from the file alone.
+Units are stated in the file (``units``): SI and radians (``theta`` rad, ``dtheta`` rad/s, ``X`` m,
+times s, forces N); keys ending in ``_deg`` are degrees. Positions are world coordinates. Plots and
+reports read this object or its file, never the NLP. The file also carries the whole validated
+problem (key ``problem``), so a result can be re-simulated and reproduced from the file alone.
+Reading a file validates it like a problem file: a wrong value gives one line naming the key path,
+the value and what is allowed. The JSON Schema is :func:`json_schema` (shipped in ``docs/``).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import ConfigDict, Field, StrictBool, ValidationError, field_validator, model_validator
 
-from .cycle import FeedbackLaw, Plate
-from .problem import PLATE_PARAMS, STATE_NAMES, Problem
+from .feedback import FeedbackLaw, Integral
+from .plates import FAMILIES, Plate
+from .problem import STATE_NAMES, Problem, ProblemError
+from .problem.load import describe_validation_error
+from .problem.schema import Frozen
 
-SCHEMA_VERSION = 1
-
-
-@dataclass
-class Verification:
-    """The simulator's verdict on a design (MODEL.md section 6, "verified")."""
-
-    passed: bool
-    fixed_point_residual: float            # max |P(s*) - s*| over the designed components
-    fd_multipliers: list[dict[str, float]]
-    fd_monodromy: list[list[float]]
-    monodromy_agreement: float             # |M_NLP - M_FD| / |M_FD| in scaled coordinates
-    converged: bool                        # the perturbed start converged at the predicted rate
-    observed_rate: float                   # contraction per cycle of the perturbed start (log-linear fit)
-    perturbation: list[float]              # the perturbed start's offset from s* (rad, rad/s, m)
-    min_normal_force: float                # N
-    max_friction_ratio: float              # |f|/N where N >= n_min m g
-    slip_window_s: float
-    min_clearance: float                   # m
-    apex: float                            # m
-    liftoff_gap_accel: float               # m/s^2
-    drift: float                           # m per cycle of the orbit itself (zero for a cycle)
-    failures: list[str] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)       # e.g. slip during the perturbed transient
-    predicted_rate: float = float("nan")   # the same fit of the linearisation M^k delta over the same cycles
+VERSION = 2
+"""The version of ``cycle.json`` this code writes and reads."""
+UNITS = {"theta": "rad", "dtheta": "rad/s", "X": "m", "time": "s", "length": "m", "force": "N",
+         "speed": "m/s", "accel": "m/s^2", "K": "parameter unit per (rad, rad/s, m)",
+         "K_i": "parameter unit per (rad, m) of accumulated error", "angle_deg": "deg"}
+MAX_GAIN_RATIO = 1.001
+"""A gain may exceed its problem's bound (``feedback.max_correction / scale``) by this factor at most."""
 
 
-@dataclass
-class Result:
+class ResultError(ProblemError):
+    """A result file that cannot be used; the message is one readable line."""
+
+
+class Strict(Frozen):
+    """Result models take numbers as numbers: a string where a number belongs is an error."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
+
+
+class Complex(Strict):
+    re: float
+    im: float
+
+    def value(self) -> complex:
+        return complex(self.re, self.im)
+
+
+def complex_list(z: np.ndarray) -> list[Complex]:
+    return [Complex(re=float(np.real(v)), im=float(np.imag(v))) for v in np.asarray(z)]
+
+
+class IntegralOut(Strict):
+    errors: list[Literal["theta", "dtheta", "X"]]
+    K_i: list[list[float]] = Field(description="per rad and per m of accumulated error")
+
+
+class FeedbackOut(Strict):
+    """``p_k = p* + K (m_k - s*) + K_i z_k``, ``z_{k+1} = z_k + e_k`` (no ``K_i`` term without integral)."""
+
+    parameters: list[str]
+    state: list[str] = list(STATE_NAMES)
+    K: list[list[float]] = Field(description="parameter units per (rad, rad/s, m)")
+    integral: IntegralOut | None = None
+
+    @model_validator(mode="after")
+    def _shapes(self) -> "FeedbackOut":
+        if self.state != list(STATE_NAMES):
+            raise ValueError(f"state must be {list(STATE_NAMES)}")
+        if len(self.K) != len(self.parameters) or any(len(r) != 3 for r in self.K):
+            raise ValueError(f"K must be {len(self.parameters)} x 3 (one row per corrected parameter)")
+        if self.integral is not None:
+            Ki = self.integral.K_i
+            if len(Ki) != len(self.parameters) or any(len(r) != len(self.integral.errors) for r in Ki):
+                raise ValueError(f"integral.K_i must be {len(self.parameters)} x {len(self.integral.errors)}")
+        return self
+
+
+class CheckOut(Strict):
+    """One validity check of the designed cycle: the value beside its limit."""
+
     name: str
-    model: str
+    what: str
+    value: float
+    sense: Literal["<=", ">="]
+    limit: float
+    unit: str
+    key: str
+    ok: StrictBool
+    binding: StrictBool
+
+
+class Verification(Strict):
+    """The simulator's verdict on a design (MODEL.md section 6, "verified"); ``None`` where a quantity
+    could not be computed (the verdict's failures say why)."""
+
+    passed: StrictBool
+    fixed_point_residual: float | None = None        # max |P(s*) - s*| over the designed components
+    fd_multipliers: list[Complex] = []
+    fd_monodromy: list[list[float]] = []
+    monodromy_agreement: float | None = None         # |M_NLP - M_FD| / |M_FD| in scaled coordinates
+    converged: StrictBool = False                    # the perturbed start converged at the predicted rate
+    observed_rate: float | None = None               # contraction per cycle of the perturbed start
+    predicted_rate: float | None = None              # the same fit of the linearisation M^k delta
+    perturbation: list[float] = []                   # the perturbed start's offset from s* (rad, rad/s, m)
+    min_normal_force: float | None = None            # N
+    max_friction_ratio: float | None = None          # |f|/N where N >= n_min m g
+    slip_window_s: float | None = None
+    min_clearance: float | None = None               # m
+    apex: float | None = None                        # m
+    liftoff_gap_accel: float | None = None           # m/s^2
+    drift: float | None = None                       # m per cycle of the orbit itself (zero for a cycle)
+    failures: list[str] = []
+    warnings: list[str] = []
+    checks: list[CheckOut] = []
+
+
+class Result(Strict):
+    """A designed, verified cycle (``cycle.json``)."""
+
+    version: Literal[2] = VERSION
+    units: dict[str, str] = Field(default_factory=lambda: dict(UNITS))
+    name: str
+    model: Literal["paper", "rigid"]
     object: dict[str, float]
-    plate: dict[str, float]
-    feedback: dict[str, Any] | None
+    plate: dict[str, float | str]
+    feedback: FeedbackOut | None
     fixed_point: dict[str, float]
     target: dict[str, float]
     events: dict[str, float]
-    multipliers: list[dict[str, float]]
-    spectral_radius: float
+    plate_travel: float | None = None
+    multipliers: list[Complex]
+    spectral_radius: float = Field(ge=0)
     monodromy: list[list[float]]
     solver: dict[str, Any]
     verification: Verification
     objective: str
-    bound: dict[str, float]                # the structural lower bound beside the radius
-    problem: dict[str, Any]
-    schema_version: int = SCHEMA_VERSION
+    bound: dict[str, float]
+    problem: Problem
+
+    @field_validator("object")
+    @classmethod
+    def _object(cls, v: dict[str, float]) -> dict[str, float]:
+        for k in ("m", "r", "rc", "I", "g", "mu"):
+            if k not in v:
+                raise ValueError(f"missing '{k}'")
+        if not (v["m"] > 0 and v["r"] > 0 and 0 <= v["rc"] < v["r"] and v["I"] > 0 and v["g"] > 0 and v["mu"] > 0):
+            raise ValueError("needs m, r, I, g, mu > 0 and 0 <= rc < r")
+        return v
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Result":
+        fam = FAMILIES.get(str(self.plate.get("family", "quintic")))
+        if fam is None:
+            raise _at(("plate", "family"), f"plate.family = {self.plate.get('family')!r}: unknown plate family")
+        for k in fam.names + ("y1",):
+            if not isinstance(self.plate.get(k), float):
+                raise _at(("plate", k), f"plate.{k} = {self.plate.get(k)!r}: a number is required")
+        errors = fam.domain_errors({k: float(self.plate[k]) for k in fam.names})
+        if errors:
+            raise _at(("plate",), "plate: " + "; ".join(errors))
+        for k in STATE_NAMES:
+            if k not in self.fixed_point:
+                raise _at(("fixed_point", k), f"missing key 'fixed_point.{k}'")
+        if not abs(self.fixed_point["theta"]) < math.pi / 2:
+            raise _at(("fixed_point", "theta"), f"fixed_point.theta = {self.fixed_point['theta']!r}: must be in "
+                                                "(-pi/2, pi/2) rad")
+        for k in ("theta", "X"):
+            if k not in self.target:
+                raise _at(("target", k), f"missing key 'target.{k}'")
+        for k in ("t_liftoff", "t_flight", "dt3"):
+            if not self.events.get(k, 0.0) > 0:
+                raise _at(("events", k), f"events.{k} = {self.events.get(k)!r}: must be a positive time, s")
+        n = 3
+        if len(self.monodromy) < 2 or any(len(r) != len(self.monodromy) for r in self.monodromy):
+            raise _at(("monodromy",), "monodromy: must be a square matrix")
+        if self.feedback is not None:
+            n = 3 + (len(self.feedback.integral.errors) if self.feedback.integral else 0)
+            self._check_gains()
+        if len(self.monodromy) != n:
+            raise _at(("monodromy",), f"monodromy: must be {n} x {n} for this feedback")
+        return self
+
+    def _check_gains(self) -> None:
+        fb = self.feedback
+        assert fb is not None
+        if self.problem.feedback is None:
+            return
+        scales = np.array(self.problem.design.scales.vector())
+        kmax = self.problem.feedback.max_correction * MAX_GAIN_RATIO
+        for i, row in enumerate(fb.K):
+            for j, k in enumerate(row):
+                if abs(k) * scales[j] > kmax:
+                    raise _at(("feedback", "K", i, j), f"feedback.K[{i}][{j}] = {k!r}: beyond the problem's gain bound "
+                                                        f"feedback.max_correction / scale = {kmax / scales[j]:.4g}")
 
     # --- accessors -------------------------------------------------------------------------
+    @property
+    def origin(self) -> float:
+        """The target position: the origin of the section coordinates the internals use, m."""
+        return float(self.target["X"])
+
     def plate_params(self) -> Plate:
-        return Plate(*(self.plate[k] for k in PLATE_PARAMS))
+        fam = FAMILIES[str(self.plate.get("family", "quintic"))]
+        return Plate(fam, {k: float(self.plate[k]) for k in fam.names})
 
     def s_star(self) -> np.ndarray:
+        """The fixed point, world coordinates (rad, rad/s, m)."""
         return np.array([self.fixed_point[k] for k in STATE_NAMES])
 
+    def s_star_rel(self) -> np.ndarray:
+        """The fixed point relative to the target position."""
+        return self.s_star() - np.array([0.0, 0.0, self.origin])
+
     def feedback_law(self) -> FeedbackLaw | None:
+        """The law in section coordinates relative to the target (translation invariant, so ``K`` is the same)."""
         if self.feedback is None:
             return None
-        return FeedbackLaw(tuple(self.feedback["parameters"]), np.array(self.feedback["K"], float),
-                           self.s_star(), self.plate_params())
+        fb = self.feedback
+        integral = None if fb.integral is None else Integral(tuple(fb.integral.errors), np.array(fb.integral.K_i))
+        return FeedbackLaw(tuple(fb.parameters), np.array(fb.K, float), self.s_star_rel(), self.plate_params(), integral)
 
     def problem_spec(self) -> Problem:
-        return Problem.model_validate(self.problem)
+        return self.problem
 
     def multiplier_array(self) -> np.ndarray:
-        return np.array([complex(z["re"], z["im"]) for z in self.multipliers])
+        return np.array([z.value() for z in self.multipliers])
 
     # --- JSON -------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        return _plain(asdict(self))
+        return self.model_dump(mode="json")
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "Result":
-        d = dict(data)
-        d["verification"] = Verification(**d["verification"])
-        return cls(**d)
+    def from_dict(cls, data: Any, source: str = "<dict>") -> "Result":
+        """Validate a result's JSON form; raise :class:`ResultError` with one line."""
+        if not isinstance(data, dict):
+            raise ResultError(f"{source}: not an optcycle result: expected a JSON object, got {type(data).__name__}")
+        v = data.get("version", data.get("schema_version"))
+        if v != VERSION:
+            raise ResultError(f"{source}: version = {v!r}: this optcycle reads cycle.json version {VERSION} "
+                              f"(re-run `optcycle solve` to write one)")
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise ResultError(f"{source}: {_describe_result_error(exc)}") from None
 
     def save(self, path: str | Path) -> Path:
         """Write atomically: a half-written ``cycle.json`` never exists."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".cycle-", suffix=".json")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                json.dump(self.to_dict(), fh, indent=2)
-                fh.write("\n")
-            os.chmod(tmp, 0o644)                  # mkstemp makes it private; a result is for sharing
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return write_json_atomic(path, self.to_dict())
+
+
+def _at(path: tuple, message: str) -> ValueError:
+    from .problem.schema import KeyPathError
+    return KeyPathError(tuple(str(p) for p in path), message)
+
+
+def _describe_result_error(exc: ValidationError) -> str:
+    return describe_validation_error(exc, Result)
+
+
+def write_json_atomic(path: str | Path, data: Any) -> Path:
+    """Write JSON to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}-", suffix=".json")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2, allow_nan=False)
+            fh.write("\n")
+        os.chmod(tmp, 0o644)                  # mkstemp makes it private; a result is for sharing
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
 
 
 def load_result(path: str | Path) -> Result:
-    with open(path) as fh:
-        return Result.from_dict(json.load(fh))
+    """Read and validate ``cycle.json``; raise :class:`ResultError` with one line naming the cause."""
+    p = Path(path)
+    if p.is_dir():
+        raise ResultError(f"{p}: is a directory, not a result file (cycle.json)")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ResultError(f"{p}: cannot read the result file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise ResultError(f"{p}: not a UTF-8 text file (a result is JSON)") from None
+    if not text.strip():
+        raise ResultError(f"{p}: empty file, not an optcycle result (cycle.json)")
+    try:
+        data = json.loads(text, parse_constant=_no_constant)
+    except json.JSONDecodeError as exc:
+        raise ResultError(f"{p}: not valid JSON (line {exc.lineno}): {exc.msg}") from None
+    except ValueError as exc:
+        raise ResultError(f"{p}: {exc}") from None
+    return Result.from_dict(data, str(p))
 
 
-def complex_list(z: np.ndarray) -> list[dict[str, float]]:
-    return [{"re": float(np.real(v)), "im": float(np.imag(v))} for v in np.asarray(z)]
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number a result may hold (NaN and infinities are rejected)")
 
 
-def _plain(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _plain(x.tolist())
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema of ``cycle.json``, generated from :class:`Result`."""
+    return Result.model_json_schema(mode="serialization")
+
+
+__all__ = ["CheckOut", "Complex", "FeedbackOut", "IntegralOut", "Result", "ResultError", "UNITS", "VERSION",
+           "Verification", "complex_list", "json_schema", "load_result", "write_json_atomic"]

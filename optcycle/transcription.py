@@ -1,77 +1,73 @@
 """Multiple shooting of one cycle, and its monodromy with event-time sensitivities.
 
-The cycle map ``P(s; p)`` is written as a square system of shooting equations in the inner
-unknowns ``w`` (the node states of the roll and the hop, and the event times ``tau = (t_nmin,
-t_liftoff, t_flight)``):
+The cycle map ``P(s; p)`` is written as a square system of shooting equations in the inner unknowns
+``w`` (a :class:`~optcycle.layout.Layout`: the node states of each contact phase of
+:data:`optcycle.cycle.PHASES`, the event times, the lifted sensitivities):
 
-- roll: ``n_roll`` intervals over ``[0, dt1]``, each ``steps`` steps of an explicit 8th-order
-  Runge-Kutta method (fixed steps; the simulator's adaptive integration is the independent check);
-- hop: ``n_hop`` intervals over ``[0, t_nmin]``, ending where ``N = n_min`` (the friction cone is
-  enforced up to there), then one interval to ``t_liftoff``, ending on the lift-off guard ``N = 0``;
-- flight: one RK4 step of length ``t_flight`` (exact: the flight field is ballistic), ending on the
-  landing guard; then the collision map gives ``s_next``.
+- each contact phase: ``nodes`` intervals from its start to its end (the segment's end, or an event
+  time that is an unknown with its guard as an equation), each ``steps`` steps of an explicit
+  8th-order Runge-Kutta method (fixed steps; the simulator's adaptive integration is the independent
+  check);
+- the flight: one RK4 step of length ``t_flight`` (exact: the flight field is ballistic), ending on
+  the landing guard; then the collision map gives ``s_next``.
 
-``gaps(s, p, w) = 0`` closes the shooting gaps and the three guards. The derivatives of ``s_next``
-with respect to ``s`` and ``p`` *through* the closed shooting system, with the event times
-moving with the state (the implicit-function form of the saltation terms), are built by the
-chain rule from node to node: ``M = dP/ds`` (3 x 3) and ``B = dP/dp`` (3 x 6). The same object
-serves the NLP (symbolic) and the analysis (evaluated at the simulator's orbit).
+``gaps(s, p, w) = 0`` closes the shooting gaps and the guards. The derivatives of ``s_next`` with
+respect to ``s`` and the plate parameters *through* the closed shooting system, with the event times
+moving with the state (the implicit-function form of the saltation terms), are built by the chain
+rule from node to node: ``M = dP/ds`` (3 x 3) and ``B = dP/dp`` (3 x len(directions)).
+
+:meth:`Transcription.function` exports everything as one ``casadi.Function`` of ``(s, p, w)``, which
+the NLP calls with its own variables (once per scenario) and the analysis evaluates at the
+simulator's orbit.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import casadi as ca
 import numpy as np
 
-from .cycle import Cycle, Plate
-from .physics.plate import quintic
-from .problem import PLATE_PARAMS, PhaseGrid
+from . import rk8
+from .cycle import CONTACT, EVENTS, Cycle
+from .layout import Layout
+from .plates import motion
+from .problem import DiscretisationSpec, PhaseGrid
 
 FLIGHT_SAMPLES = 8
 """Points in the plate's return where the NLP keeps the disk above the plate and below the apex."""
-
-
-@dataclass(frozen=True)
-class Grid:
-    roll: PhaseGrid
-    hop: PhaseGrid
-
-
-def _tableau() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Butcher tableau of the 8th-order Dormand-Prince method (DOP853's 12-stage solution)."""
-    from scipy.integrate._ivp import dop853_coefficients as d
-    n = d.N_STAGES
-    return d.A[:n, :n], d.B, d.C[:n]
-
-
-TABLEAU = _tableau()
 SAMPLE_STAGES = (6, 9, 10)
 """Stages (c = 0.25, 0.6, 0.857) whose values sample the contact forces inside each step."""
+EVENT_LB = {"t_nmin": 1e-6, "t_liftoff": 1e-6, "t_flight": 1e-3}
+"""Lower bounds of the event times, s."""
+OUTPUTS = ("gaps", "s_next", "M", "B", "dtau", "dt3", "dx3", "clearance", "heights", "gap_accel", "N_roll",
+           "f_roll", "N_hop", "f_hop", "N_tail", "f_tail", "t_nmin", "t_liftoff", "t_flight")
 
 
-def _rk(ode, q, t0, h, steps: int, pl):
-    """``steps`` fixed steps of the explicit 8th-order Runge-Kutta method on ``ode(q, t, pl)``.
+def grids(d: DiscretisationSpec) -> dict[str, PhaseGrid]:
+    """Shooting grid of each contact phase: the problem's ``roll`` and ``hop``; the hop's tail (from
+    ``N = n_min`` to lift-off, tens of microseconds) in one interval of half the hop's steps."""
+    return {"roll": d.roll, "hop": d.hop, "tail": PhaseGrid(nodes=1, steps=max(2, d.hop.steps // 2))}
 
-    Returns the end state and samples ``(state, time)`` at every step's start and at its stages
-    (the stage values approximate the solution at the stage times; they serve the validity
+
+def _rk(ode, q, t0, h, steps: int, p):
+    """``steps`` fixed steps of the explicit 8th-order Runge-Kutta method on ``ode(q, t, p)``.
+
+    Returns the end state and samples ``(state, time)`` at the stages :data:`SAMPLE_STAGES` and every
+    step's start (the stage values approximate the solution at the stage times; they serve the validity
     constraints, which the simulator then checks on the exact solution)."""
-    A, b, c = TABLEAU
+    A, b, c = rk8.A, rk8.B, rk8.C
     samples = []
     for i in range(steps):
         t = t0 + i * h
         ks = []
         for j in range(len(b)):
             qj = q
-            for l in range(j):
-                if A[j, l] != 0.0:
-                    qj = qj + (h * A[j, l]) * ks[l]
-            ks.append(ode(qj, t + c[j] * h, pl))
+            for l, a in A[j].items():
+                qj = qj + (h * a) * ks[l]
+            ks.append(ode(qj, t + c[j] * h, p))
             if j in SAMPLE_STAGES:
                 samples.append((qj, t + c[j] * h))
         samples.append((q, t))
-        q = q + h * sum(float(b[j]) * ks[j] for j in range(len(b)) if b[j] != 0.0)
+        q = q + h * sum(b[j] * ks[j] for j in range(len(b)) if b[j] != 0.0)
     return q, samples
 
 
@@ -86,91 +82,88 @@ def _rk4_step(f, y, h):
 class Transcription:
     """Symbolic shooting system of one cycle: unknowns, equations, outputs and sensitivities.
 
-    Symbols: ``s`` (3), ``p`` (6, :data:`optcycle.problem.PLATE_PARAMS` order), ``w`` (inner
-    unknowns: node states, event times, lifted sensitivities). ``M = dP/ds`` (3 x 3) and
-    ``B = dP/dp`` for the plate parameters named in ``params`` (3 x len(params)).
-    """
+    Symbols: ``s`` (3), ``p`` (the plate family's parameters), ``w`` (:attr:`layout`: nodes, event
+    times, lifted sensitivities). ``M = dP/ds`` and ``B = dP/dp`` for the plate parameters named in
+    ``directions``."""
 
-    def __init__(self, cycle: Cycle, grid: Grid, params: tuple[str, ...] = PLATE_PARAMS) -> None:
-        self.cycle, self.grid, self.params = cycle, grid, tuple(params)
-        ode = cycle.ode
-        s, pv = ca.SX.sym("s", 3), ca.SX.sym("p", 6)
-        p = Plate(*ca.vertsplit(pv))
-        t_n, t_lo, t_fl = ca.SX.sym("t_nmin"), ca.SX.sym("t_liftoff"), ca.SX.sym("t_flight")
-        self.s, self.p, self.tau = s, pv, ca.vertcat(t_n, t_lo, t_fl)
-        n_min = cycle.n_min
+    def __init__(self, cycle: Cycle, grid: dict[str, PhaseGrid], directions: tuple[str, ...] = ()) -> None:
+        self.cycle, self.grid, self.directions = cycle, grid, tuple(directions)
+        fam = cycle.family
+        s, pv = ca.SX.sym("s", 3), ca.SX.sym("p", len(fam.names))
+        p = cycle.plate(pv)
+        ev = {name: ca.SX.sym(name) for name in EVENTS}
+        self.s, self.p = s, pv
+        L = self.layout = Layout()
 
-        # --- shooting gaps and contact samples -------------------------------------------------
-        # roll over [0, dt1]; hop until N = n_min (where the friction cone stops being checked);
-        # its tail until lift-off (N = 0)
-        phases = (("roll", grid.roll, 0.0, p.dt1), ("hop", grid.hop, 0.0, t_n), ("tail", PhaseGrid(nodes=1, steps=max(2, grid.hop.steps // 2)), t_n, t_lo - t_n))
-        gaps, guards, node_maps, nodes_all = [], [], [], []   # node_maps: (node symbol, its expression)
-        self.samples: dict[str, tuple[ca.SX, ca.SX]] = {}
+        # --- contact phases: shooting gaps, force samples, guards --------------------------------------
+        gaps, guards, node_maps, out = [], [], [], {}
         q = s[:2]
-        for phase, g, t0, T in phases:
-            pl = ca.vertcat(*Cycle.phase_plate_args("roll" if phase == "roll" else "hop", p))
-            h_int = T / g.nodes
+        for ph in CONTACT:
+            g = grid[ph.grid]
+            t0 = ev[ph.start] if ph.start else 0.0
+            t1 = cycle.duration(ph, p) if ph.end == "segment_end" else ev[ph.end]
+            h_int = (t1 - t0) / g.nodes
+            ode, forces = cycle.ode[ph.segment], cycle.forces[ph.segment]
             Ns, fs = [], []
             for i in range(g.nodes):
-                node = ca.SX.sym(f"{phase}{i + 1}", 2)
-                q_end, samples = _rk(ode, q, t0 + i * h_int, h_int / g.steps, g.steps, pl)
+                node = L.add(f"{ph.name}.node{i + 1}", ca.SX.sym(f"{ph.name}{i + 1}", 2))
+                q_end, samples = _rk(ode, q, t0 + i * h_int, h_int / g.steps, g.steps, pv)
                 gaps.append(node - q_end)
                 node_maps.append((node, q_end))
-                nodes_all.append(node)
-                for qs, ts in samples + ([(node, t0 + T)] if i == g.nodes - 1 else []):
-                    N, f = cycle.forces(qs, ts, pl)
+                for qs, ts in samples + ([(node, t1)] if i == g.nodes - 1 else []):
+                    N, f = forces(qs, ts, pv)
                     Ns.append(N)
                     fs.append(f)
                 q = node
-            self.samples[phase] = (ca.vertcat(*Ns), ca.vertcat(*fs))
-            if phase == "hop":
-                guards.append(cycle.forces(q, t_n, pl)[0] - n_min)
-        q_lo = q
-        pl_hop = ca.vertcat(*Cycle.phase_plate_args("hop", p))
-        N_lo = cycle.forces(q_lo, t_lo, pl_hop)[0]
-        self.q_lo = q_lo
+            out[f"N_{ph.name}"], out[f"f_{ph.name}"] = ca.vertcat(*Ns), ca.vertcat(*fs)
+            if ph.end != "segment_end":
+                guards.append(cycle.guards[ph.end](q, t1, pv))
+        for name in EVENTS:
+            L.add(name, ev[name], lb=EVENT_LB[name], x0=0.0)
+        t_lo, t_fl = ev["t_liftoff"], ev["t_flight"]
 
-        # --- flight and collision ------------------------------------------------------------------
-        y_lo = cycle.liftoff_state(s, q_lo, t_lo, p)
+        # --- flight and collision ----------------------------------------------------------------------
+        y_lo = cycle.liftoff_state(s, q, t_lo, p)
         y_land = _rk4_step(cycle.flight, y_lo, t_fl)
-        land = cycle.landing_gap(y_land)
+        guards.append(cycle.landing_gap(y_land))
         s_next = cycle.section_after(y_land)
-        guards += [N_lo, land]
-
-        dt3 = t_lo + t_fl - p.dt2
-        c_lo, cv_lo, _ = cycle.centre_rates(y_lo)
-        dx3 = cv_lo[0] * dt3 + p.alpha
+        dt3, dx3 = cycle.flight_law(y_lo, t_lo, t_fl, p)
         clear, heights = [], []
+        T_hop = p.segment("hop").T
+        ret = cycle.return_motion(dt3, dx3, p)
+        _, y_end = cycle.segment_start("hop", p)
+        y_end = y_end + p.hop_rise
         for j in range(1, FLIGHT_SAMPLES + 1):
             sigma = dt3 * j / (FLIGHT_SAMPLES + 1)                # time into the plate's return
-            yj = _rk4_step(cycle.flight, y_lo, p.dt2 - t_lo + sigma)
+            yj = _rk4_step(cycle.flight, y_lo, T_hop - t_lo + sigma)
             cy = cycle.centre_rates(yj)[0][1] - cycle.dyn.r - cycle.y1
-            clear.append(cy - (p.dy2 - quintic(sigma, dt3, p.dy2)[0]))
+            (_, y_ret), _, _ = motion(ret, sigma)
+            clear.append(cy - (y_end + y_ret))
             heights.append(cy)
+        out.update(s_next=s_next, dt3=dt3, dx3=dx3, clearance=ca.vertcat(*clear), heights=ca.vertcat(*heights),
+                   gap_accel=cycle.liftoff_gap_accel(y_lo, t_lo, p), **ev)
 
-        self.s_next = s_next
-        self.clearance = ca.vertcat(*clear)
-        self.heights = ca.vertcat(*heights)
-        self.dt3, self.dx3 = dt3, dx3
-        self.y_lo = y_lo
-        self.n_nodes = len(nodes_all)
-        self.M, self.B = self._sensitivities(node_maps, ca.vertcat(*guards), s_next)
-        self.w = ca.vertcat(*nodes_all, self.tau, self.sens)
-        self.gaps = ca.vertcat(*gaps, *guards, self.sens_gaps)
-        self.n_states = 2 * self.n_nodes + 3                 # nodes and event times; the rest is sens
-        self._sens_fn = ca.Function("sens_rhs", [self.s, self.p, self.w], [self._sens_rhs])
+        # --- sensitivities -----------------------------------------------------------------------------
+        M, B, dtau, sens, sens_gaps, sens_rhs = self._sensitivities(node_maps, ca.vertcat(*guards), s_next, ev)
+        for i, phi in enumerate(sens):
+            L.add(f"sens{i + 1}", phi)
+        out.update(gaps=ca.vertcat(*gaps, *guards, *sens_gaps), M=M, B=B, dtau=dtau)
+        self.out = out
+        self.w = L.x
+        self.n_nodes = len(node_maps)
+        self._sens_fn = ca.Function("sens_rhs", [s, pv, self.w], [ca.vertcat(*sens_rhs)])
+        self._sens_slice = slice(L.slice("sens1").start, L.size) if sens else slice(L.size, L.size)
 
-    def _sensitivities(self, node_maps, guards, s_next):
+    def _sensitivities(self, node_maps, guards, s_next, ev):
         """``dP/ds`` and ``dP/dp`` through the closed shooting system, event times included.
 
-        Directions: ``s`` (3), the plate parameters in :attr:`params`, ``tau`` (3). The
+        Directions: ``s`` (3), the plate parameters in :attr:`directions`, the event times. The
         sensitivities of the node states are lifted: each node has a 2 x k matrix of unknowns, one
-        column per direction it depends on, tied to its predecessor's by the interval map's
-        Jacobian (the discrete variational equation). Every equation stays local, so the NLP's
-        Hessian stays sparse and cheap.
-        """
-        cols = [PLATE_PARAMS.index(n) for n in self.params]
-        dirs = ca.vertsplit(self.s) + [self.p[i] for i in cols] + ca.vertsplit(self.tau)
+        column per direction it depends on, tied to its predecessor's by the interval map's Jacobian
+        (the discrete variational equation). Every equation stays local, so the NLP's Hessian stays
+        sparse and cheap."""
+        names = self.cycle.family.names
+        dirs = ca.vertsplit(self.s) + [self.p[names.index(n)] for n in self.directions] + [ev[n] for n in EVENTS]
         nb = len(dirs)
         known: list[tuple[ca.SX, ca.SX]] = []          # (node symbol, its full-width sensitivity)
         sens, sens_gaps, sens_rhs = [], [], []
@@ -196,44 +189,45 @@ class Transcription:
             sens_rhs.append(ca.vec(rhs[:, used]))
             known.append((node, Phi))
         Dg, Ds = total(guards), total(s_next)
-        k = nb - 3                                      # the last three directions are the event times
-        # guards stay zero: Dg[:, :k] + Dg[:, k:] dtau = 0
-        dtau = -ca.solve(Dg[:, k:], Dg[:, :k])
+        k = nb - len(EVENTS)
+        dtau = -ca.solve(Dg[:, k:], Dg[:, :k])          # the guards stay zero
         D = Ds[:, :k] + ca.mtimes(Ds[:, k:], dtau)
-        self.dtau = dtau
-        self.sens = ca.vertcat(*sens)
-        self.sens_gaps = ca.vertcat(*sens_gaps)
-        self._sens_rhs = ca.vertcat(*sens_rhs)
-        return D[:, :3], D[:, 3:k]
+        return D[:, :3], D[:, 3:k], dtau, sens, sens_gaps, sens_rhs
 
     def function(self) -> ca.Function:
-        """``(s, p, w) -> (gaps, s_next, M, B, dtau)`` as one CasADi function."""
-        return ca.Function("cycle_shooting", [self.s, self.p, self.w],
-                           [self.gaps, self.s_next, self.M, self.B, self.dtau],
-                           ["s", "p", "w"], ["gaps", "s_next", "M", "B", "dtau"])
+        """``(s, p, w) ->`` every output of :data:`OUTPUTS`, by name, as one CasADi function."""
+        return ca.Function("cycle_shooting", [self.s, self.p, self.w], [self.out[k] for k in OUTPUTS],
+                           ["s", "p", "w"], list(OUTPUTS))
 
-    def node_times(self, dt1: float, t_n: float, t_lo: float) -> list[tuple[str, float]]:
-        """(phase, time from the phase's start) of every node, in the order of ``w``."""
-        g = self.grid
-        return ([("roll", dt1 * (i + 1) / g.roll.nodes) for i in range(g.roll.nodes)]
-                + [("hop", t_n * (i + 1) / g.hop.nodes) for i in range(g.hop.nodes)] + [("hop", t_lo)])
+    def node_times(self, rec) -> list[tuple[str, float]]:
+        """(phase, time in its segment) of every node, in the order of ``w``, for a simulated cycle."""
+        out = []
+        for ph in CONTACT:
+            g = self.grid[ph.grid]
+            t0 = rec.events[ph.start] if ph.start else 0.0
+            t1 = float(rec.plate.segment(ph.segment).T) if ph.end == "segment_end" else rec.events[ph.end]
+            out += [(ph.name, t0 + (t1 - t0) * (i + 1) / g.nodes) for i in range(g.nodes)]
+        return out
 
     def initial_w(self, rec) -> np.ndarray:
-        """``w`` from a simulated cycle (a :class:`optcycle.simulate.CycleRecord` with dense output)."""
-        dense = dict(zip(("roll", "hop"), rec.dense[:2]))
-        times = self.node_times(float(rec.plate.dt1), rec.t_nmin, rec.t_liftoff)
-        nodes = [dense[phase](t) for phase, t in times]
-        w = np.concatenate(nodes + [[rec.t_nmin, rec.t_liftoff, rec.t_flight], np.zeros(self.sens.numel())])
-        return self.complete_sensitivities(np.asarray(rec.s0, float), np.array(rec.plate, float), w)
+        """``w`` from a simulated cycle (a :class:`optcycle.simulator.CycleRecord` with dense output)."""
+        L = self.layout
+        values = {}
+        counts: dict[str, int] = {}
+        for phase, t in self.node_times(rec):
+            counts[phase] = counts.get(phase, 0) + 1
+            values[f"{phase}.node{counts[phase]}"] = rec.dense[phase](t)
+        values.update({name: rec.events[name] for name in EVENTS})
+        w = L.pack(values)
+        return self.complete_sensitivities(np.asarray(rec.s0, float), rec.plate.vector(), w)
 
     def complete_sensitivities(self, s: np.ndarray, p: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """``w`` with its lifted sensitivities consistent with its nodes (exact after one sweep per
-        node: each node's sensitivity depends only on its predecessors')."""
+        """``w`` with its lifted sensitivities consistent with its nodes (exact after one sweep per node:
+        each node's sensitivity depends only on its predecessors')."""
         w = np.array(w, float)
-        k = self.n_states
         for _ in range(self.n_nodes):
-            w[k:] = np.asarray(self._sens_fn(s, p, w)).ravel()
+            w[self._sens_slice] = np.asarray(self._sens_fn(s, p, w)).ravel()
         return w
 
 
-__all__ = ["Grid", "Transcription", "FLIGHT_SAMPLES"]
+__all__ = ["FLIGHT_SAMPLES", "OUTPUTS", "Transcription", "grids"]

@@ -13,9 +13,9 @@ import pytest
 import yaml
 
 from optcycle.analysis import analyze
-from optcycle.cycle import Cycle, plate_of
+from optcycle.cycle import Cycle
 from optcycle.problem import default_problem_path, load_problem
-from optcycle.simulate import Simulator
+from optcycle.simulator import Simulator
 
 RIGID_GUESS = (0.005, 3.49, 0.0)
 """Start of the fixed-point search for the rigid model with the shipped plate motion.
@@ -43,8 +43,8 @@ def paper_dict(paper_text):
 
 
 @pytest.fixture(scope="session")
-def paper_plate(paper_problem):
-    return plate_of(paper_problem)
+def paper_plate(paper_cycle, paper_problem):
+    return paper_cycle.plate(paper_problem.plate.values())
 
 
 @pytest.fixture(scope="session")

@@ -111,11 +111,11 @@ def test_det_identity_at_other_fixed_points(changes, guess, paper_problem):
 
 def frozen_time_map(cycle: Cycle, s, p, t_lo: float, t_fl: float) -> np.ndarray:
     """The cycle map with lift-off and landing times held fixed (no event location)."""
-    def contact(phase, q0, T):
-        pl = [float(v) for v in Cycle.phase_plate_args(phase, p)]
-        return solve_ivp(lambda t, q: np.asarray(cycle.ode(q, t, pl)).ravel(), (0, T), q0,
+    def contact(segment, q0, T):
+        pv = p.vector()
+        return solve_ivp(lambda t, q: np.asarray(cycle.ode[segment](q, t, pv)).ravel(), (0, T), q0,
                          method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]
-    q_lo = contact("hop", contact("roll", np.asarray(s[:2], float), p.dt1), t_lo)
+    q_lo = contact("hop", contact("roll", np.asarray(s[:2], float), p["dt1"]), t_lo)
     y_lo = np.asarray(cycle.liftoff_state(s, q_lo, t_lo, p)).ravel()
     y_land = solve_ivp(lambda t, y: np.asarray(cycle.flight(y)).ravel(), (0, t_fl), y_lo,
                        method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]

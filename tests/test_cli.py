@@ -82,7 +82,7 @@ def test_analyze_json_keys_and_numbers(analyze_json, paper_problem):
     phys = d["physics"]
     assert phys["roll_friction_ratio"] == pytest.approx(
         roll_friction_ratio_upright(obj.m, obj.r, obj.rc, obj.inertia, g, p.dt1, p.dx1), rel=0.03)
-    assert any(v.startswith("slip") for v in phys["violations"])
+    assert any(v.startswith("max |f|/N") for v in phys["violations"])
     assert 1e-6 < phys["slip_window_s"] < 1e-4 and phys["min_clearance"] >= 0
 
 

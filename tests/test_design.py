@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from optcycle.analysis import fd_jacobian
-from optcycle.cycle import FeedbackLaw
-from optcycle.design.guess import GuessError, periodic_orbit, random_plate
-from optcycle.design.solve import Designer, DesignError
+from optcycle.optimize.solve import Designer, DesignError
+from optcycle.optimize.starts import StartError, periodic_orbit, random_plate
+from optcycle.feedback import FeedbackLaw
 from optcycle.problem import load_problem
-from optcycle.simulate import PhaseError
+from optcycle.simulator import PhaseError
 
 TARGETS = [5.0, 10.0, 20.0]
 
@@ -32,12 +32,12 @@ def open_designer(paper):
 
 @pytest.fixture(scope="module")
 def feedback_designs(feedback_designer):
-    return {deg: feedback_designer.design(math.radians(deg)) for deg in TARGETS}
+    return {deg: feedback_designer.design(deg) for deg in TARGETS}
 
 
 @pytest.fixture(scope="module")
 def open_designs(open_designer):
-    return {deg: open_designer.design(math.radians(deg)) for deg in TARGETS}
+    return {deg: open_designer.design(deg) for deg in TARGETS}
 
 
 @pytest.mark.parametrize("deg", TARGETS)
@@ -50,11 +50,11 @@ def test_feedback_design_is_verified(feedback_designs, deg):
     assert v.fixed_point_residual < 1e-8
     assert v.monodromy_agreement < 1e-5
     assert v.converged and v.observed_rate < 0.5
-    fd = np.array([complex(z["re"], z["im"]) for z in v.fd_multipliers])
+    fd = np.array([z.value() for z in v.fd_multipliers])
     assert max(abs(fd)) < 0.5
     # plate within its bounds and limits; a real cycle: zero drift
     for k in ("dt1", "dx1", "dt2", "dx2", "dy2"):
-        lo, hi = getattr(r.problem_spec().bounds, k)
+        lo, hi = r.problem.bounds[k]
         assert lo - 1e-9 <= r.plate[k] <= hi + 1e-9
     assert abs(v.drift) < 1e-8
     assert v.max_friction_ratio <= r.object["mu"]
@@ -87,9 +87,10 @@ def test_result_has_the_documented_keys(feedback_designs):
     assert set(d["plate"]) >= {"dt1", "dx1", "dt2", "dx2", "dy2", "alpha", "y1"}
     assert set(d["feedback"]) >= {"parameters", "state", "K"} and d["feedback"]["state"] == ["theta", "dtheta", "X"]
     assert np.array(d["feedback"]["K"]).shape == (2, 3)
-    assert set(d["events"]) == {"t_liftoff", "t_flight", "dt3"}
+    assert set(d["events"]) == {"t_nmin", "t_liftoff", "t_flight", "dt3"}
     assert len(d["multipliers"]) == 3 and set(d["multipliers"][0]) == {"re", "im"}
-    assert set(d["solver"]) >= {"status", "iterations", "wall_s"}
+    assert set(d["solver"]) >= {"status", "iterations", "start", "objective"}
+    assert "wall_s" not in d["solver"]                        # deterministic files: no wall-clock times
     assert set(d["verification"]) >= {"passed", "fixed_point_residual", "fd_multipliers", "fd_monodromy", "converged",
                                       "min_normal_force", "max_friction_ratio", "slip_window_s", "min_clearance"}
     ev = d["events"]
@@ -98,7 +99,7 @@ def test_result_has_the_documented_keys(feedback_designs):
 
 def test_events_agree_with_the_simulator(feedback_designs, feedback_designer):
     r = feedback_designs[10.0]
-    rec = feedback_designer.sim.cycle_map(r.s_star(), r.plate_params())
+    rec = feedback_designer.sim.cycle_map(r.s_star_rel(), r.plate_params())
     assert rec.t_liftoff == pytest.approx(r.events["t_liftoff"], abs=1e-9)
     assert rec.t_flight == pytest.approx(r.events["t_flight"], abs=1e-8)
 
@@ -110,10 +111,11 @@ def random_orbits(paper, feedback_designer):
     ``dx1``, ``dx2``), physics valid."""
     rng = np.random.default_rng(3)
     orbits = []
+    base = feedback_designer.nlp.cycle.plate(paper.plate.values())
     for _ in range(200):
         try:
-            p, s, rec = periodic_orbit(feedback_designer.sim, paper, random_plate(paper, rng), paper.target.theta)
-        except GuessError:
+            p, s, rec = periodic_orbit(feedback_designer.sim, paper, random_plate(paper, rng, base), paper.target.theta)
+        except StartError:
             continue
         if not rec.violations:
             orbits.append((p, s))
@@ -146,7 +148,7 @@ def test_minimising_beats_random_open_loop_starts(open_designer, open_designs, r
 
 def test_unreachable_target_is_a_design_error(feedback_designer):
     with pytest.raises(DesignError, match=r"nearest admissible target: theta = 80 deg"):
-        feedback_designer.design(math.radians(89))
+        feedback_designer.design(89)
 
 
 @pytest.mark.slow
@@ -186,13 +188,13 @@ def test_other_objectives_design_verified_cycles(paper, objective):
 
 def test_verification_checks_the_plate_limits(paper, feedback_designs, feedback_designer):
     """The verdict checks the plate's speed, acceleration and strokes itself, not trusting the NLP."""
-    from optcycle.verify import Design, verify
+    from optcycle.verification import Design, verify
 
     r = feedback_designs[5.0]
-    d = Design(r.plate_params(), r.s_star(), r.feedback_law(), np.array(r.monodromy), 3)
+    d = Design(r.plate_params(), r.s_star_rel(), r.feedback_law(), np.array(r.monodromy), 3)
     assert verify(paper, feedback_designer.sim, d, cycles=3).passed
     tight = paper.with_changes(limits={**paper.limits.model_dump(), "speed": 1.0, "stroke": 0.01})
     v = verify(tight, feedback_designer.sim, d, cycles=3)
     assert not v.passed
-    assert any("plate hop speed" in f for f in v.failures)
-    assert any("plate stroke dx3" in f for f in v.failures)
+    assert any("plate hop peak speed" in f and "(limits.speed)" in f for f in v.failures), v.failures
+    assert any("plate return stroke" in f and "(limits.stroke)" in f for f in v.failures), v.failures

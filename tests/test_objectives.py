@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from optcycle.design import objectives as ob
+from optcycle.optimize import objectives as ob
 
 rng = np.random.default_rng(7)
 
@@ -20,8 +20,9 @@ def test_charpoly_matches_numpy(n):
 
 @pytest.mark.parametrize("n", [2, 3])
 def test_reflection_coefficients_equal_jury_and_roots(n):
-    """|k_j| < 1 for all j  <=>  Jury margins > 0  <=>  all roots inside the unit circle."""
-    agree = 0
+    """|k_j| < 1 for all j  <=>  Jury margins > 0  <=>  all roots inside the unit circle, on a sample that
+    has plenty of both (so a test that always said "inside" or always "outside" would fail)."""
+    seen = {True: 0, False: 0}
     for _ in range(2000):
         roots = rng.uniform(0.2, 1.6, n) * np.exp(1j * rng.uniform(0, np.pi, n))
         if n == 3:
@@ -32,9 +33,9 @@ def test_reflection_coefficients_equal_jury_and_roots(n):
         inside = np.max(np.abs(roots)) < 1
         sc = all(abs(k) < 1 for k in ob.reflection_coefficients(list(c)))
         jury = bool(np.all(ob.jury_margins(c) > 0))
-        assert sc == inside == jury
-        agree += 1
-    assert agree == 2000
+        assert sc == inside == jury, (roots, c)
+        seen[bool(inside)] += 1
+    assert min(seen.values()) > 200, seen
 
 
 def _min_gamma(M: np.ndarray, margin: float) -> float:
@@ -79,3 +80,45 @@ def test_smoothed_radius_penalises_non_normality():
     assert 0.5 < r_n < 0.52
     assert r_s > r_n + 0.2
     assert ob.smoothed_radius_value(normal, 1e-5) == pytest.approx(0.5, rel=1e-3)
+
+
+def _min_gamma_stein(M: np.ndarray, eps: float) -> float:
+    """The tiny NLP of the Stein form: min gamma s.t. P - (M/g)^T P (M/g) = I, P = L L^T, eps tr P <= 1."""
+    g = ca.SX.sym("g")
+    lifted = ob.smoothed_radius(ca.DM(M), g, eps)
+    x = ca.vertcat(g, *[v for _, v, _, _ in lifted.variables])
+    lbx = [1e-3] + [lb for _, _, lb, _ in lifted.variables]
+    ubx = [10.0] + [ub for _, _, _, ub in lifted.variables]
+    g0 = ob.smoothed_radius_value(M, eps) * 1.2
+    x0 = [g0] + ob.smoothed_start(M, g0)
+    cons = ca.vertcat(*lifted.equalities, *[e for e, _, _ in lifted.inequalities])
+    lbg = [0.0] * len(lifted.equalities) + [lo for _, lo, _ in lifted.inequalities]
+    ubg = [0.0] * len(lifted.equalities) + [hi for _, _, hi in lifted.inequalities]
+    S = ca.nlpsol("s", "ipopt", {"x": x, "f": g, "g": cons},
+                  {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12})
+    sol = S(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    assert S.stats()["success"]
+    return float(sol["x"][0])
+
+
+@pytest.mark.parametrize("M", [np.diag([0.5, 0.3]), np.array([[0.5, 3.0], [0.0, 0.3]]),
+                               np.array([[0.2, -0.9, 0.1], [0.8, 0.1, 0.0], [0.05, 0.3, -0.4]])],
+                         ids=["normal", "non-normal", "3x3"])
+def test_stein_form_minimises_to_the_smoothed_radius(M):
+    """The NLP's Stein-equation objective reaches the smoothed spectral radius computed by bisection
+    (and so lies above the spectral radius, more so the more non-normal the map)."""
+    eps = 0.01
+    gamma = _min_gamma_stein(M, eps)
+    assert gamma == pytest.approx(ob.smoothed_radius_value(M, eps), rel=1e-6)
+    assert gamma > max(abs(np.linalg.eigvals(M)))
+
+
+def test_objectives_are_registered_by_name():
+    """Adding an objective is an entry in the registry; the problem schema accepts exactly those names."""
+    from optcycle.problem import DesignSpec
+
+    assert set(ob.OBJECTIVES) == {"jury", "smoothed", "bound"}
+    for name in ob.OBJECTIVES:
+        assert DesignSpec(objective=name).objective == name
+    with pytest.raises(ValueError, match="unknown objective; choose one of jury, smoothed, bound"):
+        DesignSpec(objective="lyapunov")

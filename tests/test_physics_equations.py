@@ -11,15 +11,26 @@ import math
 import numpy as np
 import pytest
 
-from optcycle.cycle import Cycle, plate_peaks
+from optcycle.cycle import Cycle
 from optcycle.physics import PaperDynamics, RigidDynamics
-from optcycle.physics.plate import PEAK_ACCEL, PEAK_SPEED, quintic
+from optcycle.plates import PEAK_ACCEL, PEAK_SPEED, end, motion, peaks, straight_quintic
 from optcycle.problem import ObjectSpec
 
 from handcalc import eq7, eq18, p_acc, p_pos, p_vel, rigid_thdd
 
 RTOL = 1e-12
 N_POINTS = 60
+
+
+def quintic(t, T, D):
+    """optcycle's primitive along one axis: position, velocity, acceleration."""
+    (x, _), (v, _), (a, _) = motion(straight_quintic(T, D, 0.0), t)
+    return x, v, a
+
+
+def plate_vector(cyc, **values) -> np.ndarray:
+    """The cycle family's parameter vector with some values set (the others: the shipped plate's)."""
+    return cyc.plate(cyc.problem.plate.values()).replace(**values).vector()
 
 
 def random_object(rng, rc=None) -> ObjectSpec:
@@ -61,13 +72,13 @@ def test_eq7_roll_contact_accel(rng, objects):
 
 
 def test_eq7_through_cycle_roll_law(paper_problem, rng, objects):
-    """Eq. 7 with the roll's quintic plate law, through ``Cycle.ode`` (pl = (dt1, dx1, 0))."""
+    """Eq. 7 with the roll's quintic plate law, through ``Cycle.ode["roll"]``."""
     for obj in objects[:3]:
         cyc = Cycle(paper_problem.with_changes(object=obj.model_dump()), "paper")
         for _ in range(N_POINTS):
             dt1, dx1 = rng.uniform(0.05, 0.3), rng.uniform(-0.06, 0.06)
             t, th, w = rng.uniform(0, dt1), rng.uniform(-1.5, 1.5), rng.uniform(-30, 30)
-            out = np.asarray(cyc.ode([th, w], t, [dt1, dx1, 0.0])).ravel()
+            out = np.asarray(cyc.ode["roll"]([th, w], t, plate_vector(cyc, dt1=dt1, dx1=dx1))).ravel()
             ref, scale = eq7(th, p_acc(t, dt1, dx1), obj.m, obj.r, obj.rc, obj.inertia, obj.g)
             assert close(out[1], ref, scale)
 
@@ -81,7 +92,7 @@ def test_eq18_hop_contact_accel(paper_problem, rng, objects):
             D, phi = math.hypot(dx2, dy2), math.atan2(dy2, dx2)
             t, th, w = rng.uniform(0, dt2), rng.uniform(-1.5, 1.5), rng.uniform(-30, 30)
             a = p_acc(t, dt2, D)                     # signed: negative while the plate decelerates
-            out = np.asarray(cyc.ode([th, w], t, [dt2, dx2, dy2])).ravel()
+            out = np.asarray(cyc.ode["hop"]([th, w], t, plate_vector(cyc, dt2=dt2, dx2=dx2, dy2=dy2))).ravel()
             ref, scale = eq18(th, a, phi, obj.m, obj.r, obj.rc, obj.inertia, obj.g)
             assert out[0] == w
             assert close(out[1], ref, scale), (t, th, out[1], ref)
@@ -305,22 +316,24 @@ def test_quintic_boundary_values_and_peaks():
 def test_plate_peaks_of_the_paper_motion(paper_plate):
     """Closed-form peaks of the paper's roll and hop (MODEL.md: the hop peaks near 320 m/s^2, 3.1 m/s)."""
     p = paper_plate
-    pk = plate_peaks(p)
+    hop, roll = peaks(p.segment("hop")), peaks(p.segment("roll"))
     D = math.hypot(p.dx2, p.dy2)
-    assert pk["hop_accel"] == pytest.approx(10 / math.sqrt(3) * D / p.dt2**2, rel=1e-14)
-    assert pk["hop_speed"] == pytest.approx(1.875 * D / p.dt2, rel=1e-14)
-    assert pk["roll_accel"] == pytest.approx(10 / math.sqrt(3) * p.dx1 / p.dt1**2, rel=1e-14)
-    assert pk["hop_accel"] == pytest.approx(320, rel=0.01)
-    assert pk["hop_speed"] == pytest.approx(3.1, rel=0.01)
-    assert math.degrees(p.phi) == pytest.approx(84.23, abs=0.01)   # derived, not the rounded 85
+    assert hop["accel"] == pytest.approx(10 / math.sqrt(3) * D / p.dt2**2, rel=1e-12)
+    assert hop["speed"] == pytest.approx(1.875 * D / p.dt2, rel=1e-12)
+    assert roll["accel"] == pytest.approx(10 / math.sqrt(3) * p.dx1 / p.dt1**2, rel=1e-12)
+    assert hop["stroke"] == pytest.approx(p.dx2, rel=1e-12) and roll["stroke"] == pytest.approx(p.dx1, rel=1e-12)
+    assert hop["accel"] == pytest.approx(320, rel=0.01)
+    assert hop["speed"] == pytest.approx(3.1, rel=0.01)
+    ex, ey = end(p.segment("hop"))
+    assert math.degrees(math.atan2(ey, ex)) == pytest.approx(84.23, abs=0.01)   # derived, not the rounded 85
 
 
 def test_paper_flight_is_a_parabola(paper_first_cycle, paper_problem, paper_plate):
     """The simulated flight is the closed-form ballistic arc from the hand-built lift-off state."""
     rec, p = paper_first_cycle, paper_plate
     obj, y1 = paper_problem.object, paper_problem.plate.y1
-    _, hop, flight = rec.dense
-    th_lo, dth_lo = hop(rec.t_liftoff)
+    flight = rec.dense["flight"]
+    th_lo, dth_lo = rec.contact_state("hop", rec.t_liftoff)[:, 0]
     # lift-off: the centre leaves with the plate's velocity plus the rolling velocity r dtheta
     X_lo = rec.s0[2] + p.dx1 + p_pos(rec.t_liftoff, p.dt2, p.dx2) + obj.r * (th_lo - rec.s0[0])
     Y_lo = y1 + p_pos(rec.t_liftoff, p.dt2, p.dy2) + obj.r

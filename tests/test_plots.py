@@ -98,7 +98,7 @@ def test_shared_simulations_start_where_the_result_says(result):
     S = data.perturbed.states
     np.testing.assert_allclose(S[0], result.s_star() + np.array(result.verification.perturbation))
     assert np.linalg.norm((S[-1] - result.s_star()) / data.scales) < 1e-2 * np.linalg.norm((S[0] - result.s_star()) / data.scales)
-    np.testing.assert_allclose(data.orbit.s1, result.s_star(), atol=1e-8)
+    np.testing.assert_allclose(data.orbit.s1, result.s_star_rel(), atol=1e-8)
     np.testing.assert_array_equal(data.initial.states[0], data.problem.initial.vector())
 
 

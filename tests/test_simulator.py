@@ -10,8 +10,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from optcycle.cycle import FeedbackLaw
-from optcycle.simulate import PhaseError
+from optcycle.feedback import FeedbackLaw
+from optcycle.simulator import PhaseError
 
 from handcalc import ballistic_landing_time, eq7, eq18, liftoff_time, p_acc
 
@@ -81,7 +81,9 @@ def test_slip_flagged_with_window_of_tens_of_microseconds(fixed_record, paper_pr
     rec = fixed_record
     assert paper_problem.object.mu == 0.8
     assert rec.max_friction_ratio > 0.8
-    assert any(v.startswith("slip") for v in rec.violations), rec.violations
+    assert [c.name for c in rec.checks if not c.ok] == ["friction", "landing"] or \
+        [c.name for c in rec.checks if not c.ok] == ["friction"], rec.violations
+    assert any(v.startswith("max |f|/N") and "(object.mu)" in v for v in rec.violations), rec.violations
     assert 1e-6 < rec.slip_window_s < 1e-4
     assert rec.slip_window_s == pytest.approx(_slip_window_by_hand(rec, paper_problem, paper_plate), abs=1e-9)
 
@@ -91,7 +93,8 @@ def test_contact_and_clearance_checks(fixed_record, paper_problem):
     rec = fixed_record
     assert rec.min_normal_force >= 0
     assert rec.min_clearance >= 0
-    assert not any("re-contact" in v or "hits the plate" in v for v in rec.violations)
+    assert {c.name: c.ok for c in rec.checks if c.name in ("clearance", "liftoff_gap_accel", "normal_force")} == \
+        {"clearance": True, "liftoff_gap_accel": True, "normal_force": True}
     # paper model: at lift-off the plate decelerates at exactly g, like the ballistic centre
     assert abs(rec.liftoff_gap_accel) < 1e-9 * paper_problem.object.g
     assert rec.apex == pytest.approx(0.51, abs=0.01)            # MODEL.md: about 0.5 m
@@ -101,7 +104,7 @@ def test_contact_and_clearance_checks(fixed_record, paper_problem):
 
 def test_gentle_hop_stops_the_run(paper_sim, paper_plate):
     """A hop that never decelerates faster than g cannot lift off: the run stops and says why."""
-    gentle = paper_plate._replace(dy2=1e-4)                      # peak 5.77 dy2/dt2^2 = 0.64 m/s^2 < g
+    gentle = paper_plate.replace(dy2=1e-4)                      # peak 5.77 dy2/dt2^2 = 0.64 m/s^2 < g
     with pytest.raises(PhaseError, match="hop"):
         paper_sim.cycle_map([0.0, 0.0, 0.0], gentle)
     run = paper_sim.run([0.0, 0.0, 0.0], gentle, cycles=3)

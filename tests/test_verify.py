@@ -3,7 +3,7 @@ reads as slower than rho; the linearised prediction over the same cycles must be
 
 import numpy as np
 
-from optcycle.verify import NOISE_FLOOR, _rate, _window
+from optcycle.verification import NOISE_FLOOR, _rate, _window
 
 
 def test_rate_of_a_geometric_sequence_is_its_ratio():

@@ -24,12 +24,14 @@ import matplotlib
 
 from ..problem import Problem
 from ..result import Result, load_result
-from ..simulate import Simulation
+from ..simulator import Simulation
 from . import animation, figures, stability
 from .common import DPI, STYLE, PlotData, for_simulation, prepare, save
 
 FIGURES = ("convergence", "snapshots", "plate", "cycle", "phase_portrait", "poincare", "multipliers")
 """Stems of the PNG figures of a result, in the order written (then ``cycle.gif``)."""
+NAMES = FIGURES + ("animation",)
+"""What ``--figures`` accepts: the PNG stems and ``animation`` (``cycle.gif``)."""
 
 _DRAW = {
     "convergence": figures.convergence,
@@ -42,26 +44,37 @@ _DRAW = {
 }
 
 
-def write_all(result: Result | str | Path, out_dir: str | Path, svg: bool = False,
-              cycles: int | None = None, gif: bool = True) -> list[Path]:
-    """Every figure of a result (or a result file) into ``out_dir``; returns the files written.
+def check_names(names) -> tuple[str, ...]:
+    """Validate figure names (``--figures``); raise ``ValueError`` naming the allowed ones."""
+    names = tuple(names)
+    bad = [n for n in names if n not in NAMES]
+    if bad or not names:
+        raise ValueError(f"unknown figure {', '.join(bad) or '(none given)'}; choose from {', '.join(NAMES)}")
+    return names
 
-    ``cycles`` is the length of the shared simulations (default: the problem's
-    ``simulation.cycles``); the phase portraits use at most 4 cycles per start.
+
+def write_all(result: Result | str | Path, out_dir: str | Path, svg: bool = False,
+              cycles: int | None = None, gif: bool = True, only=None) -> list[Path]:
+    """Every figure of a result (or a result file), or those named in ``only``, into ``out_dir``; returns
+    the files written.
+
+    ``cycles`` is the length of the shared simulations (default: the problem's ``simulation.cycles``); the
+    phase portraits use at most 4 cycles per start.
     """
     if not isinstance(result, Result):
         result = load_result(result)
+    wanted = check_names(only) if only is not None else NAMES if gif else FIGURES
     out = Path(out_dir)
     written: list[Path] = []
     with matplotlib.rc_context(STYLE):
         data = prepare(result, cycles)
         for stem in FIGURES:
-            if stem == "cycle" and data.orbit is None:
+            if stem not in wanted or (stem == "cycle" and data.orbit is None):
                 continue                            # the designed cycle cannot be simulated: nothing to show
             fig = _DRAW[stem](data)
             written += save(fig, out, stem, svg)
         source = data.perturbed if data.perturbed is not None else data.initial
-        if gif and any(r.trace is not None for r in source.records):
+        if "animation" in wanted and any(r.trace is not None for r in source.records):
             written.append(animation.animate(data, out / "cycle.gif"))
     return written
 
@@ -78,5 +91,5 @@ def write_simulation(problem: Problem, simulation: Simulation, out_dir: str | Pa
     return written
 
 
-__all__ = ["write_all", "write_simulation", "FIGURES", "DPI", "PlotData", "prepare", "figures", "stability",
-           "animation"]
+__all__ = ["write_all", "write_simulation", "FIGURES", "NAMES", "DPI", "PlotData", "check_names", "prepare",
+           "figures", "stability", "animation"]

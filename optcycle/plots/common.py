@@ -3,7 +3,7 @@
 No pyplot: every figure is a :class:`matplotlib.figure.Figure` drawn on its own Agg canvas
 (non-interactive, nothing global is switched, safe inside a user's notebook or a server).
 The data of the figures come from a :class:`~optcycle.result.Result` and from re-simulating it
-with the event-located :class:`~optcycle.simulate.Simulator` (the independent checker), never
+with the event-located :class:`~optcycle.simulator.Simulator` (the independent checker), never
 from the NLP. :func:`prepare` runs the shared simulations once; each figure takes the result
 (plus this data).
 """
@@ -18,10 +18,12 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..cycle import Cycle, FeedbackLaw, Plate, plate_of
+from ..cycle import Cycle
+from ..feedback import FeedbackLaw
+from ..plates import Plate
 from ..problem import Problem
 from ..result import Result
-from ..simulate import CycleRecord, PhaseError, Simulation, Simulator
+from ..simulator import CycleRecord, PhaseError, Simulation, Simulator
 
 DPI = 100
 """Resolution of every PNG: a figure of ``figsize`` inches is ``figsize * DPI`` pixels."""
@@ -30,6 +32,7 @@ STYLE = {"font.size": 9.5, "axes.titlesize": 10.5, "axes.labelsize": 9.5, "legen
          "figure.titlesize": 11, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.4}
 
 PHASE_NAMES = ("roll", "hop (contact)", "flight")
+"""Shaded spans of a cycle: the roll, the hop until lift-off (its tail included), the flight."""
 PHASE_COLOURS = ("#cfe3f7", "#fbd9b0", "#e3f1dc")
 RUN_COLOURS = ("#1f5fa8", "#c2401f", "#2b8a3e", "#7d3c98", "#b8860b")
 
@@ -97,9 +100,9 @@ def stitch(run: Simulation, problem: Problem, cycles: int | None = None) -> Stit
     for k, rec in enumerate(recs):
         tr = rec.trace
         parts.append((t0 + tr.t, np.full(tr.t.size, k), tr.phase, tr.theta, tr.dtheta,
-                      x0 + plate_starts[k] + tr.plate_x, y1 + tr.plate_y, tr.centre_x, y1 + tr.centre_y))
-        t_lo = t0 + float(rec.plate.dt1) + rec.t_liftoff
-        spans.append((t0, t0 + float(rec.plate.dt1), t_lo, t0 + float(tr.t[-1])))
+                      x0 + plate_starts[k] + tr.plate_x, y1 + tr.plate_y, run.origin + tr.centre_x, y1 + tr.centre_y))
+        t_roll = float(rec.plate.segment("roll").T)
+        spans.append((t0, t0 + t_roll, t0 + t_roll + rec.t_liftoff, t0 + float(tr.t[-1])))
         t0 += float(tr.t[-1])
         starts.append(t0)
     if not parts:
@@ -118,42 +121,53 @@ class PlotData:
     sim: Simulator
     plate: Plate
     law: FeedbackLaw | None
-    s_star: np.ndarray | None
+    s_star: np.ndarray | None        # world coordinates
+
     perturbed: Simulation | None     # from s* + verification.perturbation, traced
     initial: Simulation              # from problem.initial (closed loop if the result has feedback)
     orbit: CycleRecord | None        # the designed cycle itself, traced
     cycles: int
+    origin: float = 0.0              # world X of the simulations' origin (the target position), m
 
     @property
     def scales(self) -> np.ndarray:
         return np.array(self.problem.design.scales.vector())
 
-    def step(self, s) -> CycleRecord:
-        """One cycle of the (closed-loop) map from ``s``."""
-        s = np.asarray(s, float)
-        return self.sim.cycle_map(s, self.law.plate(s) if self.law is not None else self.plate)
+    def step(self, s) -> np.ndarray:
+        """The next section state (world) after one cycle of the (closed-loop) map from ``s`` (world)."""
+        o = np.array([0.0, 0.0, self.origin])
+        s = np.asarray(s, float) - o
+        return self.sim.cycle_map(s, self.law.plate(s) if self.law is not None else self.plate).s1 + o
 
     def run(self, s0, cycles: int, trace: bool = True) -> Simulation:
-        return self.sim.run(s0, self.plate, cycles, feedback=self.law, trace=trace)
+        """Cycles from the world state ``s0``."""
+        run = self.sim.run(np.asarray(s0, float) - np.array([0.0, 0.0, self.origin]), self.plate, cycles,
+                           feedback=self.law, trace=trace)
+        run.origin = self.origin
+        return run
 
     def loop_name(self) -> str:
         if self.result is None:
             return "open loop, problem's plate"
-        return "event feedback on " + ", ".join(self.law.parameters) if self.law is not None else "open loop"
+        if self.law is None:
+            return "open loop"
+        return ("event feedback on " + ", ".join(self.law.parameters)
+                + (" with integral action" if self.law.integral is not None else ""))
 
 
 def prepare(result: Result, cycles: int | None = None) -> PlotData:
     """Re-simulate a result: the perturbed start, the problem's initial state and the orbit."""
-    problem = result.problem_spec()
+    problem = result.problem
     sim = Simulator(Cycle(problem, result.model))
     n = int(cycles or problem.simulation.cycles)
     law, plate, s_star = result.feedback_law(), result.plate_params(), result.s_star()
     data = PlotData(problem=problem, result=result, sim=sim, plate=plate, law=law, s_star=s_star,
-                    perturbed=None, initial=Simulation([]), orbit=None, cycles=n)
-    data.perturbed = data.run(s_star + np.array(result.verification.perturbation), n)
+                    perturbed=None, initial=Simulation([]), orbit=None, cycles=n, origin=result.origin)
+    pert = result.verification.perturbation or [0.0, 0.0, 0.0]
+    data.perturbed = data.run(s_star + np.array(pert), n)
     data.initial = data.run(np.array(problem.initial.vector()), n)
     try:
-        data.orbit = sim.cycle_map(s_star, plate, trace=True)
+        data.orbit = sim.cycle_map(result.s_star_rel(), plate, trace=True)
     except PhaseError:
         data.orbit = None
     return data
@@ -161,9 +175,10 @@ def prepare(result: Result, cycles: int | None = None) -> PlotData:
 
 def for_simulation(problem: Problem, simulation: Simulation) -> PlotData:
     """Figure data of a plain simulation (no design): the run is the 'initial' one."""
-    sim = Simulator(Cycle(problem))
-    return PlotData(problem=problem, result=None, sim=sim, plate=plate_of(problem), law=None, s_star=None,
-                    perturbed=None, initial=simulation, orbit=None, cycles=len(simulation.records))
+    cycle = Cycle(problem)
+    return PlotData(problem=problem, result=None, sim=Simulator(cycle), plate=cycle.plate(problem.plate.values()),
+                    law=None, s_star=None, perturbed=None, initial=simulation, orbit=None,
+                    cycles=len(simulation.records), origin=simulation.origin)
 
 
 def fmt_state(s) -> str:

@@ -16,8 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 from matplotlib.ticker import MaxNLocator
 
-from ..cycle import Cycle
-from ..simulate import Simulation
+from ..simulator import Simulation
 from .common import RUN_COLOURS, PlotData, deg, fmt_state, new_figure, plural, shade_phases, stitch, stop_note
 
 SIZE_CONVERGENCE = (9.0, 9.0)
@@ -213,7 +212,8 @@ def cycle(data: PlotData) -> Figure:
     rec = data.orbit
     tr, p, ob = rec.trace, rec.plate, data.problem.object
     n_min = data.problem.limits.n_min * ob.m * ob.g
-    t_roll, t_lo, t_hop, t_end = float(p.dt1), float(p.dt1) + rec.t_liftoff, float(p.dt1 + p.dt2), float(tr.t[-1])
+    t_roll = float(p.segment("roll").T)
+    t_lo, t_hop, t_end = t_roll + rec.t_liftoff, t_roll + float(p.segment("hop").T), float(tr.t[-1])
     spans = [(0.0, t_roll, t_lo, t_end)]
     fig = new_figure(SIZE_CYCLE)
     gs = fig.add_gridspec(6, 2, width_ratios=(1.35, 1))
@@ -238,7 +238,7 @@ def cycle(data: PlotData) -> Figure:
     a_th.set_xlabel("time from the landing (s)")
     a_th.set_title("object inclination")
     a_th.legend(loc="lower right", fontsize=7.5, ncols=2)
-    contact = tr.phase < 2
+    contact = tr.contact
     tc, N, f = tr.t[contact], tr.normal[contact], tr.friction[contact]
     a_N.plot(tc, N, color=RUN_COLOURS[0], label="normal force N")
     a_N.axhline(n_min, color="#c2401f", ls="--", lw=1,
@@ -267,13 +267,10 @@ def cycle(data: PlotData) -> Figure:
 def _liftoff_zoom(ax, data: PlotData, rec, n_min: float) -> None:
     """|f|/N in the hop against the time left before lift-off (log scale): where the cone is checked,
     where it is not (N < n_min) and the slip window."""
-    p, mu = rec.plate, data.problem.object.mu
-    hop = rec.dense[1]
-    pl = [float(v) for v in Cycle.phase_plate_args("hop", p)]
+    mu = data.problem.object.mu
     left = np.logspace(-9, math.log10(rec.t_liftoff), 300)
-    forces = data.sim.cycle.forces
-    Nf = np.array([[float(v) for v in forces(hop(rec.t_liftoff - d), rec.t_liftoff - d, pl)] for d in left])
-    N, f = Nf[:, 0], Nf[:, 1]
+    t = rec.t_liftoff - left
+    N, f = data.sim.forces("hop", rec.contact_state("hop", t), t, rec.plate.vector())
     ratio = np.abs(f) / np.where(N > 0, N, np.nan)
     ok = N >= n_min
     if rec.slip_window_s > 0:

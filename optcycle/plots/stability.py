@@ -13,8 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..analysis import AnalysisError, fd_jacobian, find_fixed_point, multipliers as eigs
-from ..cycle import plate_of
-from ..simulate import PhaseError
+from ..simulator import PhaseError
 from .common import RUN_COLOURS, PlotData, deg, fmt_state, new_figure
 
 SIZE_PORTRAIT = (12.0, 5.6)
@@ -28,7 +27,7 @@ PALETTE = ("#1f5fa8", "#6aa5e0", "#e08a6a", "#c2401f")
 def _xdot(tr) -> np.ndarray:
     """Horizontal speed of the disk's centre (the contact point in contact), per phase, m/s."""
     v = np.empty_like(tr.t)
-    for ph in (0, 1, 2):
+    for ph in np.unique(tr.phase):
         m = tr.phase == ph
         if m.sum() > 1:
             v[m] = np.gradient(tr.centre_x[m], tr.t[m])
@@ -70,8 +69,8 @@ def phase_portrait(data: PlotData, cycles: int = 4) -> Figure:
 
     def x_xy(tr, rec, s=None):
         if tr is not None:
-            return 1e3 * tr.centre_x, _xdot(tr)
-        s = rec.s1 if s is None else s
+            return 1e3 * (data.origin + tr.centre_x), _xdot(tr)
+        s = rec.s1 + np.array([0.0, 0.0, data.origin]) if s is None else s
         r = data.problem.object.r
         return 1e3 * s[2], r * s[1]                       # contact point after landing: plate at rest
 
@@ -99,7 +98,7 @@ def _sample(data: PlotData, index: int, values: np.ndarray) -> np.ndarray:
         s = data.s_star.copy()
         s[index] = v
         try:
-            out[i] = data.step(s).s1[index]
+            out[i] = data.step(s)[index]
         except PhaseError:
             pass
     return out
@@ -148,9 +147,10 @@ def poincare(data: PlotData, samples: int = 21, span_deg: float = 3.0, span_mm: 
 def hand_tuned(data: PlotData):
     """Open-loop fixed point and FD multipliers of the problem's own (hand-tuned) plate; None if none."""
     pb = data.problem
+    own = data.sim.cycle.plate(pb.plate.values())
     try:
-        fp = find_fixed_point(data.sim, plate_of(pb), (pb.target.theta, 0.0, pb.target.X))
-        return fp, eigs(fd_jacobian(data.sim, fp.s, plate_of(pb)))
+        fp = find_fixed_point(data.sim, own, (pb.target.theta, 0.0, 0.0))
+        return fp, eigs(fd_jacobian(data.sim, fp.s, own))
     except (AnalysisError, PhaseError) as exc:
         return str(exc), None
 
@@ -193,7 +193,7 @@ def multipliers(data: PlotData, reach: float = 1.6) -> Figure:
         circles.append((b, {"color": "0.4", "ls": "--", "lw": 1},
                         f"open-loop bound |z| = |cos \u03b8*| = {b:.4f} (\u03c1 cannot be smaller)"))
     z_nlp = res.multiplier_array()
-    z_fd = np.array([complex(z["re"], z["im"]) for z in res.verification.fd_multipliers])
+    z_fd = np.array([z.value() for z in res.verification.fd_multipliers])
     sets = [(z_nlp, {"m": "o", "c": RUN_COLOURS[0], "ms": 8, "z": 5},
              f"designed ({data.loop_name()}), NLP: {_zlist(z_nlp)}"),
             (z_fd, {"m": "+", "c": "#4db8ff", "ms": 13, "z": 6}, "designed, simulator finite differences")]

@@ -1,39 +1,42 @@
-"""The problem file: schema, validation and loading.
+"""The problem-file schema: frozen pydantic models, one per section (MODEL.md sections 1, 6).
 
-A problem file is YAML. It is validated once, at load, into frozen pydantic models: unknown
-keys are rejected and every error names the key path, the bad value, what is allowed and the
-line in the file. Units are SI (kg, m, s, N) except angles, which are in degrees in the file
-(keys ending in ``_deg`` / ``_degps``) and in radians everywhere inside optcycle.
+Units are SI (kg, m, s, N) except angles, which are in degrees in the file (keys ending in
+``_deg`` / ``_degps``); the ``theta`` / ``vector()`` accessors give radians for the internals.
+Unknown keys are rejected; :mod:`optcycle.problem.load` turns validation errors into one line.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, Union
 
-import yaml
-from pydantic import (BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError, field_validator,
-                      model_validator)
+from pydantic import (BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError, create_model,
+                      field_validator, model_validator)
 
-PLATE_PARAMS: tuple[str, ...] = ("dt1", "dx1", "dt2", "dx2", "dy2", "alpha")
-"""Plate parameters of one cycle, in the order used everywhere (s, m, s, m, m, m)."""
+from ..plates import FAMILIES, PlateFamily
 
 STATE_NAMES: tuple[str, ...] = ("theta", "dtheta", "X")
 """The Poincare-section state just after a landing: rad, rad/s, m."""
+STATE_UNITS: tuple[str, ...] = ("rad", "rad/s", "m")
 
 
 class ProblemError(ValueError):
-    """A problem file that cannot be used; the message is one readable line."""
+    """A problem (or result) file that cannot be used; the message is one readable line."""
 
 
-class _Frozen(BaseModel):
+class KeyPathError(ValueError):
+    """A validator's error about a key deeper than the validated model (reported at that key)."""
+
+    def __init__(self, path: tuple[str, ...], message: str) -> None:
+        super().__init__(message)
+        self.path = path
+
+
+class Frozen(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-class ObjectSpec(_Frozen):
+class ObjectSpec(Frozen):
     """The passive disk. SI units."""
 
     m: StrictFloat = Field(gt=0, description="mass, kg")
@@ -55,45 +58,41 @@ class ObjectSpec(_Frozen):
         return self.I if self.I is not None else 0.5 * self.m * self.r**2
 
 
-class PlateSpec(_Frozen):
-    """Plate parameters of one cycle (MODEL.md sections 2-3). SI units."""
+class PlateBase(Frozen):
+    """What every family's ``plate`` section offers."""
 
-    dt1: StrictFloat = Field(gt=0, description="rolling duration, s")
-    dx1: StrictFloat = Field(description="rolling stroke, m")
-    dt2: StrictFloat = Field(gt=0, description="hop duration, s")
-    dx2: StrictFloat = Field(description="hop horizontal stroke, m")
-    dy2: StrictFloat = Field(gt=0, description="hop vertical stroke, m")
-    alpha: StrictFloat = Field(default=0.0, description="flight-phase offset of the plate under the object (Eq. 35), m")
-    y1: StrictFloat = Field(default=0.7, description="plate height at the Poincare section, m")
-    X0: StrictFloat = Field(default=0.0, description="plate's initial horizontal position, m")
+    family: str
 
-    def values(self) -> tuple[float, ...]:
-        return tuple(getattr(self, k) for k in PLATE_PARAMS)
+    @property
+    def plate_family(self) -> PlateFamily:
+        return FAMILIES[self.family]
 
+    def values(self) -> dict[str, float]:
+        """The family's parameters, in its order (SI units)."""
+        return {k: getattr(self, k) for k in self.plate_family.names}
+
+
+def _plate_model(fam: PlateFamily) -> type[PlateBase]:
+    """The ``plate`` section of one family: its parameters (SI), the section height and the stage start."""
+    fields: dict[str, Any] = {"family": (Literal[fam.name], fam.name)}   # type: ignore[valid-type]
+    for prm in fam.params:
+        kw: dict[str, Any] = {"description": f"{prm.description}, {prm.unit}"}
+        if prm.positive:
+            kw["gt"] = 0
+        fields[prm.name] = (StrictFloat, Field(0.0, **kw) if prm.name == "alpha" else Field(**kw))
+    fields["y1"] = (StrictFloat, Field(0.7, description="plate height at the Poincare section, m"))
+    fields["X0"] = (StrictFloat, Field(0.0, description="stage's initial horizontal position, m"))
+    return create_model(f"Plate_{fam.name}", __base__=PlateBase, __doc__=f"plate family {fam.name}: {fam.description}",
+                        **fields)
+
+
+PLATE_MODELS = {name: _plate_model(f) for name, f in FAMILIES.items()}
+PlateSpec = Annotated[Union[tuple(PLATE_MODELS.values())], Field(discriminator="family")]   # type: ignore[valid-type]
 
 Interval = tuple[StrictFloat, StrictFloat]
 
 
-class BoundsSpec(_Frozen):
-    """Design bounds ``[min, max]`` of the plate parameters; a parameter without bounds is fixed."""
-
-    dt1: Interval | None = None
-    dx1: Interval | None = None
-    dt2: Interval | None = None
-    dx2: Interval | None = None
-    dy2: Interval | None = None
-    alpha: Interval | None = None
-
-    @model_validator(mode="after")
-    def _ordered(self) -> "BoundsSpec":
-        for k in PLATE_PARAMS:
-            b = getattr(self, k)
-            if b is not None and not b[0] < b[1]:
-                raise ValueError(f"bounds.{k} = {list(b)}: need min < max")
-        return self
-
-
-class LimitsSpec(_Frozen):
+class LimitsSpec(Frozen):
     """What the plate and the orbit may do (MODEL.md section 6). SI units."""
 
     stroke: StrictFloat = Field(default=0.3, gt=0, description="largest horizontal travel of one plate motion, m")
@@ -107,7 +106,7 @@ class LimitsSpec(_Frozen):
                     "cycles must land inside that domain too")
 
 
-class StateSpec(_Frozen):
+class StateSpec(Frozen):
     """A section state: inclination and its rate in degrees, contact position in metres."""
 
     theta_deg: StrictFloat = Field(default=0.0, gt=-90, lt=90, description="inclination, deg, in (-90, 90)")
@@ -118,7 +117,7 @@ class StateSpec(_Frozen):
         return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
 
 
-class TargetSpec(_Frozen):
+class TargetSpec(Frozen):
     theta_deg: StrictFloat = Field(gt=-90, lt=90, description="commanded inclination, deg, in (-90, 90)")
     X: StrictFloat = Field(default=0.0, description="commanded position of the contact point, m")
 
@@ -127,10 +126,10 @@ class TargetSpec(_Frozen):
         return math.radians(self.theta_deg)
 
 
-class FeedbackSpec(_Frozen):
+class FeedbackSpec(Frozen):
     """Event feedback p_k = p* + K (s_k - s*) on the named plate parameters."""
 
-    parameters: tuple[Literal["dt1", "dx1", "dt2", "dx2", "dy2"], ...] = ("dx1", "dx2")
+    parameters: tuple[str, ...] = ("dx1", "dx2")
     max_correction: StrictFloat = Field(
         default=0.02, gt=0,
         description="bound on |K_ij| * scale_j: correction of parameter i (m or s) per unit scaled error of state j")
@@ -145,7 +144,7 @@ class FeedbackSpec(_Frozen):
         return v
 
 
-class ScalesSpec(_Frozen):
+class ScalesSpec(Frozen):
     """Typical sizes of state errors: they scale the monodromy for the non-normality and gain terms."""
 
     theta_deg: StrictFloat = Field(default=2.0, gt=0)
@@ -156,10 +155,10 @@ class ScalesSpec(_Frozen):
         return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
 
 
-class DesignSpec(_Frozen):
+class DesignSpec(Frozen):
     """The stability objective and the solver (MODEL.md section 6)."""
 
-    objective: Literal["jury", "smoothed", "bound"] = "jury"
+    objective: str = Field(default="jury", description="stability objective: jury | smoothed | bound")
     margin: StrictFloat = Field(default=1e-3, gt=0, lt=0.5, description="strictness of the Jury / Schur-Cohn inequalities")
     rho_max: StrictFloat = Field(default=0.5, gt=0, description="spectral-radius bound for objective 'bound'")
     rho_floor: StrictFloat = Field(
@@ -180,33 +179,42 @@ class DesignSpec(_Frozen):
                                      "random ones inside the bounds (the least unstable first)")
     scales: ScalesSpec = ScalesSpec()
 
+    @field_validator("objective")
+    @classmethod
+    def _registered(cls, v: str) -> str:
+        from ..optimize.objectives import OBJECTIVES
+        if v not in OBJECTIVES:
+            raise ValueError(f"unknown objective; choose one of {', '.join(OBJECTIVES)}")
+        return v
 
-class PhaseGrid(_Frozen):
+
+class PhaseGrid(Frozen):
     nodes: StrictInt = Field(default=1, ge=1, le=50, description="multiple-shooting intervals")
     steps: StrictInt = Field(default=4, ge=1, le=500, description="steps of the 8th-order Runge-Kutta method per interval")
 
 
-class DiscretisationSpec(_Frozen):
+class DiscretisationSpec(Frozen):
     """Shooting grid of the contact phases (the flight is integrated exactly in one step)."""
 
     roll: PhaseGrid = PhaseGrid(nodes=2, steps=4)
     hop: PhaseGrid = PhaseGrid(nodes=1, steps=4)
 
 
-class SimulationSpec(_Frozen):
+class SimulationSpec(Frozen):
     rtol: StrictFloat = Field(default=1e-12, gt=0, lt=1e-3)
     atol: StrictFloat = Field(default=1e-13, gt=0, lt=1e-3)
     cycles: StrictInt = Field(default=30, ge=1, le=10000)
 
 
-class Problem(_Frozen):
+class Problem(Frozen):
     """A whole problem file."""
 
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="used for the results folder")
     model: Literal["paper", "rigid"] = "paper"
     object: ObjectSpec
     plate: PlateSpec
-    bounds: BoundsSpec = BoundsSpec()
+    bounds: dict[str, Interval] = Field(
+        default_factory=dict, description="design bounds [min, max] of plate parameters; one left out stays fixed")
     limits: LimitsSpec = LimitsSpec()
     initial: StateSpec = StateSpec()
     target: TargetSpec
@@ -215,116 +223,50 @@ class Problem(_Frozen):
     discretisation: DiscretisationSpec = DiscretisationSpec()
     simulation: SimulationSpec = SimulationSpec()
 
+    @model_validator(mode="before")
+    @classmethod
+    def _default_family(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("plate"), dict) and "family" not in data["plate"]:
+            data = {**data, "plate": {"family": "quintic", **data["plate"]}}
+        return data
+
+    @model_validator(mode="after")
+    def _names_of_the_family(self) -> "Problem":
+        fam = self.plate_family
+        for k, b in self.bounds.items():
+            if k not in fam.names:
+                raise KeyPathError(("bounds", k), f"unknown key 'bounds.{k}' for plate family '{fam.name}'; "
+                                                   f"allowed here: {', '.join(fam.names)}")
+            if not b[0] < b[1]:
+                raise KeyPathError(("bounds", k), f"bounds.{k} = {list(b)}: need min < max")
+        if self.feedback is not None:
+            for k in self.feedback.parameters:
+                if k not in fam.names or k == "alpha":
+                    allowed = [n for n in fam.names if n != "alpha"]
+                    raise KeyPathError(("feedback", "parameters"),
+                                       f"feedback.parameters names '{k}', not a correctable parameter of plate family "
+                                       f"'{fam.name}'; allowed: {', '.join(allowed)}")
+        return self
+
+    @property
+    def plate_family(self) -> PlateFamily:
+        return FAMILIES[self.plate.family]
+
+    def free_parameters(self) -> tuple[str, ...]:
+        """Plate parameters with design bounds, in the family's order."""
+        return tuple(k for k in self.plate_family.names if k in self.bounds)
+
     def with_changes(self, **changes: Any) -> "Problem":
         """A copy with top-level fields replaced, validated again (:class:`ProblemError` if invalid)."""
+        from .load import describe_validation_error
         data = self.model_dump()
         data.update({k: (v.model_dump() if isinstance(v, BaseModel) else v) for k, v in changes.items()})
         try:
             return Problem.model_validate(data)
         except ValidationError as exc:
-            raise ProblemError(_describe(_first(exc.errors()))) from None
+            raise ProblemError(describe_validation_error(exc)) from None
 
 
-@dataclass(frozen=True)
-class Loaded:
-    problem: Problem
-    path: Path
-
-
-def problems_dir() -> Path:
-    """The shipped problem files: installed as ``optcycle.problems``, or ``problems/`` of a source tree."""
-    try:
-        return Path(str(resources.files("optcycle.problems")))
-    except ModuleNotFoundError:
-        return Path(__file__).resolve().parents[1] / "problems"
-
-
-def default_problem_path() -> Path:
-    """The shipped paper problem."""
-    return problems_dir() / "paper.yaml"
-
-
-def _line_of(root: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:
-    """1-based line of the deepest node along a key path in a composed YAML tree."""
-    node, line = root, None
-    for key in loc:
-        if isinstance(node, yaml.MappingNode):
-            nxt = None
-            for k, v in node.value:
-                if k.value == str(key):
-                    nxt, line = v, k.start_mark.line + 1
-                    break
-            node = nxt
-        elif isinstance(node, yaml.SequenceNode) and isinstance(key, int) and key < len(node.value):
-            node = node.value[key]
-            line = node.start_mark.line + 1
-        else:
-            break
-    return line
-
-
-def _allowed_keys(parent: tuple[Any, ...]) -> list[str]:
-    """The keys a mapping at key path ``parent`` accepts."""
-    model: Any = Problem
-    for key in parent:
-        field = getattr(model, "model_fields", {}).get(str(key))
-        if field is None:
-            return []
-        ann = field.annotation
-        model = next((a for a in getattr(ann, "__args__", (ann,)) if isinstance(a, type) and issubclass(a, BaseModel)), None)
-        if model is None:
-            return []
-    return list(model.model_fields)
-
-
-def _first(errs: list[dict[str, Any]]) -> dict[str, Any]:
-    """The error to report: an unknown key first (a misspelt key also shows up as a missing one)."""
-    return next((e for e in errs if e["type"] == "extra_forbidden"), errs[0])
-
-
-def _describe(err: dict[str, Any]) -> str:
-    loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and x.startswith("function-")))
-    path = ".".join(str(x) for x in loc) or "(top level)"
-    kind, msg = err["type"], err["msg"]
-    if kind == "extra_forbidden":
-        allowed = _allowed_keys(loc[:-1])
-        return f"unknown key '{path}'" + (f"; allowed here: {', '.join(allowed)}" if allowed else "")
-    if kind == "missing":
-        return f"missing key '{path}'"
-    value = err.get("input")
-    msg = msg.removeprefix("Value error, ")
-    return f"{path} = {value!r}: {msg}"
-
-
-def parse_problem(text: str, source: str = "<string>") -> Problem:
-    """Validate problem-file text; raise :class:`ProblemError` with one readable line."""
-    try:
-        root = yaml.compose(text)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark is not None else ""
-        raise ProblemError(f"{source}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
-    if not isinstance(data, dict):
-        raise ProblemError(f"{source}: expected a mapping of keys (name, model, object, plate, ...), got {type(data).__name__}")
-    try:
-        return Problem.model_validate(data)
-    except ValidationError as exc:
-        errs = exc.errors()
-        first = _first(errs)
-        line = _line_of(root, tuple(first["loc"]))
-        where = f" (line {line})" if line else ""
-        more = f" [and {len(errs) - 1} more]" if len(errs) > 1 else ""
-        raise ProblemError(f"{source}{where}: {_describe(first)}{more}") from None
-
-
-def load_problem(path: str | Path | None = None) -> Problem:
-    """Load and validate a problem file; ``None`` loads the shipped paper problem."""
-    p = Path(path) if path is not None else default_problem_path()
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemError(f"{p}: cannot read the problem file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ProblemError(f"{p}: not a UTF-8 text file (a problem file is YAML text)") from None
-    return parse_problem(text, str(p))
+__all__ = ["DesignSpec", "DiscretisationSpec", "FeedbackSpec", "Frozen", "Interval", "KeyPathError", "LimitsSpec",
+           "ObjectSpec", "PLATE_MODELS", "PhaseGrid", "PlateBase", "PlateSpec", "Problem", "ProblemError", "STATE_NAMES",
+           "STATE_UNITS", "ScalesSpec", "SimulationSpec", "StateSpec", "TargetSpec"]

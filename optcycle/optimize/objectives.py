@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -72,18 +73,20 @@ class Lifted:
     equalities: list[ca.SX] = field(default_factory=list)
     inequalities: list[tuple[ca.SX, float, float]] = field(default_factory=list)
 
+    prefix: str = ""
+
     def var(self, name: str, lb: float, ub: float) -> ca.SX:
-        v = ca.SX.sym(name)
-        self.variables.append((name, v, lb, ub))
+        v = ca.SX.sym(self.prefix + name)
+        self.variables.append((self.prefix + name, v, lb, ub))
         return v
 
 
-def schur_cohn(M, gamma, margin: float) -> Lifted:
+def schur_cohn(M, gamma, margin: float, prefix: str = "") -> Lifted:
     """Strict lifted Schur-Cohn conditions that all eigenvalues of ``M`` lie in ``|z| < gamma``:
     the coefficients ``c`` of ``det(zI - M)`` and the reflection coefficients ``k_j`` of the
     polynomial of ``w = z / gamma`` are variables; ``|k_j| <= 1 - margin``."""
     n = M.shape[0]
-    out = Lifted()
+    out = Lifted(prefix=prefix)
     c_expr = charpoly(M)
     cs = [out.var(f"charpoly{i}", -ca.inf, ca.inf) for i in range(n)]
     out.equalities += [cs[i] - c_expr[i] for i in range(n)]
@@ -106,11 +109,11 @@ def schur_cohn_start(M0: np.ndarray, gamma0: float, margin: float) -> list[float
     return c0 + [float(np.clip(k, -bound, bound)) for k in ks]
 
 
-def smoothed_radius(M, gamma, eps: float) -> Lifted:
+def smoothed_radius(M, gamma, eps: float, prefix: str = "") -> Lifted:
     """Stein-equation form of the smoothed spectral radius: ``P = L L^T``, ``P - X^T P X = I``,
     ``X = M / gamma``, ``eps tr(P) <= 1``."""
     n = M.shape[0]
-    out = Lifted()
+    out = Lifted(prefix=prefix)
     rows = []
     for i in range(n):
         rows.append([out.var(f"stein_L{i}{j}", 1e-6 if i == j else -ca.inf, ca.inf) if j <= i else 0
@@ -154,3 +157,77 @@ def smoothed_radius_value(M: np.ndarray, eps: float) -> float:
         else:
             lo = mid
     return hi
+
+
+# --- the registry: what the NLP builder asks of an objective --------------------------------------
+
+class Objective:
+    """A stability formulation on the scaled designed map ``Ms``: the radius variable ``gamma``'s
+    bounds and start, the lifted variables and constraints, and the cost.
+
+    Adding an objective is adding a subclass here and an entry in :data:`OBJECTIVES`."""
+
+    name = ""
+    minimises_gamma = True
+
+    def gamma_bounds(self, des: Any) -> tuple[float, float]:
+        return des.rho_floor, 10.0
+
+    def gamma_start(self, rho0: float, des: Any) -> float:
+        return max(rho0 * 1.05, des.rho_floor)
+
+    def lifted(self, Ms: Any, gamma: ca.SX, des: Any, prefix: str = "") -> Lifted:  # pragma: no cover
+        raise NotImplementedError
+
+    def start(self, Ms0: np.ndarray, gamma0: float, des: Any) -> list[float]:  # pragma: no cover
+        raise NotImplementedError
+
+    def cost(self, gamma: ca.SX, hop_accel2: Any, des: Any) -> Any:
+        """The objective's own terms (``gamma`` and the optional hop-acceleration weight)."""
+        return gamma + des.accel_weight * hop_accel2
+
+
+class Jury(Objective):
+    """Minimise ``gamma`` subject to the strict lifted Schur-Cohn conditions (Jury's for n = 2, 3)."""
+
+    name = "jury"
+
+    def lifted(self, Ms, gamma, des, prefix=""):
+        return schur_cohn(Ms, gamma, des.margin, prefix)
+
+    def start(self, Ms0, gamma0, des):
+        return schur_cohn_start(Ms0, gamma0, des.margin)
+
+
+class Smoothed(Objective):
+    """Minimise the smoothed spectral radius (Diehl, Mombaur & Noll), Stein-equation form."""
+
+    name = "smoothed"
+
+    def lifted(self, Ms, gamma, des, prefix=""):
+        return smoothed_radius(Ms, gamma, des.smoothing, prefix)
+
+    def start(self, Ms0, gamma0, des):
+        return smoothed_start(Ms0, gamma0)
+
+
+class Bound(Jury):
+    """``rho <= rho_max`` as a constraint (strict Schur-Cohn at ``gamma = rho_max``); the cost is the
+    least hop acceleration."""
+
+    name = "bound"
+    minimises_gamma = False
+    ACCEL = 1e-3
+
+    def gamma_bounds(self, des):
+        return des.rho_max, des.rho_max
+
+    def gamma_start(self, rho0, des):
+        return des.rho_max
+
+    def cost(self, gamma, hop_accel2, des):
+        return (des.accel_weight + self.ACCEL) * hop_accel2
+
+
+OBJECTIVES: dict[str, Objective] = {o.name: o for o in (Jury(), Smoothed(), Bound())}
+"""Every stability objective, by the name a problem file gives in ``design.objective``."""

@@ -1,0 +1,115 @@
+"""The public Python API: the few typed functions a researcher scripts with. The command line is a thin
+shell over exactly these. Units are those of the files and the CLI: SI, angles in degrees where the
+name says ``_deg``; results hold radians under unit-stated keys (``Result.units``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .problem import Problem, ProblemError
+from .problem import load_problem as _load_problem
+from .result import Result, Verification, load_result
+
+
+def load_problem(source: str | Path | Mapping[str, Any] | None = None) -> Problem:
+    """A validated problem from a YAML file, a plain mapping (as in the file), or ``None`` for the shipped
+    paper problem. Raises :class:`~optcycle.problem.ProblemError` with one readable line."""
+    return _load_problem(source)
+
+
+def _problem(problem: Problem | str | Path | Mapping[str, Any] | None) -> Problem:
+    return problem if isinstance(problem, Problem) else load_problem(problem)
+
+
+def with_target(problem: Problem, theta_deg: float | None = None, X: float | None = None,
+                model: str | None = None, open_loop: bool = False) -> Problem:
+    """The problem with another target (deg, m), model or without feedback; validated again."""
+    changes: dict[str, Any] = {}
+    if model is not None:
+        changes["model"] = model
+    target = problem.target.model_dump()
+    if theta_deg is not None:
+        target["theta_deg"] = float(theta_deg)
+    if X is not None:
+        target["X"] = float(X)
+    if target != problem.target.model_dump():
+        changes["target"] = target
+    if open_loop:
+        changes["feedback"] = None
+    return problem.with_changes(**changes) if changes else problem
+
+
+def design(problem: Problem | str | Path | Mapping[str, Any] | None = None, theta_deg: float | None = None,
+           X: float | None = None, *, model: str | None = None, open_loop: bool = False,
+           say: Callable[[str], None] | None = None, progress: Callable[[int], None] | None = None) -> Result:
+    """Design a stable cycle at ``theta_deg`` (deg) and ``X`` (m) and verify it by simulation.
+
+    Defaults come from the problem. Raises :class:`~optcycle.optimize.homotopy.DesignError` when no stable
+    cycle is found. The result's ``verification.passed`` says whether the simulator agreed."""
+    from .optimize.solve import Designer
+
+    pb = with_target(_problem(problem), theta_deg, X, model, open_loop)
+    designer = Designer.build(pb)
+    designer.say = say
+    return designer.design(progress=progress)
+
+
+def _result(result: Result | str | Path) -> Result:
+    return result if isinstance(result, Result) else load_result(result)
+
+
+def verify(result: Result | str | Path, cycles: int | None = None) -> Verification:
+    """Verify a result again, from its file alone, with the independent simulator."""
+    from .cycle import Cycle
+    from .simulator import Simulator
+    from .verification import Design, verify as _verify
+
+    r = _result(result)
+    pb = r.problem
+    law = r.feedback_law()
+    n = 2 if law is None else 3 + law.n_integral
+    d = Design(r.plate_params(), r.s_star_rel(), law, np.array(r.monodromy), n)
+    return _verify(pb, Simulator(Cycle(pb, r.model)), d, cycles or pb.simulation.cycles)
+
+
+def simulate(problem: Problem | str | Path | Mapping[str, Any] | None = None, cycles: int | None = None, *,
+             model: str | None = None, trace: bool = False, progress: Callable[[int], None] | None = None):
+    """Open-loop cycles of the problem's plate from its initial state (the article's Figs. 7, 8, 10).
+
+    Returns a :class:`~optcycle.simulator.Simulation` (``states`` in world coordinates)."""
+    from .cycle import Cycle
+    from .simulator import Simulator
+
+    pb = with_target(_problem(problem), model=model)
+    cycle = Cycle(pb)
+    s0 = np.array(pb.initial.vector()) - np.array([0.0, 0.0, pb.target.X])
+    run = Simulator(cycle).run(s0, cycle.plate(pb.plate.values()), cycles or pb.simulation.cycles, trace=trace,
+                               progress=progress)
+    run.origin = pb.target.X
+    return run
+
+
+def analyze(problem: Problem | str | Path | Mapping[str, Any] | None = None, *, model: str | None = None):
+    """Fixed point, AD and finite-difference Jacobians and multipliers of the problem's own plate motion
+    (open loop), as an :class:`~optcycle.analysis.Analysis` (states relative to the target position)."""
+    from .analysis import analyze as _analyze
+
+    return _analyze(_problem(problem), model)
+
+
+def plot(result: Result | str | Path, out_dir: str | Path | None = None, figures: Sequence[str] | None = None,
+         svg: bool = False) -> list[Path]:
+    """Write the figures of a result (all, or the named ones) into ``out_dir`` (default: beside the file)."""
+    from .plots import write_all
+
+    if out_dir is None:
+        if isinstance(result, Result):
+            raise ProblemError("plot: give out_dir for a result that is not a file")
+        out_dir = Path(result).parent
+    return write_all(_result(result), out_dir, svg=svg, only=figures)
+
+
+__all__ = ["analyze", "design", "load_problem", "plot", "simulate", "verify", "with_target"]

@@ -1,0 +1,155 @@
+"""Design a cycle end to end: starts, the NLP (with a homotopy when needed), refinement, verification,
+the result. Angles in the public methods are degrees, as in the files and on the command line."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..feedback import FeedbackLaw
+from ..plates import Plate
+from ..problem import STATE_NAMES, Problem
+from ..result import FeedbackOut, Result, complex_list
+from ..simulator import PhaseError, Simulator
+from ..verification import RESIDUAL_TOL, Design, verify
+from .homotopy import DesignError, solve_from, status_text
+from .nlp import CycleNLP, Solution
+from .starts import multistart
+
+MAX_REFINEMENTS = 2
+
+
+@dataclass
+class Designer:
+    """A built NLP and simulator for one problem, reusable across targets (warm starts)."""
+
+    problem: Problem
+    nlp: CycleNLP
+    sim: Simulator
+    say: Callable[[str], None] | None = None      # progress messages (starts, homotopy steps)
+
+    def _say(self, msg: str) -> None:
+        if self.say is not None:
+            self.say(msg)
+
+    @classmethod
+    def build(cls, problem: Problem, model: str | None = None, open_loop: bool | None = None) -> "Designer":
+        if not problem.free_parameters():
+            raise DesignError("no plate parameter has design bounds: add `bounds:` to the problem file")
+        nlp = CycleNLP(problem, model, open_loop)
+        return cls(problem, nlp, Simulator(nlp.cycle))
+
+    # --- solve ------------------------------------------------------------------------------
+    def solve(self, theta: float, warm: Solution | None = None) -> tuple[Solution, str]:
+        """Solve at the target inclination ``theta`` (rad); returns the solution and how it was started."""
+        if warm is not None:
+            sol = self.nlp.solve(warm.x, theta, lam=(warm.lam_x, warm.lam_g))
+            if sol.success:
+                return sol, "warm start"
+        failures: list[DesignError] = []
+        base = self.nlp.cycle.plate(self.problem.plate.values())
+        for k, (start, theta0) in enumerate(multistart(self.sim, self.nlp.tr, self.problem, base, theta,
+                                                       self.nlp.open_loop), 1):
+            self._say(f"start {k}: {start.how}")
+            try:
+                return solve_from(self.nlp, start, theta0, theta, self._say)
+            except DesignError as exc:
+                failures.append(exc)
+        if not failures:
+            raise DesignError("no starting orbit: neither the problem's plate parameters nor random ones inside the "
+                              "bounds have a fixed point near the target")
+        best = max(failures, key=lambda e: e.progress)
+        raise DesignError(f"{best} ({len(failures)} starting point(s) tried)", best.progress, best.solution,
+                          best.reached)
+
+    def design(self, theta_deg: float | None = None, warm: Solution | None = None, verify_cycles: int | None = None,
+               progress=None) -> Result:
+        """Design and verify a cycle at ``theta_deg`` (default: the problem's target)."""
+        return self.design_with_solution(theta_deg, warm, verify_cycles, progress)[0]
+
+    def design_with_solution(self, theta_deg: float | None = None, warm: Solution | None = None,
+                             verify_cycles: int | None = None, progress=None) -> tuple[Result, Solution]:
+        """:meth:`design`, also returning the NLP's solution (a warm start for a nearby target)."""
+        pb = self.problem
+        theta_deg = pb.target.theta_deg if theta_deg is None else float(theta_deg)
+        th_max = pb.limits.max_landing_deg
+        if abs(theta_deg) > th_max:
+            raise DesignError(
+                f"target theta = {theta_deg:.4g} deg cannot be reached: the disk lands at theta*, and landings are "
+                f"admitted up to |theta| = {th_max:g} deg (limits.max_landing_deg; the collision map needs |theta| < "
+                f"90 deg); nearest admissible target: theta = {math.copysign(th_max, theta_deg):g} deg")
+        theta = math.radians(theta_deg)
+        sol, how = self.solve(theta, warm)
+        sol, how = self._refine(sol, how, theta)
+        return self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress), sol
+
+    def _refine(self, sol: Solution, how: str, theta: float) -> tuple[Solution, str]:
+        """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less
+        exact than the verification asks: the NLP's integration error is what it sees."""
+        previous = math.inf
+        for attempt in range(MAX_REFINEMENTS + 1):
+            s = np.asarray(sol.values["s"], float)
+            try:
+                residual = float(np.max(np.abs(self.sim.cycle_map(s, sol.plate).s1 - s)))
+            except PhaseError:
+                return sol, how                      # verification will say why
+            if residual <= RESIDUAL_TOL / 10 or residual > previous / 4 or attempt == MAX_REFINEMENTS:
+                return sol, how                      # exact enough, not an integration error, or enough
+            previous = residual
+            d = self.problem.discretisation
+            finer = {"roll": {"nodes": d.roll.nodes, "steps": 2 * d.roll.steps},
+                     "hop": {"nodes": d.hop.nodes, "steps": 2 * d.hop.steps}}
+            problem = self.problem.with_changes(discretisation=finer)
+            nlp = CycleNLP(problem, self.nlp.cycle.model, self.nlp.open_loop)
+            trial = nlp.solve(sol.x, theta)          # same variables; more force samples, so no multipliers
+            if not trial.success:
+                return sol, how
+            self.problem, self.nlp, sol = problem, nlp, trial
+            how += f"; refined to {2 * d.roll.steps}/{2 * d.hop.steps} steps (fixed-point residual was {residual:.1e})"
+        return sol, how
+
+    # --- result -----------------------------------------------------------------------------
+    def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None) -> Result:
+        pb, nlp = self.problem, self.nlp
+        p = sol.plate
+        s = np.asarray(sol.values["s"], float)
+        K = nlp.gain(sol)
+        law = FeedbackLaw(nlp.fb_params, K, s, p) if K is not None else None
+        M_claim = sol.M if law is None else sol.M + sol.B @ K
+        ev_all = _sorted(np.linalg.eigvals(M_claim))
+        designed = ev_all if law is not None else _sorted(np.linalg.eigvals(sol.M[:2, :2]))
+        ver = verify(pb, self.sim, Design(p, s, law, M_claim, 3 if law is not None else 2), cycles, progress)
+        det = float(np.linalg.det(sol.M[:2, :2]))
+        bound = {"sqrt_abs_det": math.sqrt(abs(det))}
+        if nlp.cycle.model == "paper":
+            bound["abs_cos_theta"] = abs(math.cos(s[0]))
+        obj, X0 = pb.object, pb.target.X
+        t_lo, t_fl = sol.event("t_liftoff"), sol.event("t_flight")
+        dt3 = t_lo + t_fl - float(p.segment("hop").T)
+        travel = self.sim.cycle_map(s, p).travel if ver.fixed_point_residual is not None else None
+        return Result(
+            name=pb.name, model=nlp.cycle.model,
+            object={"m": obj.m, "r": obj.r, "rc": obj.rc, "I": obj.inertia, "g": obj.g, "mu": obj.mu},
+            plate={"family": p.family.name, **p.floats(), "y1": pb.plate.y1},
+            feedback=None if law is None else FeedbackOut(parameters=list(nlp.fb_params), K=K.tolist()),
+            fixed_point=dict(zip(STATE_NAMES, (float(s[0]), float(s[1]), float(s[2]) + X0))),
+            target={"theta": math.radians(theta_deg), "X": X0},
+            events={"t_nmin": sol.event("t_nmin"), "t_liftoff": t_lo, "t_flight": t_fl, "dt3": dt3},
+            plate_travel=travel,
+            multipliers=complex_list(ev_all), spectral_radius=float(np.max(np.abs(designed))),
+            monodromy=np.asarray(M_claim).tolist(),
+            solver={"status": sol.status, "iterations": sol.iterations, "start": how, "objective": pb.design.objective},
+            verification=ver, objective=pb.design.objective, bound=bound,
+            problem=pb.model_copy(update={"model": nlp.cycle.model, "feedback": pb.feedback if law is not None else None,
+                                          "target": pb.target.model_copy(update={"theta_deg": theta_deg})}),
+        )
+
+
+def _sorted(ev: np.ndarray) -> np.ndarray:
+    return ev[np.argsort(-np.abs(ev), kind="stable")]
+
+
+__all__ = ["DesignError", "Designer", "status_text"]

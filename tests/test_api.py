@@ -1,0 +1,70 @@
+"""The public Python API: typed functions in the files' units, the README's example, and coordinates
+relative to the target (any X gives the same design, shifted)."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import optcycle
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def at_zero():
+    return optcycle.design(None, theta_deg=5.0, X=0.0)
+
+
+@pytest.mark.parametrize("X", [1e6, -5.0])
+def test_any_target_position_gives_the_same_design_shifted(at_zero, X):
+    """Translation invariance, kept exact in the numbers: the internals work relative to the target."""
+    r = optcycle.design(None, theta_deg=5.0, X=X)
+    assert r.verification.passed, r.verification.failures
+    assert r.fixed_point["X"] == X and r.target["X"] == X
+    np.testing.assert_allclose(r.plate_params().vector(), at_zero.plate_params().vector(), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(r.s_star_rel(), at_zero.s_star_rel(), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(r.feedback.K, at_zero.feedback.K, rtol=1e-10, atol=1e-12)
+    assert r.spectral_radius == pytest.approx(at_zero.spectral_radius, rel=1e-10)
+    assert r.verification.monodromy_agreement < 1e-5
+
+
+def test_units_are_those_of_the_files(at_zero):
+    """theta_deg is degrees (20 means 20 deg, not 20 rad); the result states its own units."""
+    assert at_zero.target["theta"] == pytest.approx(math.radians(5.0), abs=1e-15)
+    assert at_zero.problem.target.theta_deg == 5.0
+    assert at_zero.units["theta"] == "rad" and at_zero.units["dtheta"] == "rad/s"
+
+
+def test_load_problem_from_a_mapping():
+    import yaml
+
+    data = yaml.safe_load((ROOT / "problems" / "paper.yaml").read_text())
+    assert optcycle.load_problem(data) == optcycle.load_problem()
+    data["object"]["m"] = "heavy"
+    with pytest.raises(optcycle.ProblemError, match=r"object\.m = 'heavy'"):
+        optcycle.load_problem(data)
+
+
+def test_verify_a_result_from_its_file():
+    v = optcycle.verify(ROOT / "results" / "paper" / "cycle.json", cycles=5)
+    assert v.passed, v.failures
+    assert v.fixed_point_residual < 1e-8
+
+
+def _python_blocks(text: str) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", text, re.S)
+
+
+@pytest.mark.slow
+def test_the_readme_python_example_runs(tmp_path, monkeypatch):
+    """Every ```python block of the README runs as written (in a scratch folder)."""
+    blocks = _python_blocks((ROOT / "README.md").read_text())
+    assert blocks, "README.md has no Python example"
+    monkeypatch.chdir(tmp_path)
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), {"__name__": "__readme__"})
