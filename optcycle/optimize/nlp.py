@@ -5,9 +5,10 @@ Decision variables are named blocks of a :class:`~optcycle.layout.Layout`: the p
 ``p`` (one without bounds is a fixed variable), the section state ``s``, the shooting unknowns of the
 cycle ``cycle.*`` (nodes, event times, sensitivities), the feedback gain ``K``, the radius ``gamma``
 and the stability formulation's lifted variables. Constraints are named families with the
-problem-file key that sets them. The target inclination and the regularisation weights are NLP
-parameters, so one built NLP serves a sweep of targets with warm starts. Coordinates are relative to
-the target position: ``X* = 0``.
+problem-file key that sets them. The numbers a user changes between solves are not baked into the
+expressions: the target inclination, the regularisation weights and the stage's limits are NLP
+parameters (:data:`PARAMETERS`), the bounds are variable bounds, so one built NLP serves a sweep of
+targets or of limits with warm starts. Coordinates are relative to the target position: ``X* = 0``.
 
 Feedback designs are solved in one stage, the orbit and ``K`` together: the orbit decides how
 controllable ``(A, B)`` is, and a two-stage design would fix a possibly poor orbit first.
@@ -33,6 +34,15 @@ from .objectives import OBJECTIVES, Lifted
 IPOPT_PRINT_LEVEL = int(os.environ.get("OPTCYCLE_IPOPT_PRINT", "0"))
 """IPOPT's print level (0-12); set OPTCYCLE_IPOPT_PRINT=5 to watch the iterations."""
 SEGMENT_LIMITS = ("roll", "hop", "return")
+PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "speed", "accel", "stroke", "apex", "mu")
+"""The NLP's parameters: target (rad), regularisation weights, the stage's limits (SI) and the friction
+coefficient the cone is enforced with (``mu (1 - friction_margin)``)."""
+
+
+def parameter_values(problem: Problem, theta: float, weights: tuple[float, float]) -> np.ndarray:
+    lim = problem.limits
+    return np.array([theta, *weights, lim.speed, lim.accel, lim.stroke, lim.apex,
+                     problem.object.mu * (1 - problem.design.friction_margin)], float)
 
 
 @dataclass
@@ -135,10 +145,10 @@ def dynamics(C: Constraints, out: dict[str, ca.SX], s: ca.SX, theta_target: ca.S
     C.eq("target", ca.vertcat(s[0] - theta_target, s[2]), "target.theta_deg")
 
 
-def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, problem: Problem, model: str) -> None:
+def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX], model: str) -> None:
     """N >= 0 in contact, the friction cone (with its margin) where checked, the disk above the plate and
     below the apex limit in flight, the plate's return not too short, the events inside the hop."""
-    mu = problem.object.mu * (1 - problem.design.friction_margin)
+    mu = par["mu"]
     for ph in CONTACT:
         N, f = out[f"N_{ph.name}"], out[f"f_{ph.name}"]
         if ph.friction:
@@ -147,7 +157,7 @@ def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, problem: Problem, 
         else:
             C.ineq(f"normal_{ph.name}", N[:-1], 0.0, ca.inf)       # N = 0 at lift-off by the guard
     C.ineq("clearance", out["clearance"], 0.0, ca.inf)
-    C.ineq("apex", out["heights"], -ca.inf, problem.limits.apex, "limits.apex")
+    C.ineq("apex", out["heights"] - par["apex"], -ca.inf, 0.0, "limits.apex")
     C.ineq("dt3", out["dt3"], DT3_MIN, ca.inf)
     T_hop = p.segment("hop").T
     C.ineq("event_order", ca.vertcat(out["t_liftoff"] - out["t_nmin"], T_hop - out["t_liftoff"]), 0.0, ca.inf)
@@ -155,12 +165,12 @@ def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, problem: Problem, 
         C.ineq("liftoff_gap_accel", out["gap_accel"], 0.0, ca.inf)
 
 
-def limits(C: Constraints, out: dict[str, ca.SX], p: Plate, problem: Problem) -> None:
+def limits(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX]) -> None:
     """The stage's speed, acceleration and stroke in every plate motion of the cycle: the family's roll
     and hop, and the flight law's return (a straight quintic)."""
-    lim = problem.limits
-    rows = {seg: p.family.limits(seg, p, lim.speed, lim.accel, lim.stroke) for seg in ("roll", "hop")}
-    rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, lim.speed, lim.accel, lim.stroke)
+    lim = (par["speed"], par["accel"], par["stroke"])
+    rows = {seg: p.family.limits(seg, p, *lim) for seg in ("roll", "hop")}
+    rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, *lim)
     for seg in SEGMENT_LIMITS:
         for q in ("speed", "accel", "stroke"):
             C.ineq(f"{seg}_{q}", ca.vertcat(*[e for name, e in rows[seg] if name == q]), -ca.inf, 0.0, f"limits.{q}")
@@ -227,27 +237,27 @@ class CycleNLP:
         lo, hi = self.objective.gamma_bounds(des)
         gamma = V.add("gamma", ca.SX.sym("gamma"), lo, hi, self.objective.gamma_start(1.0, des))
 
-        theta_target, weights = ca.SX.sym("theta_target"), ca.SX.sym("weights", 2)   # non-normality, gain
+        par = {name: ca.SX.sym(name) for name in PARAMETERS}
         C = Constraints()
-        dynamics(C, out, s, theta_target)
-        validity(C, out, p, problem, self.cycle.model)
-        limits(C, out, p, problem)
+        dynamics(C, out, s, par["theta_target"])
+        validity(C, out, p, par, self.cycle.model)
+        limits(C, out, p, par)
         self.lifted = stability(V, C, Ms, gamma, problem)
 
         # objective; the regularisation weights are NLP parameters (a cold solve starts with weaker ones)
         self.weights = (des.nonnormality, des.gain_weight)
-        effort = p.family.accel2("hop", p) / problem.limits.accel**2
-        J = self.objective.cost(gamma, effort, des) + weights[0] * ca.sumsqr(Ms)
+        effort = p.family.accel2("hop", p) / par["accel"] ** 2
+        J = self.objective.cost(gamma, effort, des) + par["w_nonnormal"] * ca.sumsqr(Ms)
         if self.K is not None:
-            J = J + weights[1] * ca.sumsqr(ca.mtimes(self.K, S) / problem.feedback.max_correction)
+            J = J + par["w_gain"] * ca.sumsqr(ca.mtimes(self.K, S) / problem.feedback.max_correction)
         g, self.lbg, self.ubg, self.families = C.build()
-        par = ca.vertcat(theta_target, weights)
+        par = ca.vertcat(*par.values())
         self._nlp = {"x": V.x, "p": par, "f": J, "g": g}
         self._opts = ipopt_options(problem)
         self.solver = ca.nlpsol("optcycle", "ipopt", self._nlp, self._opts)
-        self._warm: ca.Function | None = None
+        self._shared: dict[str, ca.Function] = {}          # the warm solver, shared with views
         self.outputs = ca.Function("outputs", [V.x, par], [M, B, Md, g], ["x", "par"], ["M", "B", "Md", "g"])
-        self.lbx, self.ubx = V.stacked("lb"), V.stacked("ub")
+        self.lbx, self.ubx = self.bounds(problem)
 
     # ----------------------------------------------------------------------------------------
     def initial_vector(self, start: Start) -> np.ndarray:
@@ -257,10 +267,10 @@ class CycleNLP:
             values["K"] = start.K if start.K is not None else np.zeros(self.K.shape)
         x = self.vars.pack(values)
         if self.K is not None and start.K is None:
-            M, B, _, _ = self.outputs(x, np.zeros(3))
+            M, B, _, _ = self.outputs(x, self._par0)
             values["K"] = self.lqr_gain(np.asarray(M), np.asarray(B))
             x = self.vars.pack(values)
-        _, _, Md, _ = self.outputs(x, np.zeros(3))
+        _, _, Md, _ = self.outputs(x, self._par0)
         Ms = np.linalg.solve(self.S, np.asarray(Md) @ self.S)
         des = self.problem.design
         gamma0 = self.objective.gamma_start(float(np.max(np.abs(np.linalg.eigvals(Ms)))), des)
@@ -268,6 +278,27 @@ class CycleNLP:
         for (name, *_), x0 in zip(self.lifted.variables, self.objective.start(Ms, gamma0, des)):
             values[name] = x0
         return self.vars.pack(values)
+
+    @property
+    def _par0(self) -> np.ndarray:
+        return parameter_values(self.problem, 0.0, self.weights)
+
+    def bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds for a problem of this NLP's structure: its plate bounds (a parameter without
+        bounds fixed at its value), the landing limit on ``theta*``, the gain bound."""
+        V = self.vars
+        lb, ub = V.stacked("lb"), V.stacked("ub")
+        values = problem.plate.values()
+        sl = V.slice("p")
+        lb[sl] = [problem.bounds[k][0] if k in problem.bounds else v for k, v in values.items()]
+        ub[sl] = [problem.bounds[k][1] if k in problem.bounds else v for k, v in values.items()]
+        th_max = math.radians(problem.limits.max_landing_deg)
+        lb[V.slice("s").start], ub[V.slice("s").start] = -th_max, th_max
+        if self.K is not None:
+            kmax = problem.feedback.max_correction / np.array(problem.design.scales.vector())
+            kb = np.tile(kmax, (len(self.fb_params), 1)).ravel(order="F")
+            lb[V.slice("K")], ub[V.slice("K")] = -kb, kb
+        return lb, ub
 
     def _cycle_blocks(self, w: np.ndarray) -> dict[str, np.ndarray]:
         return {f"cycle.{k}": v for k, v in self.tr.layout.unpack(w).items()}
@@ -286,12 +317,22 @@ class CycleNLP:
         Ks = np.clip(Ks, -0.999, 0.999)                      # |K_ij scale_j| <= max_correction
         return Ks * kmax @ np.linalg.inv(S)
 
+    def view(self, problem: Problem) -> "CycleNLP":
+        """The same NLP for another problem of the same structure: its limits, bounds, gain bound and
+        friction are taken from ``problem`` (they are parameters and bounds, not part of the expressions)."""
+        import copy
+
+        other = copy.copy(self)
+        other.problem = problem
+        other.lbx, other.ubx = self.bounds(problem)
+        return other
+
     @property
     def warm_solver(self) -> ca.Function:
         """IPOPT set up to start from a previous solution and its multipliers (built on first use)."""
-        if self._warm is None:
-            self._warm = ca.nlpsol("optcycle_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
-        return self._warm
+        if "warm" not in self._shared:
+            self._shared["warm"] = ca.nlpsol("optcycle_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
+        return self._shared["warm"]
 
     def solve(self, start: Start | np.ndarray, theta: float, lam: tuple[np.ndarray, np.ndarray] | None = None,
               weights: tuple[float, float] | None = None) -> Solution:
@@ -299,7 +340,7 @@ class CycleNLP:
         warm, its multipliers ``lam``); ``weights`` (non-normality, gain) default to the problem's."""
         import time
 
-        par = np.array([theta, *(weights if weights is not None else self.weights)], float)
+        par = parameter_values(self.problem, theta, weights if weights is not None else self.weights)
         x0 = start if isinstance(start, np.ndarray) else self.initial_vector(start)
         args: dict[str, Any] = {"x0": x0, "p": par, "lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg,
                                 "ubg": self.ubg}

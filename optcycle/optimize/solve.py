@@ -42,6 +42,11 @@ class Designer:
         nlp = CycleNLP(problem, model, open_loop)
         return cls(problem, nlp, Simulator(nlp.cycle))
 
+    def variant(self, problem: Problem) -> "Designer":
+        """A designer for another problem of the same structure (other limits, bounds or gain bound), sharing
+        this one's NLP and simulator: no rebuild (a sweep over a hardware limit)."""
+        return Designer(problem, self.nlp.view(problem), self.sim, self.say)
+
     # --- solve ------------------------------------------------------------------------------
     def solve(self, theta: float, warm: Solution | None = None) -> tuple[Solution, str]:
         """Solve at the target inclination ``theta`` (rad); returns the solution and how it was started."""
