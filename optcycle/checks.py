@@ -76,8 +76,9 @@ class Check:
         return self.limit - self.value if self.sense == "<=" else self.value - self.limit
 
     def binding(self, rel: float = 1e-4) -> bool:
-        """At its limit (within ``rel`` of the limit's size, or the tolerance)."""
-        return self.ok and abs(self.slack) <= max(self.tol, rel * max(abs(self.limit), 1e-12))
+        """A problem-file limit the cycle is at (within ``rel`` of the limit's size, or the tolerance); physical
+        laws (no key) are not limits one could move."""
+        return bool(self.key) and self.ok and abs(self.slack) <= max(self.tol, rel * max(abs(self.limit), 1e-12))
 
     def text(self) -> str:
         where = f" ({self.key})" if self.key else ""

@@ -19,7 +19,9 @@ import numpy as np
 from . import api, report
 from .problem import Problem, ProblemError, default_problem_path
 
-EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_UNVERIFIED, EXIT_NO_CYCLE = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_UNVERIFIED, EXIT_NO_CYCLE, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
+ON_INTERRUPT: list = []
+"""Callables run when the user interrupts (e.g. closing a Dask cluster), after partial files are removed."""
 
 
 class CliError(Exception):
@@ -46,14 +48,26 @@ def _emit(args: argparse.Namespace, text: str, data: dict[str, Any]) -> None:
 
 # --- verbs ----------------------------------------------------------------------------------------
 
+def _warn(args: argparse.Namespace, pb: Problem) -> list[str]:
+    """The problem's warnings (probable unit mistakes, a starting plate outside the limits), on stderr."""
+    from .problem.advice import warnings
+
+    found = warnings(pb)
+    if not getattr(args, "quiet", False):
+        for w in found:
+            print(f"optcycle: warning: {w}", file=sys.stderr)
+    return found
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     pb = _load(args)
+    found = _warn(args, pb)
     fb = "none (open loop)" if pb.feedback is None else ", ".join(pb.feedback.parameters)
-    text = (f"{args.problem or default_problem_path()}: valid\n"
-            f"  name {pb.name}   model {pb.model}   I = {pb.object.inertia:.4g} kg m^2"
-            f"{' (default m r^2/2)' if pb.object.I is None else ''}   mu {pb.object.mu:g}\n"
+    text = (f"{args.problem or default_problem_path()}: valid" + (f" ({len(found)} warning(s))" if found else "") +
+            f"\n  name {pb.name}   model {pb.model}   plate family {pb.plate.family}   I = {pb.object.inertia:.4g} "
+            f"kg m^2{' (default m r^2/2)' if pb.object.I is None else ''}   mu {pb.object.mu:g}\n"
             f"  target theta {pb.target.theta_deg:g} deg, X {pb.target.X:g} m   feedback: {fb}")
-    _emit(args, text, {"valid": True, "problem": pb.model_dump(mode="json")})
+    _emit(args, text, {"valid": True, "warnings": found, "problem": pb.model_dump(mode="json")})
     return EXIT_OK
 
 
@@ -148,6 +162,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from .optimize.homotopy import DesignError
 
     pb = _load(args)
+    _warn(args, pb)
     out = Path(args.out) if args.out else Path("results") / pb.name
     say = (lambda msg: sys.stderr.write(f"  {msg}\n")) if _interactive(args) else None
     t0 = time.perf_counter()
@@ -307,26 +322,68 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = build_parser()
-    args = ap.parse_args(argv)
+def _fail(args: argparse.Namespace, message: str, code: int) -> int:
+    """One line on stderr; with ``--json`` also a JSON object on stdout."""
+    print(f"optcycle: {message}", file=sys.stderr)
+    if getattr(args, "json", False):
+        print(json.dumps({"error": message, "exit_code": code}))
+    return code
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     try:
         return args.fn(args)
     except ProblemError as exc:
-        print(f"optcycle: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+        return _fail(args, f"error: {exc}", EXIT_INPUT)
     except CliError as exc:
-        print(f"optcycle: error: {exc}", file=sys.stderr)
-        return exc.code
+        return _fail(args, f"error: {exc}", exc.code)
     except KeyboardInterrupt:
-        print("optcycle: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted(args)
     except Exception as exc:  # one readable line, never a traceback unless asked
         if args.debug:
             raise
-        print(f"optcycle: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
-              file=sys.stderr)
-        return EXIT_INTERNAL
+        return _fail(args, f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+                     EXIT_INTERNAL)
+
+
+def _interrupted(args: argparse.Namespace) -> int:
+    from .files import discard_partial
+
+    discard_partial()
+    for hook in list(ON_INTERRUPT):
+        try:
+            hook()
+        except Exception:  # noqa: BLE001 - best effort while leaving
+            pass
+    return _fail(args, "interrupted", EXIT_INTERRUPTED)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one verb. The verb runs in a worker thread while this thread waits, so that Ctrl-C is seen at
+    once even inside a long CasADi or IPOPT call (which do not look at signals): the partial files are
+    removed, one line is printed and the exit code is 130 (the console script then leaves at once)."""
+    import threading
+
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    box: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            box["code"] = _dispatch(args)
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+            box["exc"] = exc
+
+    worker = threading.Thread(target=work, name=f"optcycle {args.verb}", daemon=True)
+    try:
+        worker.start()
+        while worker.is_alive():
+            worker.join(0.05)
+    except KeyboardInterrupt:
+        return _interrupted(args)
+    if "exc" in box:
+        raise box["exc"]
+    return box["code"]
 
 
 def entry() -> None:  # pragma: no cover - the console script

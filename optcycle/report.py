@@ -108,9 +108,28 @@ def design_summary(r, wall_s: float | None = None) -> str:
     took = f", {wall_s:.2f} s" if wall_s is not None else ""
     lines.append(f"  solver       {sv['status']}, {sv['iterations']} iterations{took} ({sv['objective']} objective; "
                  f"start: {sv['start']})")
+    lines += limit_lines(r)
     lines += [f"  verification {'PASSED' if v.passed else 'FAILED'}", verification_rows(v, r.object["mu"])]
     lines += [f"    FAILED: {f}" for f in v.failures] + [f"    warning: {w}" for w in v.warnings]
     return "\n".join(lines)
+
+
+def limit_lines(r) -> list[str]:
+    """The designed cycle's values beside the problem's limits (simulator), and what binds at the optimum."""
+    keyed = [c for c in r.verification.checks if c.key]
+    lines = []
+    if keyed:
+        rows = []
+        for c in keyed:
+            unit = f" {c.unit}" if c.unit else ""
+            state = "VIOLATED" if not c.ok else ("ACTIVE" if c.binding else "")
+            rows.append([c.what, f"{c.value:.4g}{unit}", f"{c.sense} {c.limit:.4g}{unit}", c.key, state])
+        lines += ["  limits       the designed cycle (simulator) beside the problem's limits",
+                  table(rows, ["", "value", "limit", "key", ""], "    ")]
+    binding = [b for b in r.active if b.key]
+    lines.append("  binding      " + ("; ".join(f"{b.what} [{b.key}]" for b in binding) if binding else
+                                     "nothing the problem file sets is active at the optimum"))
+    return lines
 
 
 def verification_rows(v, mu: float) -> str:
@@ -133,6 +152,13 @@ def verification_rows(v, mu: float) -> str:
         ["min flight clearance", f"{num(v.min_clearance, '.3g')} m", ""],
         ["flight apex", f"{num(v.apex, '.4g')} m", ""],
     ]
+    if v.initial is not None:
+        ini = v.initial
+        state = ("converged" if ini.converged else f"did NOT settle ({ini.stopped})" if ini.stopped else
+                 "did NOT settle")
+        end = (f"ends at theta {math.degrees(ini.final_state[0]):.4g} deg, X {ini.final_state[2]:.4g} m"
+               if ini.final_state else "")
+        rows.append(["from the initial state", f"{ini.cycles} cycles", f"{state}; {end}".rstrip("; ")])
     return table(rows, indent="    ")
 
 

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Literal
 
@@ -97,6 +95,25 @@ class CheckOut(Strict):
     binding: StrictBool
 
 
+class BindingOut(Strict):
+    """A constraint or bound active at the optimum (nonzero IPOPT multiplier, at its bound)."""
+
+    name: str = Field(description="the NLP's constraint family or variable block")
+    key: str = Field(description="the problem-file key that sets it ('' for a law of physics)")
+    what: str
+
+
+class InitialRun(Strict):
+    """The run from the problem file's initial state (what the convergence figure shows beside the
+    perturbed start)."""
+
+    converged: StrictBool
+    cycles: int
+    stopped: str | None = None
+    final_state: list[float] = Field(default_factory=list, description="theta rad, dtheta rad/s, X m (world)")
+    final_distance: float | None = Field(default=None, description="scaled distance to the fixed point at the end")
+
+
 class Verification(Strict):
     """The simulator's verdict on a design (MODEL.md section 6, "verified"); ``None`` where a quantity
     could not be computed (the verdict's failures say why)."""
@@ -120,6 +137,7 @@ class Verification(Strict):
     failures: list[str] = []
     warnings: list[str] = []
     checks: list[CheckOut] = []
+    initial: InitialRun | None = None
 
 
 class Result(Strict):
@@ -143,6 +161,8 @@ class Result(Strict):
     verification: Verification
     objective: str
     bound: dict[str, float]
+    active: list[BindingOut] = Field(default_factory=list,
+                                     description="constraints and bounds active at the optimum, by problem-file key")
     problem: Problem
 
     @field_validator("object")
@@ -266,20 +286,9 @@ def _describe_result_error(exc: ValidationError) -> str:
 
 
 def write_json_atomic(path: str | Path, data: Any) -> Path:
-    """Write JSON to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}-", suffix=".json")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=2, allow_nan=False)
-            fh.write("\n")
-        os.chmod(tmp, 0o644)                  # mkstemp makes it private; a result is for sharing
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Write JSON to ``path`` through a temporary file and a rename (:mod:`optcycle.files`)."""
+    from .files import write_json
+    return write_json(path, data)
 
 
 def load_result(path: str | Path) -> Result:
@@ -313,5 +322,5 @@ def json_schema() -> dict[str, Any]:
     return Result.model_json_schema(mode="serialization")
 
 
-__all__ = ["CheckOut", "Complex", "FeedbackOut", "IntegralOut", "Result", "ResultError", "UNITS", "VERSION",
+__all__ = ["BindingOut", "CheckOut", "InitialRun", "Complex", "FeedbackOut", "IntegralOut", "Result", "ResultError", "UNITS", "VERSION",
            "Verification", "complex_list", "json_schema", "load_result", "write_json_atomic"]

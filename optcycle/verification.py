@@ -19,7 +19,7 @@ from .checks import cycle_checks, failed
 from .feedback import FeedbackLaw
 from .plates import Plate
 from .problem import Problem
-from .result import CheckOut, Verification, complex_list
+from .result import CheckOut, InitialRun, Verification, complex_list
 from .simulator import PhaseError, Simulation, Simulator
 
 RESIDUAL_TOL = 1e-8
@@ -115,7 +115,12 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
         k, c = transient[0]
         warnings.append(f"perturbed start, {len({k for k, _ in transient})} cycle(s) violate a check, first "
                         f"cycle {k}: {c.text()}")
-    warnings += _initial_run(problem, sim, d, cycles, scales)
+    initial = _initial_run(problem, sim, d, cycles, scales)
+    if not initial.converged:
+        where = (f"it ends at theta {math.degrees(initial.final_state[0]):.3g} deg, X {1e3 * initial.final_state[2]:.4g} mm"
+                 if initial.final_state else "no cycle completed")
+        warnings.append(f"the run from the problem's initial state does not settle on the cycle within {initial.cycles} "
+                        f"cycles ({initial.stopped or where})")
     q = rec.quantities
     return Verification(
         passed=not failures, fixed_point_residual=residual, fd_multipliers=complex_list(multipliers(M_fd)),
@@ -124,24 +129,20 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
         min_normal_force=q["min_normal_force"], max_friction_ratio=q["max_friction_ratio"],
         slip_window_s=q["slip_window_s"], min_clearance=q["min_clearance"], apex=q["apex"],
         liftoff_gap_accel=q["liftoff_gap_accel"], drift=float(rec.s1[2] - d.s_star[2]), failures=failures,
-        warnings=warnings, checks=[CheckOut(name=c.name, what=c.what, value=c.value, sense=c.sense, limit=c.limit,
+        warnings=warnings, initial=initial, checks=[CheckOut(name=c.name, what=c.what, value=c.value, sense=c.sense, limit=c.limit,
                                             unit=c.unit, key=c.key, ok=c.ok, binding=c.binding()) for c in checks])
 
 
-def _initial_run(problem: Problem, sim: Simulator, d: Design, cycles: int, scales: np.ndarray) -> list[str]:
+def _initial_run(problem: Problem, sim: Simulator, d: Design, cycles: int, scales: np.ndarray) -> InitialRun:
     """What the run from the problem file's initial state does (the convergence figure shows it)."""
     s0 = np.array(problem.initial.vector()) - np.array([0.0, 0.0, problem.target.X])
     run = sim.run(s0, d.plate, cycles, feedback=d.law)
     errs = distances(run, d, scales)
     S = run.states
-    where = (f"theta {math.degrees(S[-1][0]):.3g} deg, X {1e3 * (S[-1][2] + problem.target.X):.4g} mm"
-             if len(S) else "nowhere")
-    if run.stopped:
-        return [f"the run from the problem's initial state does not survive: {run.stopped} (last at {where})"]
-    if not (errs.size and errs[-1] < SETTLED):
-        return [f"the run from the problem's initial state does not settle on the cycle within {cycles} cycles: it "
-                f"ends at {where}, scaled distance {errs[-1]:.3g} to the fixed point"]
-    return []
+    final = (S[-1] + np.array([0.0, 0.0, problem.target.X])).tolist() if len(S) else []
+    dist = float(errs[-1]) if errs.size and np.isfinite(errs[-1]) else None
+    return InitialRun(converged=run.stopped is None and dist is not None and dist < SETTLED, cycles=len(run.records),
+                      stopped=run.stopped, final_state=final, final_distance=dist)
 
 
 def _finite(x: float) -> float | None:

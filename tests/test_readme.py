@@ -3,7 +3,6 @@ fresh virtual environment."""
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 import venv
@@ -34,16 +33,11 @@ def test_ci_runs_the_test_command_word_for_word():
 
 
 @pytest.mark.slow
-def test_first_command_in_a_fresh_virtual_environment(tmp_path):
-    """Install from a copy of the tracked files into a new venv and run the main job."""
-    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+def test_first_command_in_a_fresh_clone_leaves_it_clean(tmp_path):
+    """Clone the repository, install into a new venv, run the main job: it passes and the clone stays clean
+    (the committed results/paper/ is exactly what the quick start writes: no timings, no host names)."""
     src = tmp_path / "src"
-    for f in files:
-        if not (ROOT / f).is_file() or f.startswith("results/"):
-            continue
-        dst = src / f
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / f, dst)
+    subprocess.run(["git", "clone", "--quiet", str(ROOT), str(src)], check=True)
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(with_pip=True).create(env_dir)
     bindir = env_dir / ("Scripts" if os.name == "nt" else "bin")
@@ -55,6 +49,8 @@ def test_first_command_in_a_fresh_virtual_environment(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "verification PASSED" in proc.stdout
     assert (src / "results" / "paper" / "cycle.json").is_file()
+    status = subprocess.run(["git", "status", "--porcelain"], cwd=src, capture_output=True, text=True, check=True)
+    assert status.stdout == "", "the quick start left the clone dirty:\n" + status.stdout
     # the installed package, not the source tree, ran
     where = subprocess.run([str(bindir / "python"), "-c", "import optcycle, sys; print(optcycle.__file__)"],
                            cwd=tmp_path, env=env, capture_output=True, text=True)

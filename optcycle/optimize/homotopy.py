@@ -22,11 +22,12 @@ class DesignError(RuntimeError):
     ``solution`` is the best point IPOPT returned (for explaining what it violates)."""
 
     def __init__(self, message: str, progress: float = 0.0, solution: Solution | None = None,
-                 reached: float | None = None) -> None:
+                 reached: float | None = None, reached_solution: Solution | None = None) -> None:
         super().__init__(message)
         self.progress = progress
         self.solution = solution
         self.reached = reached
+        self.reached_solution = reached_solution
 
 
 def status_text(status: str) -> str:
@@ -74,7 +75,7 @@ def homotopy(nlp: CycleNLP, start: Start, theta0: float, theta: float,
                 raise DesignError(
                     f"target theta = {math.degrees(theta):.4g} deg not reached ({status_text(trial.status)}); "
                     f"nearest target reached: theta = {math.degrees(reached):.4g} deg",
-                    1.0 - abs(theta - reached) / max(abs(theta - theta0), 1e-12), trial, reached)
+                    1.0 - abs(theta - reached) / max(abs(theta - theta0), 1e-12), trial, reached, sol)
     return sol, f"{start.how}, then a homotopy in theta from {math.degrees(theta0):.3g} deg"
 
 

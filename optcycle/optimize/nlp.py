@@ -108,6 +108,7 @@ class Solution:
     lam_x: np.ndarray
     violations: list[str] = field(default_factory=list)
     plate: Plate | None = None
+    flight_law: tuple[float, float] = (math.nan, math.nan)     # (dt3, dx3) at the point, s and m
 
     def event(self, name: str) -> float:
         return float(self.values[f"cycle.{name}"][0])
@@ -256,7 +257,8 @@ class CycleNLP:
         self._opts = ipopt_options(problem)
         self.solver = ca.nlpsol("optcycle", "ipopt", self._nlp, self._opts)
         self._shared: dict[str, ca.Function] = {}          # the warm solver, shared with views
-        self.outputs = ca.Function("outputs", [V.x, par], [M, B, Md, g], ["x", "par"], ["M", "B", "Md", "g"])
+        self.outputs = ca.Function("outputs", [V.x, par], [M, B, Md, g, ca.vertcat(out["dt3"], out["dx3"])],
+                                   ["x", "par"], ["M", "B", "Md", "g", "flight_law"])
         self.lbx, self.ubx = self.bounds(problem)
 
     # ----------------------------------------------------------------------------------------
@@ -267,10 +269,10 @@ class CycleNLP:
             values["K"] = start.K if start.K is not None else np.zeros(self.K.shape)
         x = self.vars.pack(values)
         if self.K is not None and start.K is None:
-            M, B, _, _ = self.outputs(x, self._par0)
+            M, B, *_ = self.outputs(x, self._par0)
             values["K"] = self.lqr_gain(np.asarray(M), np.asarray(B))
             x = self.vars.pack(values)
-        _, _, Md, _ = self.outputs(x, self._par0)
+        _, _, Md, *_ = self.outputs(x, self._par0)
         Ms = np.linalg.solve(self.S, np.asarray(Md) @ self.S)
         des = self.problem.design
         gamma0 = self.objective.gamma_start(float(np.max(np.abs(np.linalg.eigvals(Ms)))), des)
@@ -352,13 +354,14 @@ class CycleNLP:
         wall = time.perf_counter() - t0
         st = solver.stats()
         x = np.asarray(sol["x"]).ravel()
-        M, B, Md, g = (np.asarray(v) for v in self.outputs(x, par))
+        M, B, Md, g, fl = (np.asarray(v) for v in self.outputs(x, par))
         values = self.vars.unpack(x)
         g = g.ravel()
         return Solution(status=st["return_status"], success=bool(st["success"]), iterations=int(st["iter_count"]),
                         wall_s=wall, values=values, M=M, B=B, M_design=Md, x=x, g=g,
                         lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel(),
-                        violations=self.violated(g), plate=self.cycle.plate(values["p"]))
+                        violations=self.violated(g), plate=self.cycle.plate(values["p"]),
+                        flight_law=(float(fl.ravel()[0]), float(fl.ravel()[1])))
 
     def gain(self, sol: Solution) -> np.ndarray | None:
         if self.K is None:

@@ -12,9 +12,10 @@ import numpy as np
 from ..feedback import FeedbackLaw
 from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
-from ..result import FeedbackOut, Result, complex_list
+from ..result import BindingOut, FeedbackOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
 from ..verification import RESIDUAL_TOL, Design, verify
+from . import explain
 from .homotopy import DesignError, solve_from, status_text
 from .nlp import CycleNLP, Solution
 from .starts import multistart
@@ -67,8 +68,10 @@ class Designer:
             raise DesignError("no starting orbit: neither the problem's plate parameters nor random ones inside the "
                               "bounds have a fixed point near the target")
         best = max(failures, key=lambda e: e.progress)
-        raise DesignError(f"{best} ({len(failures)} starting point(s) tried)", best.progress, best.solution,
-                          best.reached)
+        why = explain.summary(self.nlp, best.solution, best.reached_solution,
+                              None if best.reached is None else math.degrees(best.reached))
+        raise DesignError(f"{best} ({len(failures)} starting point(s) tried)" + (f". {why}" if why else ""),
+                          best.progress, best.solution, best.reached, best.reached_solution)
 
     def design(self, theta_deg: float | None = None, warm: Solution | None = None, verify_cycles: int | None = None,
                progress=None) -> Result:
@@ -148,6 +151,7 @@ class Designer:
             monodromy=np.asarray(M_claim).tolist(),
             solver={"status": sol.status, "iterations": sol.iterations, "start": how, "objective": pb.design.objective},
             verification=ver, objective=pb.design.objective, bound=bound,
+            active=[BindingOut(name=b.name, key=b.key, what=b.what) for b in explain.active(nlp, sol)],
             problem=pb.model_copy(update={"model": nlp.cycle.model, "feedback": pb.feedback if law is not None else None,
                                           "target": pb.target.model_copy(update={"theta_deg": theta_deg})}),
         )

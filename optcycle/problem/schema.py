@@ -246,6 +246,9 @@ class Problem(Frozen):
                     raise KeyPathError(("feedback", "parameters"),
                                        f"feedback.parameters names '{k}', not a correctable parameter of plate family "
                                        f"'{fam.name}'; allowed: {', '.join(allowed)}")
+        from .advice import errors
+        for path, message in errors(self):
+            raise KeyPathError(path, message)
         return self
 
     @property

@@ -1,0 +1,182 @@
+"""Telling the user what binds and why (issue: limits and active constraints in every result).
+
+- :func:`active`: the constraints and bounds that hold with equality at the optimum and carry a nonzero
+  IPOPT multiplier, named as in the problem file (``limits.accel``, ``bounds.dt2``, ``object.mu``, ...).
+- :func:`violations`: what a failed solve's last point violates, by how much, in physical terms, and
+  which problem-file key would move it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..plates import peaks, return_segment
+from ..problem import STATE_NAMES, Problem
+from .nlp import CycleNLP, Solution
+
+LAM_TOL = 1e-8
+"""A multiplier above this (relative to the objective's scale) marks a constraint as active."""
+AT_BOUND = 1e-6
+"""Relative distance to a bound that counts as 'at the bound'."""
+
+WHAT = {
+    "friction_roll": ("the friction cone in the roll, |f| <= (1 - design.friction_margin) mu N", "object.mu"),
+    "friction_hop": ("the friction cone in the hop, |f| <= (1 - design.friction_margin) mu N", "object.mu"),
+    "normal_roll": ("N >= 0 in the roll", ""),
+    "normal_hop": ("N >= 0 in the hop", ""),
+    "normal_tail": ("N >= 0 before lift-off", ""),
+    "clearance": ("the disk above the plate in flight", ""),
+    "apex": ("the flight apex", "limits.apex"),
+    "dt3": ("the plate's return lasts at least 1 ms", ""),
+    "event_order": ("lift-off inside the hop", ""),
+    "liftoff_gap_accel": ("no re-contact at lift-off (rigid)", ""),
+}
+STRUCTURAL = ("shooting", "periodicity", "target", "stability")
+"""Equality families that always hold at a solution: never reported as 'active'."""
+
+
+@dataclass(frozen=True)
+class Binding:
+    """A constraint or bound active at the optimum."""
+
+    name: str          # the NLP's family or variable block, e.g. "hop_accel", "p.dt2"
+    key: str           # the problem-file key that sets it, e.g. "limits.accel", "bounds.dt2"
+    what: str          # in words, with the value where it helps
+
+    def text(self) -> str:
+        return f"{self.what} [{self.key}]" if self.key else self.what
+
+
+def _family_what(name: str, key: str) -> str:
+    if name in WHAT:
+        return WHAT[name][0]
+    seg, _, q = name.partition("_")
+    if q in ("speed", "accel", "stroke"):
+        return f"the plate's {seg} peak {'acceleration' if q == 'accel' else q}"
+    return name
+
+
+def active(nlp: CycleNLP, sol: Solution) -> list[Binding]:
+    """Inequality families and variable bounds active at the solution (nonzero multiplier, at the bound)."""
+    out: list[Binding] = []
+    scale = max(1.0, float(np.max(np.abs(sol.lam_g))) if sol.lam_g.size else 1.0) * LAM_TOL
+    for fam in nlp.families:
+        if fam.name.startswith(STRUCTURAL):
+            continue
+        i, j = fam.start, fam.stop
+        g, lam = sol.g[i:j], sol.lam_g[i:j]
+        lo, hi = nlp.lbg[i:j], nlp.ubg[i:j]
+        span = np.maximum(1.0, np.abs(g))
+        at = ((np.abs(g - lo) <= AT_BOUND * span) & np.isfinite(lo)) | ((np.abs(hi - g) <= AT_BOUND * span) & np.isfinite(hi))
+        if np.any(at & (np.abs(lam) > scale)):
+            out.append(Binding(fam.name, fam.key, _family_what(fam.name, fam.key)))
+    out += _active_bounds(nlp, sol, scale)
+    return out
+
+
+def _active_bounds(nlp: CycleNLP, sol: Solution, scale: float) -> list[Binding]:
+    V, pb = nlp.vars, nlp.problem
+    out = []
+
+    def hit(block: str) -> list[tuple[int, str]]:
+        sl = V.slice(block)
+        x, lam, lb, ub = sol.x[sl], sol.lam_x[sl], nlp.lbx[sl], nlp.ubx[sl]
+        res = []
+        for i in range(x.size):
+            if lb[i] == ub[i] or abs(lam[i]) <= scale:
+                continue
+            tol = AT_BOUND * max(1.0, abs(x[i]))
+            if abs(x[i] - lb[i]) <= tol:
+                res.append((i, "lower"))
+            elif abs(ub[i] - x[i]) <= tol:
+                res.append((i, "upper"))
+        return res
+
+    names = pb.plate_family.names
+    units = pb.plate_family.units()
+    for i, side in hit("p"):
+        k = names[i]
+        out.append(Binding(f"p.{k}", f"bounds.{k}",
+                           f"{k} at its {side} bound {sol.x[V.slice('p')][i]:.4g} {units[k]}"))
+    for i, side in hit("s"):
+        if i == 0:
+            out.append(Binding("s.theta", "limits.max_landing_deg",
+                               f"theta* at the landing limit {math.degrees(sol.x[V.slice('s')][0]):.4g} deg"))
+    if nlp.K is not None:
+        nfb = len(nlp.fb_params)
+        for i, side in hit("K"):
+            r, c = i % nfb, i // nfb
+            out.append(Binding("K", "feedback.max_correction",
+                               f"the gain K[{nlp.fb_params[r]}, {STATE_NAMES[c]}] at its {side} bound"))
+    if nlp.objective.minimises_gamma and hit("gamma"):
+        out.append(Binding("gamma", "design.rho_floor", f"the radius held at its floor design.rho_floor = "
+                                                         f"{pb.design.rho_floor:g} (the rest goes to normality and small gains)"))
+    return out
+
+
+def _limit_text(seg: str, q: str, value: float, limit: float) -> str:
+    unit = {"speed": "m/s", "accel": "m/s^2", "stroke": "m"}[q]
+    word = "acceleration" if q == "accel" else q
+    why = (": a hop lifts off only when the plate decelerates faster than g, and the hop's rise and duration set how "
+           "hard it must" if seg == "hop" and q == "accel" else "")
+    return f"the {seg} needs a peak {word} of {value:.4g} {unit} > limits.{q} = {limit:g} {unit}{why}"
+
+
+def violations(nlp: CycleNLP, sol: Solution, tol: float = 1e-6) -> list[str]:
+    """What the point ``sol`` violates, in physical terms where they are known, with the key to change: the
+    limits and physics first; the cycle's own equations (shooting, periodicity, stability) in one phrase."""
+    pb: Problem = nlp.problem
+    out, structural = [], []
+    for fam in nlp.families:
+        i, j = fam.start, fam.stop
+        worst = float(max(np.max(nlp.lbg[i:j] - sol.g[i:j]), np.max(sol.g[i:j] - nlp.ubg[i:j])))
+        if not worst > tol:
+            continue
+        if fam.name.startswith(STRUCTURAL):
+            structural.append(fam.name.rstrip("0123456789"))
+            continue
+        seg, _, q = fam.name.partition("_")
+        if q in ("speed", "accel", "stroke") and seg in ("roll", "hop", "return") and sol.plate is not None:
+            segment = (sol.plate.segment(seg) if seg != "return"
+                       else return_segment(sol.flight_law[0], sol.flight_law[1], sol.plate.hop_rise))
+            try:
+                value = peaks(segment)[q]
+            except (ValueError, ZeroDivisionError):
+                value = math.nan
+            limit = getattr(pb.limits, q)
+            if math.isfinite(value) and value > limit:
+                out.append(_limit_text(seg, q, value, limit))
+                continue
+        if fam.name.startswith("friction"):
+            out.append(f"{WHAT[fam.name][0]}: violated (raise object.mu if the plate allows, or lower "
+                       f"design.friction_margin = {pb.design.friction_margin:g})")
+            continue
+        what = _family_what(fam.name, fam.key)
+        key = f" [{fam.key}]" if fam.key else ""
+        out.append(f"{what}: violated by {worst:.2g}{key}")
+    if structural:
+        out.append("the cycle's own equations do not close there (" + ", ".join(dict.fromkeys(structural)) + ")")
+    return out
+
+
+def summary(nlp: CycleNLP, sol: Solution | None, reached: Solution | None = None,
+            reached_deg: float | None = None) -> str:
+    """One phrase for a failed design: what binds at the nearest target reached, what the best point
+    violates."""
+    parts = []
+    if reached is not None:
+        binding = [b.text() for b in active(nlp, reached) if b.key]
+        if binding:
+            at = f" at the nearest target reached ({reached_deg:.4g} deg)" if reached_deg is not None else ""
+            parts.append(f"active{at}: " + "; ".join(binding))
+    if sol is not None:
+        v = violations(nlp, sol)
+        if v:
+            parts.append("the best point violates: " + "; ".join(v))
+    return ". ".join(parts)
+
+
+__all__ = ["Binding", "active", "violations"]

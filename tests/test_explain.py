@@ -1,0 +1,147 @@
+"""Telling the user what binds and why: active limits in every result, infeasibility explained, a validate
+that catches what solve would, --json errors, and Ctrl-C that stops a solve at once."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+import optcycle
+from optcycle.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+USER_DISK = {
+    "name": "userdisk", "model": "paper",
+    "object": {"m": 0.2, "r": 0.04, "rc": 0.015, "mu": 0.7},
+    "plate": {"dt1": 0.1, "dx1": 0.03, "dt2": 0.03, "dx2": 0.005, "dy2": 0.0495, "alpha": 0.0002},
+    "bounds": {"dt1": [0.05, 0.30], "dx1": [-0.06, 0.06], "dt2": [0.02, 0.06], "dx2": [-0.02, 0.02],
+               "dy2": [0.02, 0.08]},
+    "limits": {"accel": 250.0, "speed": 3.0},
+    "target": {"theta_deg": 20.0, "X": 0.05},
+    "feedback": {"parameters": ["dx1", "dx2"]},
+}
+"""A new user's disk (issue: tell the user what binds): 0.2 kg, 4 cm, a stage limited to 250 m/s^2, 3 m/s."""
+
+
+def _with(**changes) -> dict:
+    d = json.loads(json.dumps(USER_DISK))
+    for path, value in changes.items():
+        *parents, key = path.split("__")
+        node = d
+        for k in parents:
+            node = node.setdefault(k, {})
+        node[key] = value
+    return d
+
+
+def _file(tmp_path: Path, data: dict) -> Path:
+    path = tmp_path / "problem.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope="module")
+def user_design():
+    return optcycle.design(optcycle.load_problem(USER_DISK))
+
+
+def test_both_stage_limits_are_named_active_with_the_plate_peaks(user_design, capsys):
+    r = user_design
+    assert r.verification.passed, r.verification.failures
+    keys = {b.key for b in r.active}
+    assert {"limits.accel", "limits.speed"} <= keys
+    checks = {c.name: c for c in r.verification.checks}
+    assert checks["hop_accel"].binding and checks["hop_accel"].value == pytest.approx(250.0, rel=1e-5)
+    assert checks["hop_speed"].binding and checks["hop_speed"].value == pytest.approx(3.0, rel=1e-5)
+    assert not checks["roll_accel"].binding
+    from optcycle.report import design_summary
+    text = design_summary(r)
+    assert "ACTIVE" in text and "limits.accel" in text and "limits.speed" in text
+    line = next(ln for ln in text.splitlines() if "plate hop peak acceleration" in ln)
+    assert "250 m/s^2" in line and "ACTIVE" in line
+
+
+def test_the_result_file_carries_the_limits_and_what_binds(user_design):
+    d = user_design.to_dict()
+    assert any(a["key"] == "limits.accel" for a in d["active"])
+    assert {"value", "limit", "key", "binding"} <= set(d["verification"]["checks"][0])
+    assert d["units"]["accel"] == "m/s^2"
+
+
+@pytest.mark.slow
+def test_an_infeasible_limit_names_its_key(tmp_path, capsys):
+    """accel: 50 leaves no cycle: the one line names limits.accel and what the hop needs."""
+    path = _file(tmp_path, _with(limits__accel=50.0, design__multistarts=2))
+    code = main(["solve", str(path), "--no-plots", "--out", str(tmp_path / "out")])
+    _, err = capsys.readouterr()
+    assert code == 4
+    errors = [ln for ln in err.splitlines() if ln.startswith("optcycle: error: ")]
+    assert len(errors) == 1 and all(ln.startswith("optcycle: warning: ") for ln in err.splitlines() if ln not in errors)
+    assert "limits.accel" in errors[0] and "nearest target reached" in errors[0], errors[0]
+    assert not (tmp_path / "out" / "cycle.json").exists()
+
+
+VALIDATE = [
+    ("target-85", {"target__theta_deg": 85.0}, 2, r"target\.theta_deg = 85 deg is beyond limits\.max_landing_deg = 80"),
+    ("accel-5", {"limits__accel": 5.0}, 2, r"limits\.accel = 5 m/s\^2 cannot lift the disk off"),
+    ("shipped-plate-accel-250", {}, 0, r"warning: the starting plate motion \(plate:\) breaks limits\.accel: its hop "
+                                       r"peaks at 319\.2 m/s\^2 > 250"),
+    ("radius-in-cm", {"object__r": 4.0}, 0, r"warning: object\.r = 4 m is outside the plausible range .* if you meant "
+                                            r"4 cm, write 0\.04"),
+]
+
+
+@pytest.mark.parametrize("changes, code, pattern", [v[1:] for v in VALIDATE], ids=[v[0] for v in VALIDATE])
+def test_validate_catches_what_solve_would(changes, code, pattern, tmp_path, capsys):
+    import re
+
+    path = _file(tmp_path, _with(**changes))
+    t0 = time.perf_counter()
+    assert main(["validate", str(path)]) == code
+    _, err = capsys.readouterr()
+    assert re.search(pattern, err), err
+    assert time.perf_counter() - t0 < 5.0                      # no NLP was built
+
+
+def test_json_errors_are_a_json_object_on_stdout(tmp_path, capsys):
+    path = _file(tmp_path, _with(limits__accel=5.0))
+    assert main(["validate", str(path), "--json"]) == 2
+    out, err = capsys.readouterr()
+    data = json.loads(out)
+    assert data["exit_code"] == 2 and "limits.accel" in data["error"]
+    assert err.startswith("optcycle: error: ") and err.count("\n") == 1
+
+
+def test_python_api_takes_degrees(user_design):
+    assert user_design.target["theta"] == pytest.approx(0.3490658503988659)      # 20 deg, in rad in the file
+    assert user_design.fixed_point["X"] == 0.05
+
+
+@pytest.mark.slow
+def test_an_interrupt_stops_a_multistart_solve_at_once(tmp_path):
+    """Ctrl-C a few seconds into a multistart solve (the rigid model at 8 deg): exit 130 within 2 s, one line,
+    no cycle.json."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "optcycle", "solve", str(ROOT / "problems" / "rigid.yaml"),
+                             "--theta", "8", "--no-plots", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    time.sleep(4.0)
+    assert proc.poll() is None, "the solve ended before the interrupt"
+    t0 = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.perf_counter() - t0 < 2.0
+    assert proc.returncode == 130
+    assert err.strip().splitlines()[-1] == "optcycle: interrupted"
+    assert not (out / "cycle.json").exists()
+    assert not list(out.glob(".cycle-*")) if out.exists() else True
