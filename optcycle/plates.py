@@ -105,8 +105,13 @@ def _max_on_unit(P: np.polynomial.Polynomial) -> float:
 
 
 def peaks(seg: Segment) -> dict[str, float]:
-    """Exact peak speed (m/s), |acceleration| (m/s^2) and horizontal stroke (m) of a numeric segment."""
+    """Exact peak speed (m/s), |acceleration| (m/s^2) and horizontal stroke (m) of a numeric segment: closed
+    form for a straight quintic, the roots of the derivative polynomials otherwise."""
     T = float(seg.T)
+    if len(seg.cx) == 1 and len(seg.cy) == 1 and seg.cx[0][1] is Q5 and seg.cy[0][1] is Q5:
+        dx, dy = float(seg.cx[0][0]), float(seg.cy[0][0])
+        D = math.hypot(dx, dy)
+        return {"speed": PEAK_SPEED * D / T, "accel": PEAK_ACCEL * D / T**2, "stroke": abs(dx)}
     px, py = _poly(seg.cx), _poly(seg.cy)
     v2 = px.deriv() ** 2 + py.deriv() ** 2
     a2 = px.deriv(2) ** 2 + py.deriv(2) ** 2
@@ -118,6 +123,15 @@ def peaks(seg: Segment) -> dict[str, float]:
 def straight_quintic(T: Any, dx: Any, dy: Any) -> Segment:
     """The article's primitive along a straight line: ``(dx, dy) (10 s^3 - 15 s^4 + 6 s^5)``."""
     return Segment(T, ((dx, Q5),), ((dy, Q5),))
+
+
+def extent(seg: Segment) -> tuple[float, float]:
+    """Smallest and largest horizontal displacement over a numeric segment, m."""
+    if len(seg.cx) == 1 and seg.cx[0][1] is Q5:
+        dx = float(seg.cx[0][0])
+        return min(0.0, dx), max(0.0, dx)
+    px = _poly(seg.cx)
+    return -_max_on_unit(-px), _max_on_unit(px)
 
 
 def quintic_limits(T: Any, dx: Any, dy: Any, speed: float, accel: float, stroke: float) -> list[tuple[str, Any]]:
@@ -222,7 +236,7 @@ class Via(Quintic):
     def segment(self, name: str, p: Mapping[str, Any]) -> Segment:
         if name != "roll":
             return super().segment(name, p)
-        return Segment(p["dt1"], ((p["dx1"], Q5), (p["xv"] - 0.5 * p["dx1"], BUMP)), ((0.0, (0.0,)),))
+        return Segment(p["dt1"], ((p["dx1"], Q5), (p["xv"] - 0.5 * p["dx1"], BUMP)), ((0.0, Q5),))
 
     def limits(self, name, p, speed, accel, stroke):
         if name != "roll":
@@ -312,4 +326,4 @@ class Plate(Mapping[str, Any]):
 
 
 __all__ = ["FAMILIES", "PEAK_ACCEL", "PEAK_SPEED", "Param", "Plate", "PlateFamily", "Segment", "end", "family",
-           "motion", "peaks", "quintic_limits", "return_segment", "straight_quintic"]
+           "extent", "motion", "peaks", "quintic_limits", "return_segment", "straight_quintic"]

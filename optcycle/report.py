@@ -151,6 +151,9 @@ def verification_rows(v, mu: float) -> str:
          "(before lift-off)"],
         ["min flight clearance", f"{num(v.min_clearance, '.3g')} m", ""],
         ["flight apex", f"{num(v.apex, '.4g')} m", ""],
+        ["stage", f"{num(None if v.plate_travel is None else 1e3 * v.plate_travel, '+.3g')} mm/cycle",
+         f"(net travel at the fixed point; {num(v.stage_excursion, '.4g')} m the farthest from its start over the "
+         "perturbed transient)"],
     ]
     if v.initial is not None:
         ini = v.initial

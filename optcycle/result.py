@@ -134,6 +134,9 @@ class Verification(Strict):
     apex: float | None = None                        # m
     liftoff_gap_accel: float | None = None           # m/s^2
     drift: float | None = None                       # m per cycle of the orbit itself (zero for a cycle)
+    plate_travel: float | None = None                # the stage's net travel per cycle at the fixed point, m
+    stage_excursion: float | None = None             # the stage's largest distance from its start over the
+                                                     # perturbed transient, m
     failures: list[str] = []
     warnings: list[str] = []
     checks: list[CheckOut] = []

@@ -77,6 +77,7 @@ class CycleRecord:
     dx3: float
     quantities: dict[str, float]      # every quantity optcycle.checks knows (SI units, deg for landing)
     problem: Any = field(repr=False, default=None)
+    stage: float = 0.0                # the stage's position at the cycle's start, relative to its start, m
     trace: Trace | None = None
     dense: dict[str, Any] = field(default_factory=dict, repr=False)   # dense solutions by phase name
 
@@ -116,6 +117,17 @@ class CycleRecord:
         """The stage's net horizontal travel over this cycle, m (zero for a closed plate motion)."""
         return float(self.plate.travel()) + self.dx3
 
+    @property
+    def excursion(self) -> float:
+        """The stage's largest distance from where it started, during this cycle, m."""
+        far, x = abs(self.stage), self.stage
+        for seg in (self.plate.segment("roll"), self.plate.segment("hop"),
+                    plates.return_segment(self.dt3, self.dx3, self.plate.hop_rise)):
+            lo, hi = plates.extent(seg)
+            far = max(far, abs(x + lo), abs(x + hi))
+            x += float(plates.end(seg)[0])
+        return far
+
     def summary(self) -> dict[str, Any]:
         """Events and checked quantities of the cycle (SI units), for JSON output."""
         return {**self.events, "dt3": self.dt3, "dx3": self.dx3, "plate_travel": self.travel,
@@ -139,7 +151,14 @@ class Simulation:
     @property
     def plate_starts(self) -> np.ndarray:
         """The stage's horizontal position at the start of each cycle, relative to the first, m."""
-        return np.concatenate([[0.0], np.cumsum([r.travel for r in self.records])])
+        if not self.records:
+            return np.zeros(1)
+        return np.array([r.stage for r in self.records] + [self.records[-1].stage + self.records[-1].travel])
+
+    @property
+    def excursion(self) -> float:
+        """The stage's largest distance from where it started over the run, m."""
+        return max((r.excursion for r in self.records), default=0.0)
 
 
 class Numeric:
@@ -179,8 +198,10 @@ class _Budget:
 class Simulator:
     """Simulates cycles of a :class:`Cycle` with scipy's event-locating integrator."""
 
-    def __init__(self, cycle: Cycle, rtol: float | None = None, atol: float | None = None) -> None:
+    def __init__(self, cycle: Cycle, rtol: float | None = None, atol: float | None = None,
+                 samples: int = SAMPLES) -> None:
         self.cycle = cycle
+        self.samples = samples
         sim = cycle.problem.simulation
         self.rtol = rtol if rtol is not None else sim.rtol
         self.atol = atol if atol is not None else sim.atol
@@ -239,11 +260,14 @@ class Simulator:
         return sol, float(sol.t_events[0][0]), sol.y_events[0][0]
 
     # --- one cycle --------------------------------------------------------------------------
-    def cycle_map(self, s0, p: Plate | Any, trace: bool = False, strict: bool = True) -> CycleRecord:
+    def cycle_map(self, s0, p: Plate | Any, trace: bool = False, strict: bool = True,
+                  stage: float | None = None) -> CycleRecord:
         """Simulate one cycle from the section state ``s0 = (theta, dtheta, X)`` with plate ``p``.
 
-        With ``strict=False`` a landing outside the collision map's domain is reported as a violated
-        check instead of ending the cycle (for initial guesses only)."""
+        ``stage`` (the stage's position relative to where it started, m) makes the plate's return after the
+        hop bring the stage back there (re-centring; alpha then follows); ``None`` keeps the flight law's
+        ``dx3 = vx dt3 + alpha``. With ``strict=False`` a landing outside the collision map's domain is
+        reported as a violated check instead of ending the cycle (for initial guesses only)."""
         cyc, dyn = self.cycle, self.cycle.dyn
         p = cyc.plate(p)
         problems = p.family.domain_errors(p)
@@ -261,7 +285,7 @@ class Simulator:
             if ph.end != "segment_end":
                 events[ph.end] = t_end
             dense[ph.name] = sol.sol
-            ts = np.linspace(t0, t_end, SAMPLES)
+            ts = np.linspace(t0, t_end, self.samples)
             qs = sol.sol(ts)
             samples[ph.name] = (ts, qs, *self.forces(ph.segment, qs, ts, pv))
         t_lo = events["t_liftoff"]
@@ -282,6 +306,8 @@ class Simulator:
         dense["flight"] = flight.sol
         y_land = flight.y_events[0][0]
         dt3, dx3 = (float(v) for v in cyc.flight_law(y_lo, t_lo, t_fl, p))
+        if stage is not None:
+            dx3 = -(stage + float(p.travel()))
         if dt3 <= 0:
             raise PhaseError(f"flight: the disk lands {-dt3:.3g} s before the hop ends (dt3 <= 0)")
         if abs(y_land[0]) >= math.pi / 2 and strict:
@@ -304,7 +330,7 @@ class Simulator:
             quantities.update({f"{name}_{k}": v for k, v in plates.peaks(seg).items()})
         s1 = np.asarray(cyc.section_after(y_land)).ravel()
         rec = CycleRecord(s0=s0, plate=p, s1=s1, events=events, dt3=dt3, dx3=dx3, quantities=quantities,
-                          problem=cyc.problem, dense=dense)
+                          problem=cyc.problem, dense=dense, stage=0.0 if stage is None else float(stage))
         if trace:
             rec.trace = self._trace(s0, p, samples, t_f, y_f, cy, plate_f)
         return rec
@@ -373,25 +399,31 @@ class Simulator:
     # --- many cycles ------------------------------------------------------------------------
     def run(self, s0, p: Plate, cycles: int, feedback: Any = None, trace: bool = False,
             progress: Callable[[int], None] | None = None, measure: Callable[[int, np.ndarray], np.ndarray] | None = None,
-            execute: Callable[[int, Plate], Plate] | None = None) -> Simulation:
+            execute: Callable[[int, Plate], Plate] | None = None, recentre: bool | None = None) -> Simulation:
         """Simulate ``cycles`` cycles from ``s0``.
 
         ``feedback`` (a :class:`~optcycle.feedback.FeedbackLaw`) corrects each cycle's plate from the
         state ``measure(k, s)`` returns (default: the state itself); ``execute(k, plate)`` gives the
-        plate the stage actually runs (default: the commanded one). A cycle that cannot go on ends the
-        run; the reason is in ``Simulation.stopped``."""
+        plate the stage actually runs (default: the commanded one); ``recentre`` (default: the problem's
+        ``stage.recentre``) makes each return bring the stage back. A cycle that cannot go on ends the run;
+        the reason is in ``Simulation.stopped``."""
         records: list[CycleRecord] = []
         measured: list[np.ndarray] = []
         s = np.asarray(s0, float)
         ctl = feedback.controller() if feedback is not None else None
+        recentre = self.cycle.problem.stage.recentre if recentre is None else recentre
+        stage = 0.0
         for k in range(cycles):
             m = measure(k, s) if measure is not None else s
             measured.append(m)
             try:
                 pk = ctl.plate(m) if ctl is not None else p
-                rec = self.cycle_map(s, execute(k, pk) if execute is not None else pk, trace=trace)
+                rec = self.cycle_map(s, execute(k, pk) if execute is not None else pk, trace=trace,
+                                     stage=stage if recentre else None)
             except PhaseError as exc:
                 return Simulation(records, stopped=f"cycle {k + 1}: {exc}", measured=measured)
+            rec.stage = stage
+            stage += rec.travel
             records.append(rec)
             s = rec.s1
             if progress is not None:

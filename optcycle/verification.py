@@ -107,6 +107,10 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
     elif not converged:
         failures.append(f"the perturbed start converges at {rate:.4g} per cycle, predicted {predicted:.4g} "
                         f"(linearisation over the same cycles; spectral radius {rho_fd:.4g})")
+    excursion = run.excursion
+    if excursion > problem.limits.stroke * (1 + 1e-9):
+        failures.append(f"the stage moves {excursion:.4g} m from where it started over the perturbed transient, "
+                        f"beyond limits.stroke = {problem.limits.stroke:g} m")
     transient = [(k + 1, c) for k, r in enumerate(run.records) for c in failed(cycle_checks(r, problem))]
     checks = cycle_checks(rec, problem)
     failures += [f"the designed cycle: {c.text()}" for c in failed(checks)]
@@ -128,7 +132,8 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
         observed_rate=_finite(rate), predicted_rate=_finite(predicted), perturbation=delta.tolist(),
         min_normal_force=q["min_normal_force"], max_friction_ratio=q["max_friction_ratio"],
         slip_window_s=q["slip_window_s"], min_clearance=q["min_clearance"], apex=q["apex"],
-        liftoff_gap_accel=q["liftoff_gap_accel"], drift=float(rec.s1[2] - d.s_star[2]), failures=failures,
+        liftoff_gap_accel=q["liftoff_gap_accel"], drift=float(rec.s1[2] - d.s_star[2]), plate_travel=rec.travel,
+        stage_excursion=excursion, failures=failures,
         warnings=warnings, initial=initial, checks=[CheckOut(name=c.name, what=c.what, value=c.value, sense=c.sense, limit=c.limit,
                                             unit=c.unit, key=c.key, ok=c.ok, binding=c.binding()) for c in checks])
 

@@ -51,6 +51,9 @@ class Binding:
 
 
 def _family_what(name: str, key: str) -> str:
+    copy, _, name = name.rpartition(".")
+    if copy:
+        return f"{_family_what(name, key)} (scenario copy {copy})"
     if name in WHAT:
         return WHAT[name][0]
     seg, _, q = name.partition("_")
@@ -64,7 +67,7 @@ def active(nlp: CycleNLP, sol: Solution) -> list[Binding]:
     out: list[Binding] = []
     scale = max(1.0, float(np.max(np.abs(sol.lam_g))) if sol.lam_g.size else 1.0) * LAM_TOL
     for fam in nlp.families:
-        if fam.name.startswith(STRUCTURAL):
+        if fam.name.rpartition(".")[2].startswith(STRUCTURAL):
             continue
         i, j = fam.start, fam.stop
         g, lam = sol.g[i:j], sol.lam_g[i:j]
@@ -105,12 +108,14 @@ def _active_bounds(nlp: CycleNLP, sol: Solution, scale: float) -> list[Binding]:
         if i == 0:
             out.append(Binding("s.theta", "limits.max_landing_deg",
                                f"theta* at the landing limit {math.degrees(sol.x[V.slice('s')][0]):.4g} deg"))
-    if nlp.K is not None:
-        nfb = len(nlp.fb_params)
-        for i, side in hit("K"):
+    nfb = len(nlp.fb_params)
+    for block, cols in (("K", list(STATE_NAMES)), ("K_i", [STATE_NAMES[i] for i in nlp.err_idx])):
+        if block not in V:
+            continue
+        for i, side in hit(block):
             r, c = i % nfb, i // nfb
-            out.append(Binding("K", "feedback.max_correction",
-                               f"the gain K[{nlp.fb_params[r]}, {STATE_NAMES[c]}] at its {side} bound"))
+            out.append(Binding(block, "feedback.max_correction",
+                               f"the gain {block}[{nlp.fb_params[r]}, {cols[c]}] at its {side} bound"))
     if nlp.objective.minimises_gamma and hit("gamma"):
         out.append(Binding("gamma", "design.rho_floor", f"the radius held at its floor design.rho_floor = "
                                                          f"{pb.design.rho_floor:g} (the rest goes to normality and small gains)"))
@@ -135,8 +140,9 @@ def violations(nlp: CycleNLP, sol: Solution, tol: float = 1e-6) -> list[str]:
         worst = float(max(np.max(nlp.lbg[i:j] - sol.g[i:j]), np.max(sol.g[i:j] - nlp.ubg[i:j])))
         if not worst > tol:
             continue
-        if fam.name.startswith(STRUCTURAL):
-            structural.append(fam.name.rstrip("0123456789"))
+        base = fam.name.rpartition(".")[2]
+        if base.startswith(STRUCTURAL):
+            structural.append(base.rstrip("0123456789"))
             continue
         seg, _, q = fam.name.partition("_")
         if q in ("speed", "accel", "stroke") and seg in ("roll", "hop", "return") and sol.plate is not None:

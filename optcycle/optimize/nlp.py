@@ -1,95 +1,54 @@
-"""The design NLP (MODEL.md section 6): the cycle by multiple shooting, the fixed point as a
+"""The design NLP (MODEL.md sections 6, 8): the cycle by multiple shooting, the fixed point as a
 constraint, the largest Floquet multiplier minimised through a smooth reformulation.
 
-Decision variables are named blocks of a :class:`~optcycle.layout.Layout`: the plate parameters
-``p`` (one without bounds is a fixed variable), the section state ``s``, the shooting unknowns of the
-cycle ``cycle.*`` (nodes, event times, sensitivities), the feedback gain ``K``, the radius ``gamma``
-and the stability formulation's lifted variables. Constraints are named families with the
-problem-file key that sets them. The numbers a user changes between solves are not baked into the
-expressions: the target inclination, the regularisation weights and the stage's limits are NLP
-parameters (:data:`PARAMETERS`), the bounds are variable bounds, so one built NLP serves a sweep of
-targets or of limits with warm starts. Coordinates are relative to the target position: ``X* = 0``.
+Decision variables are named blocks of a :class:`~optcycle.layout.Layout`: the plate parameters ``p``
+(one without bounds is a fixed variable), the nominal section state ``s`` and shooting unknowns
+``cycle.*`` (nodes, event times, sensitivities), the feedback gains ``K`` and ``K_i`` (integral action),
+the radius ``gamma`` and the stability formulation's lifted variables. A robust design adds a copy of the
+cycle per scenario of the uncertainty set (:mod:`.scenarios`), ``sc<j>.*``: its own orbit and fixed point
+(with integral action at the target, with its own corrected parameters ``sc<j>.q``), sharing ``p``,
+``K``, ``K_i`` and ``gamma``: the worst copy's radius is what is minimised (an epigraph), and every copy
+is valid. Constraints are named families with the problem-file key that sets them.
 
-Feedback designs are solved in one stage, the orbit and ``K`` together: the orbit decides how
-controllable ``(A, B)`` is, and a two-stage design would fix a possibly poor orbit first.
+The numbers a user changes between solves are not baked into the expressions: the target inclination,
+the regularisation weights and the stage's limits are NLP parameters (:data:`PARAMETERS`), the bounds are
+variable bounds, so one built NLP serves a sweep of targets or of limits with warm starts. Coordinates
+are relative to the target position: ``X* = 0``. The orbit and the gains are designed together, in one
+NLP: the orbit decides how controllable ``(A, B)`` is.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..cycle import CONTACT, DT3_MIN, Cycle
+from ..cycle import Cycle
 from ..layout import Layout
-from ..plates import Plate, quintic_limits
-from ..problem import Problem
+from ..plates import Plate
+from ..problem import STATE_NAMES, Problem
 from ..transcription import Transcription, grids
-from .objectives import OBJECTIVES, Lifted
-
-IPOPT_PRINT_LEVEL = int(os.environ.get("OPTCYCLE_IPOPT_PRINT", "0"))
-"""IPOPT's print level (0-12); set OPTCYCLE_IPOPT_PRINT=5 to watch the iterations."""
-SEGMENT_LIMITS = ("roll", "hop", "return")
-PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "speed", "accel", "stroke", "apex", "mu")
-"""The NLP's parameters: target (rad), regularisation weights, the stage's limits (SI) and the friction
-coefficient the cone is enforced with (``mu (1 - friction_margin)``)."""
-
-
-def parameter_values(problem: Problem, theta: float, weights: tuple[float, float]) -> np.ndarray:
-    lim = problem.limits
-    return np.array([theta, *weights, lim.speed, lim.accel, lim.stroke, lim.apex,
-                     problem.object.mu * (1 - problem.design.friction_margin)], float)
-
-
-@dataclass
-class Family:
-    """A named family of constraints: rows ``[start, stop)`` of ``g``, and the problem-file key."""
-
-    name: str
-    start: int
-    stop: int
-    key: str
-
-
-class Constraints:
-    """Named constraint families, assembled into ``lbg <= g <= ubg``."""
-
-    def __init__(self) -> None:
-        self.items: list[tuple[str, ca.SX, Any, Any, str]] = []
-
-    def eq(self, name: str, expr: ca.SX, key: str = "") -> None:
-        self.items.append((name, ca.vec(expr), 0.0, 0.0, key))
-
-    def ineq(self, name: str, expr: ca.SX, lb: Any, ub: Any, key: str = "") -> None:
-        self.items.append((name, ca.vec(expr), lb, ub, key))
-
-    def build(self) -> tuple[ca.SX, np.ndarray, np.ndarray, list[Family]]:
-        exprs, lbs, ubs, index, i = [], [], [], [], 0
-        for name, e, lb, ub, key in self.items:
-            n = e.numel()
-            if n == 0:
-                continue
-            exprs.append(e)
-            lbs.append(np.broadcast_to(np.asarray(lb, float), (n,)))
-            ubs.append(np.broadcast_to(np.asarray(ub, float), (n,)))
-            index.append(Family(name, i, i + n, key))
-            i += n
-        return ca.vertcat(*exprs), np.concatenate(lbs), np.concatenate(ubs), index
+from .builders import (PARAMETERS, WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, dynamics,
+                       gain_variables, ipopt_options, limits, parameter_values, plate_variables, stability, validity)
+from .objectives import OBJECTIVES
+from .scenarios import Scenario, scenarios
 
 
 @dataclass
 class Start:
-    """A starting point: plate, section state, shooting unknowns and (feedback) gain."""
+    """A starting point: plate, section state, shooting unknowns, gains; and each scenario copy's
+    ``(s, w, q)`` (its orbit and corrected parameters) for a robust design."""
 
     plate: Plate
     s: np.ndarray
     w: np.ndarray
     K: np.ndarray | None = None
     how: str = ""
+    K_i: np.ndarray | None = None
+    copies: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = field(default_factory=list)
 
 
 @dataclass
@@ -99,9 +58,9 @@ class Solution:
     iterations: int
     wall_s: float
     values: dict[str, np.ndarray]
-    M: np.ndarray          # open-loop monodromy dP/ds (3 x 3)
+    M: np.ndarray          # open-loop monodromy dP/ds of the nominal copy (3 x 3)
     B: np.ndarray          # dP/dp for the corrected parameters (3 x nfb)
-    M_design: np.ndarray   # the designed map (open loop: the (theta, dtheta) block; feedback: A + B K)
+    M_design: np.ndarray   # the designed map (open loop: the (theta, dtheta) block; feedback: A + B K, augmented)
     x: np.ndarray
     g: np.ndarray
     lam_g: np.ndarray
@@ -109,215 +68,214 @@ class Solution:
     violations: list[str] = field(default_factory=list)
     plate: Plate | None = None
     flight_law: tuple[float, float] = (math.nan, math.nan)     # (dt3, dx3) at the point, s and m
+    copies: list[np.ndarray] = field(default_factory=list)     # each scenario copy's designed map
 
     def event(self, name: str) -> float:
         return float(self.values[f"cycle.{name}"][0])
 
 
-# --- builders -------------------------------------------------------------------------------------
-
-def plate_variables(V: Layout, problem: Problem) -> ca.SX:
-    """The plate parameters: those with bounds are free, the others fixed at their value."""
-    values = problem.plate.values()
-    lb = [problem.bounds[k][0] if k in problem.bounds else v for k, v in values.items()]
-    ub = [problem.bounds[k][1] if k in problem.bounds else v for k, v in values.items()]
-    return V.add("p", ca.SX.sym("p", len(values)), lb, ub, list(values.values()))
-
-
-def cycle_variables(V: Layout, tr: Transcription, prefix: str) -> ca.SX:
-    """The transcription's inner unknowns, as blocks ``prefix.<name>``; returns the stacked symbol."""
-    V.extend(tr.layout, prefix)
-    return tr.w
-
-
-def gain_variables(V: Layout, problem: Problem, nfb: int, scales: np.ndarray) -> ca.SX:
-    """``K`` (nfb x 3, column-major), ``|K_ij| <= max_correction / scale_j``."""
-    K_vec = ca.SX.sym("K", nfb * 3)
-    kmax = problem.feedback.max_correction / scales
-    kb = np.tile(kmax, (nfb, 1)).ravel(order="F")
-    V.add("K", K_vec, -kb, kb, 0.0)
-    return ca.reshape(K_vec, nfb, 3)
-
-
-def dynamics(C: Constraints, out: dict[str, ca.SX], s: ca.SX, theta_target: ca.SX) -> None:
-    """Shooting gaps and guards, periodicity ``P(s) = s`` (zero drift), the target ``(theta*, 0)``."""
-    C.eq("shooting", out["gaps"])
-    C.eq("periodicity", out["s_next"] - s)
-    C.eq("target", ca.vertcat(s[0] - theta_target, s[2]), "target.theta_deg")
-
-
-def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX], model: str) -> None:
-    """N >= 0 in contact, the friction cone (with its margin) where checked, the disk above the plate and
-    below the apex limit in flight, the plate's return not too short, the events inside the hop."""
-    mu = par["mu"]
-    for ph in CONTACT:
-        N, f = out[f"N_{ph.name}"], out[f"f_{ph.name}"]
-        if ph.friction:
-            C.ineq(f"normal_{ph.name}", N, 0.0, ca.inf)
-            C.ineq(f"friction_{ph.name}", (mu * N) ** 2 - f**2, 0.0, ca.inf, "object.mu")
-        else:
-            C.ineq(f"normal_{ph.name}", N[:-1], 0.0, ca.inf)       # N = 0 at lift-off by the guard
-    C.ineq("clearance", out["clearance"], 0.0, ca.inf)
-    C.ineq("apex", out["heights"] - par["apex"], -ca.inf, 0.0, "limits.apex")
-    C.ineq("dt3", out["dt3"], DT3_MIN, ca.inf)
-    T_hop = p.segment("hop").T
-    C.ineq("event_order", ca.vertcat(out["t_liftoff"] - out["t_nmin"], T_hop - out["t_liftoff"]), 0.0, ca.inf)
-    if model == "rigid":
-        C.ineq("liftoff_gap_accel", out["gap_accel"], 0.0, ca.inf)
-
-
-def limits(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX]) -> None:
-    """The stage's speed, acceleration and stroke in every plate motion of the cycle: the family's roll
-    and hop, and the flight law's return (a straight quintic)."""
-    lim = (par["speed"], par["accel"], par["stroke"])
-    rows = {seg: p.family.limits(seg, p, *lim) for seg in ("roll", "hop")}
-    rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, *lim)
-    for seg in SEGMENT_LIMITS:
-        for q in ("speed", "accel", "stroke"):
-            C.ineq(f"{seg}_{q}", ca.vertcat(*[e for name, e in rows[seg] if name == q]), -ca.inf, 0.0, f"limits.{q}")
-
-
-def stability(V: Layout, C: Constraints, Ms: ca.SX, gamma: ca.SX, problem: Problem, prefix: str = "") -> Lifted:
-    """The objective's lifted variables and constraints on the scaled designed map ``Ms``."""
-    lifted = OBJECTIVES[problem.design.objective].lifted(Ms, gamma, problem.design, prefix)
-    for name, sym, lo, hi in lifted.variables:
-        V.add(name, sym, lo, hi, 0.0)
-    for i, e in enumerate(lifted.equalities):
-        C.eq(f"{prefix}stability{i}", e, "design.objective")
-    for i, (e, lo, hi) in enumerate(lifted.inequalities):
-        C.ineq(f"{prefix}stability_ineq{i}", e, lo, hi, "design.objective")
-    return lifted
-
-
-def ipopt_options(problem: Problem) -> dict[str, Any]:
-    des = problem.design
-    return {"ipopt.print_level": IPOPT_PRINT_LEVEL, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": des.max_iter, "ipopt.tol": des.tol, "ipopt.constr_viol_tol": 1e-10,
-            "ipopt.fixed_variable_treatment": "make_parameter", "ipopt.mu_strategy": "adaptive"}
-
-
-WARM_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.warm_start_bound_push": 1e-9,
-                "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
-                "ipopt.mu_strategy": "monotone"}
-"""IPOPT started from a previous solution and its multipliers (a sweep over targets)."""
-
-
-# --- the NLP ---------------------------------------------------------------------------------------
-
 class CycleNLP:
     """The design NLP of one problem, built once, solvable for many targets and starts."""
 
-    def __init__(self, problem: Problem, model: str | None = None, open_loop: bool | None = None) -> None:
+    def __init__(self, problem: Problem, model: str | None = None, open_loop: bool | None = None,
+                 robust: bool | None = None) -> None:
         self.problem = problem
-        self.cycle = Cycle(problem, model)
+        self.model = model or problem.model
         self.open_loop = problem.feedback is None if open_loop is None else open_loop
-        self.fb_params: tuple[str, ...] = () if self.open_loop else tuple(problem.feedback.parameters)
+        fb = None if self.open_loop else problem.feedback
+        self.fb_params: tuple[str, ...] = () if fb is None else tuple(fb.parameters)
+        self.integral = None if fb is None else fb.integral
+        self.err_idx = [] if self.integral is None else [STATE_NAMES.index(e) for e in self.integral.errors]
         self.objective = OBJECTIVES[problem.design.objective]
+        robust = problem.uncertainty is not None if robust is None else robust
+        self.scenarios: list[Scenario] = scenarios(problem, self.model, robust)
+        grid = grids(problem.discretisation)
+        self.cycles = [Cycle(problem, sc.model, sc.obj) for sc in self.scenarios]
+        self.trs = [Transcription(c, grid, self.fb_params) for c in self.cycles]
+        self.cycle, self.tr = self.cycles[0], self.trs[0]
         des = problem.design
         scales = np.array(des.scales.vector())
-        self.tr = tr = Transcription(self.cycle, grids(problem.discretisation), self.fb_params)
-        fn = tr.function()
 
         V = self.vars = Layout()
         pv = plate_variables(V, problem)
         th_max = math.radians(problem.limits.max_landing_deg)        # landing angle = theta* (theta+ = theta-)
         s = V.add("s", ca.SX.sym("s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf], 0.0)
-        w = cycle_variables(V, tr, "cycle")
-        out = fn.call({"s": s, "p": pv, "w": w})
-        p = self.cycle.plate(pv)
-        M, B = out["M"], out["B"]
+        w = cycle_variables(V, self.tr, "cycle")
+        self.K = self.K_i = None
         if self.open_loop:
-            self.K = None
-            Md, S = M[:2, :2], np.diag(scales[:2])
-            B = ca.SX(3, 0)
+            self.S = np.diag(scales[:2])
         else:
-            self.K = gain_variables(V, problem, len(self.fb_params), scales)
-            Md, S = M + ca.mtimes(B, self.K), np.diag(scales)
-        self.S = S
-        Ms = ca.mtimes([np.linalg.inv(S), Md, S])                     # scaled designed map
+            self.K = gain_variables(V, "K", problem, len(self.fb_params), scales)
+            if self.integral is not None:
+                self.K_i = gain_variables(V, "K_i", problem, len(self.fb_params), scales[self.err_idx])
+            self.S = np.diag(np.concatenate([scales, scales[self.err_idx]]))
         lo, hi = self.objective.gamma_bounds(des)
         gamma = V.add("gamma", ca.SX.sym("gamma"), lo, hi, self.objective.gamma_start(1.0, des))
-
         par = {name: ca.SX.sym(name) for name in PARAMETERS}
         C = Constraints()
-        dynamics(C, out, s, par["theta_target"])
-        validity(C, out, p, par, self.cycle.model)
-        limits(C, out, p, par)
-        self.lifted = stability(V, C, Ms, gamma, problem)
+
+        # the copies of the cycle: the nominal first, then each scenario's
+        self.lifted, maps, outs = [], [], []
+        for j, (sc, tr) in enumerate(zip(self.scenarios, self.trs)):
+            pre = "" if j == 0 else f"sc{j}."
+            if j == 0:
+                s_j, w_j, p_j = s, w, pv
+            else:
+                s_j = V.add(f"{pre}s", ca.SX.sym(f"{pre}s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
+                w_j = cycle_variables(V, tr, f"{pre}cycle")
+                p_j = self._copy_plate(V, pre, pv, s_j - s)
+            out = tr.function().call({"s": s_j, "p": p_j, "w": w_j})
+            plate_j = self.cycles[j].plate(p_j)
+            at_target = j == 0 or self.integral is not None
+            dynamics(C, out, s_j, par["theta_target"] if at_target else None, pre)
+            validity(C, out, plate_j, par, sc.model, pre)
+            if problem.stage.recentre or (j == 0 and problem.stage.closed):
+                if j == 0 and problem.stage.closed:
+                    C.eq("stage_closed", plate_j.travel() + out["dx3"], "stage.closed")
+                out = {**out, "dx3": -plate_j.travel()}           # the return brings the stage back
+            limits(C, out, plate_j, par, pre)
+            Md = self._designed(out)
+            Ms = ca.mtimes([np.linalg.inv(self.S), Md, self.S])
+            self.lifted.append(stability(V, C, Ms, gamma, problem, pre))
+            maps.append((Md, Ms))
+            outs.append(out)
 
         # objective; the regularisation weights are NLP parameters (a cold solve starts with weaker ones)
         self.weights = (des.nonnormality, des.gain_weight)
+        p = self.cycle.plate(pv)
         effort = p.family.accel2("hop", p) / par["accel"] ** 2
-        J = self.objective.cost(gamma, effort, des) + par["w_nonnormal"] * ca.sumsqr(Ms)
+        J = self.objective.cost(gamma, effort, des) + par["w_nonnormal"] * sum(ca.sumsqr(Ms) for _, Ms in maps)
         if self.K is not None:
-            J = J + par["w_gain"] * ca.sumsqr(ca.mtimes(self.K, S) / problem.feedback.max_correction)
+            gains = self.K if self.K_i is None else ca.horzcat(self.K, self.K_i)
+            J = J + par["w_gain"] * ca.sumsqr(ca.mtimes(gains, self.S) / problem.feedback.max_correction)
         g, self.lbg, self.ubg, self.families = C.build()
         par = ca.vertcat(*par.values())
         self._nlp = {"x": V.x, "p": par, "f": J, "g": g}
         self._opts = ipopt_options(problem)
         self.solver = ca.nlpsol("optcycle", "ipopt", self._nlp, self._opts)
         self._shared: dict[str, ca.Function] = {}          # the warm solver, shared with views
-        self.outputs = ca.Function("outputs", [V.x, par], [M, B, Md, g, ca.vertcat(out["dt3"], out["dx3"])],
-                                   ["x", "par"], ["M", "B", "Md", "g", "flight_law"])
+        out0 = outs[0]
+        self.outputs = ca.Function(
+            "outputs", [V.x, par], [out0["M"], out0["B"], maps[0][0], g, ca.vertcat(out0["dt3"], out0["dx3"])]
+            + [Md for Md, _ in maps[1:]], ["x", "par"], ["M", "B", "Md", "g", "flight_law"]
+            + [f"Md{j}" for j in range(1, len(maps))])
         self.lbx, self.ubx = self.bounds(problem)
+
+    def _copy_plate(self, V: Layout, pre: str, pv: ca.SX, ds: ca.SX) -> ca.SX:
+        """A scenario copy's plate: the shared one with the corrected parameters moved by the feedback law
+        at the copy's fixed point; with integral action they are free (``K_i z*`` takes any value)."""
+        names = self.cycle.family.names
+        idx = [names.index(k) for k in self.fb_params]
+        if self.K is None:
+            return pv
+        if self.integral is not None:
+            q = V.add(f"{pre}q", ca.SX.sym(f"{pre}q", len(idx)), -ca.inf, ca.inf)
+        else:
+            q = pv[idx] + ca.mtimes(self.K, ds)
+        entries = ca.vertsplit(pv)
+        for k, i in enumerate(idx):
+            entries[i] = q[k]
+        return ca.vertcat(*entries)
+
+    def _designed(self, out: dict[str, ca.SX]) -> ca.SX:
+        """The map whose spectral radius is designed: open loop the (theta, dtheta) block (the position mode
+        is neutral); with feedback the closed loop ``A + B K``, augmented with the integrators."""
+        if self.open_loop:
+            return out["M"][:2, :2]
+        return closed_loop(out["M"], out["B"], self.K, self.K_i, self.err_idx)
 
     # ----------------------------------------------------------------------------------------
     def initial_vector(self, start: Start) -> np.ndarray:
-        """Pack a start; the lifted stability variables are initialised from its monodromy."""
-        values: dict[str, Any] = {"p": start.plate.vector(), "s": start.s, **self._cycle_blocks(start.w)}
+        """Pack a start; gains from LQR if the start has none; the lifted stability variables initialised
+        from each copy's map at the start."""
+        values: dict[str, Any] = {"p": start.plate.vector(), "s": start.s,
+                                  **self._cycle_blocks(self.tr, "cycle", start.w)}
+        for j, (s_j, w_j, q_j) in enumerate(start.copies, 1):
+            values[f"sc{j}.s"] = s_j
+            values.update(self._cycle_blocks(self.trs[j], f"sc{j}.cycle", w_j))
+            if q_j is not None and f"sc{j}.q" in self.vars:
+                values[f"sc{j}.q"] = q_j
         if self.K is not None:
-            values["K"] = start.K if start.K is not None else np.zeros(self.K.shape)
+            K, K_i = start.K, start.K_i
+            if K is None or (self.K_i is not None and K_i is None):
+                M, B, *_ = self.outputs(self.vars.pack(values), self._par0)
+                K, K_i = self.lqr_gains(np.asarray(M), np.asarray(B))
+            values["K"] = K
+            if self.K_i is not None:
+                values["K_i"] = K_i
         x = self.vars.pack(values)
-        if self.K is not None and start.K is None:
-            M, B, *_ = self.outputs(x, self._par0)
-            values["K"] = self.lqr_gain(np.asarray(M), np.asarray(B))
-            x = self.vars.pack(values)
-        _, _, Md, *_ = self.outputs(x, self._par0)
-        Ms = np.linalg.solve(self.S, np.asarray(Md) @ self.S)
+        maps = self._maps(self.outputs(x, self._par0))
         des = self.problem.design
-        gamma0 = self.objective.gamma_start(float(np.max(np.abs(np.linalg.eigvals(Ms)))), des)
+        Ms_all = [np.linalg.solve(self.S, Md @ self.S) for Md in maps]
+        rho0 = max(float(np.max(np.abs(np.linalg.eigvals(Ms)))) for Ms in Ms_all)
+        gamma0 = self.objective.gamma_start(rho0, des)
         values["gamma"] = gamma0
-        for (name, *_), x0 in zip(self.lifted.variables, self.objective.start(Ms, gamma0, des)):
-            values[name] = x0
+        for lifted, Ms in zip(self.lifted, Ms_all):
+            for (name, *_), x0 in zip(lifted.variables, self.objective.start(Ms, gamma0, des)):
+                values[name] = x0
         return self.vars.pack(values)
+
+    @staticmethod
+    def _maps(outputs) -> list[np.ndarray]:
+        """The designed map of every copy, from an evaluation of :attr:`outputs`."""
+        return [np.asarray(outputs[2])] + [np.asarray(v) for v in outputs[5:]]
 
     @property
     def _par0(self) -> np.ndarray:
         return parameter_values(self.problem, 0.0, self.weights)
 
     def bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-        """Variable bounds for a problem of this NLP's structure: its plate bounds (a parameter without
-        bounds fixed at its value), the landing limit on ``theta*``, the gain bound."""
+        """Variable bounds for a problem of this NLP's structure: its plate bounds (a parameter without bounds
+        fixed at its value; alpha free for a closed stage), the landing limit on every copy's ``theta*``, the
+        gain bounds, and each copy's corrected parameters inside their bounds."""
         V = self.vars
         lb, ub = V.stacked("lb"), V.stacked("ub")
         values = problem.plate.values()
+        bounds = dict(problem.bounds)
+        if problem.stage.closed and "alpha" in values and "alpha" not in bounds:
+            bounds["alpha"] = (-problem.limits.stroke, problem.limits.stroke)      # free for the closure
         sl = V.slice("p")
-        lb[sl] = [problem.bounds[k][0] if k in problem.bounds else v for k, v in values.items()]
-        ub[sl] = [problem.bounds[k][1] if k in problem.bounds else v for k, v in values.items()]
+        lb[sl] = [bounds[k][0] if k in bounds else v for k, v in values.items()]
+        ub[sl] = [bounds[k][1] if k in bounds else v for k, v in values.items()]
         th_max = math.radians(problem.limits.max_landing_deg)
-        lb[V.slice("s").start], ub[V.slice("s").start] = -th_max, th_max
-        if self.K is not None:
-            kmax = problem.feedback.max_correction / np.array(problem.design.scales.vector())
-            kb = np.tile(kmax, (len(self.fb_params), 1)).ravel(order="F")
-            lb[V.slice("K")], ub[V.slice("K")] = -kb, kb
+        for name in ["s"] + [n for n in V if n.endswith(".s")]:
+            lb[V.slice(name).start], ub[V.slice(name).start] = -th_max, th_max
+        scales = np.array(problem.design.scales.vector())
+        for name, sc in (("K", scales), ("K_i", scales[self.err_idx])):
+            if name in V:
+                kb = np.tile(problem.feedback.max_correction / sc, (len(self.fb_params), 1)).ravel(order="F")
+                lb[V.slice(name)], ub[V.slice(name)] = -kb, kb
+        for name in [n for n in V if n.endswith(".q")]:
+            lb[V.slice(name)] = [bounds[k][0] if k in bounds else -np.inf for k in self.fb_params]
+            ub[V.slice(name)] = [bounds[k][1] if k in bounds else np.inf for k in self.fb_params]
         return lb, ub
 
-    def _cycle_blocks(self, w: np.ndarray) -> dict[str, np.ndarray]:
-        return {f"cycle.{k}": v for k, v in self.tr.layout.unpack(w).items()}
+    @staticmethod
+    def _cycle_blocks(tr: Transcription, prefix: str, w: np.ndarray) -> dict[str, np.ndarray]:
+        return {f"{prefix}.{k}": v for k, v in tr.layout.unpack(w).items()}
 
-    def lqr_gain(self, M: np.ndarray, B: np.ndarray) -> np.ndarray:
-        """A stabilising start for ``K``: discrete LQR in scaled coordinates, clipped to the gain bounds."""
+    def lqr_gains(self, M: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """A stabilising start for ``K`` (and ``K_i``): discrete LQR on the scaled (augmented) map, clipped to
+        the gain bounds."""
         from scipy.linalg import solve_discrete_are
 
-        S, kmax = self.S, self.problem.feedback.max_correction
-        As, Bs = np.linalg.solve(S, M @ S), np.linalg.solve(S, B) * kmax
+        kmax, ne, nfb = self.problem.feedback.max_correction, len(self.err_idx), B.shape[1]
+        A, Bf = M, B
+        if ne:
+            Csel = np.zeros((ne, 3))
+            Csel[np.arange(ne), self.err_idx] = 1.0
+            A = np.block([[M, np.zeros((3, ne))], [Csel, np.eye(ne)]])
+            Bf = np.vstack([B, np.zeros((ne, nfb))])
+        S = self.S
+        As, Bs = np.linalg.solve(S, A @ S), np.linalg.solve(S, Bf) * kmax
         try:
-            P = solve_discrete_are(As, Bs, np.eye(3), np.eye(Bs.shape[1]))
-            Ks = -np.linalg.solve(np.eye(Bs.shape[1]) + Bs.T @ P @ Bs, Bs.T @ P @ As)
+            P = solve_discrete_are(As, Bs, np.eye(A.shape[0]), np.eye(nfb))
+            Ks = -np.linalg.solve(np.eye(nfb) + Bs.T @ P @ Bs, Bs.T @ P @ As)
         except (np.linalg.LinAlgError, ValueError):
-            return np.zeros((Bs.shape[1], 3))
+            Ks = np.zeros((nfb, A.shape[0]))
         Ks = np.clip(Ks, -0.999, 0.999)                      # |K_ij scale_j| <= max_correction
-        return Ks * kmax @ np.linalg.inv(S)
+        Kall = Ks * kmax @ np.linalg.inv(S)
+        return Kall[:, :3], (Kall[:, 3:] if ne else None)
 
     def view(self, problem: Problem) -> "CycleNLP":
         """The same NLP for another problem of the same structure: its limits, bounds, gain bound and
@@ -354,23 +312,33 @@ class CycleNLP:
         wall = time.perf_counter() - t0
         st = solver.stats()
         x = np.asarray(sol["x"]).ravel()
-        M, B, Md, g, fl = (np.asarray(v) for v in self.outputs(x, par))
+        outputs = self.outputs(x, par)
+        M, B, Md, g, fl = (np.asarray(v) for v in outputs[:5])
         values = self.vars.unpack(x)
         g = g.ravel()
         return Solution(status=st["return_status"], success=bool(st["success"]), iterations=int(st["iter_count"]),
                         wall_s=wall, values=values, M=M, B=B, M_design=Md, x=x, g=g,
                         lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel(),
                         violations=self.violated(g), plate=self.cycle.plate(values["p"]),
-                        flight_law=(float(fl.ravel()[0]), float(fl.ravel()[1])))
+                        flight_law=(float(fl.ravel()[0]), float(fl.ravel()[1])), copies=self._maps(outputs)[1:])
 
-    def gain(self, sol: Solution) -> np.ndarray | None:
-        if self.K is None:
-            return None
-        return np.asarray(sol.values["K"], float).reshape(self.K.shape, order="F")
+    def gains(self, sol: Solution) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``(K, K_i)`` of a solution (None where the design has none)."""
+        K = None if self.K is None else np.asarray(sol.values["K"], float).reshape(self.K.shape, order="F")
+        K_i = None if self.K_i is None else np.asarray(sol.values["K_i"], float).reshape(self.K_i.shape, order="F")
+        return K, K_i
 
-    def shooting_w(self, sol: Solution) -> np.ndarray:
-        """The solution's shooting unknowns as the transcription's ``w``."""
-        return np.concatenate([sol.values[f"cycle.{k}"] for k in self.tr.layout])
+    def copy_plate(self, sol: Solution, j: int) -> Plate:
+        """Scenario copy ``j``'s plate at a solution (its corrected parameters at its fixed point)."""
+        p = sol.plate
+        if j == 0 or self.K is None:
+            return p
+        if f"sc{j}.q" in sol.values:
+            q = sol.values[f"sc{j}.q"]
+        else:
+            K, _ = self.gains(sol)
+            q = np.array([p[k] for k in self.fb_params]) + K @ (sol.values[f"sc{j}.s"] - sol.values["s"])
+        return p.replace(**{k: float(v) for k, v in zip(self.fb_params, q)})
 
     def violated(self, g: np.ndarray, tol: float = 1e-7) -> list[str]:
         out = []

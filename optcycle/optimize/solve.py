@@ -9,10 +9,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..feedback import FeedbackLaw
+from ..feedback import FeedbackLaw, Integral
 from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
-from ..result import BindingOut, FeedbackOut, Result, complex_list
+from ..result import BindingOut, FeedbackOut, IntegralOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
 from ..verification import RESIDUAL_TOL, Design, verify
 from . import explain
@@ -124,12 +124,14 @@ class Designer:
         pb, nlp = self.problem, self.nlp
         p = sol.plate
         s = np.asarray(sol.values["s"], float)
-        K = nlp.gain(sol)
-        law = FeedbackLaw(nlp.fb_params, K, s, p) if K is not None else None
-        M_claim = sol.M if law is None else sol.M + sol.B @ K
+        K, K_i = nlp.gains(sol)
+        integral = None if K_i is None else Integral(tuple(nlp.integral.errors), K_i)
+        law = FeedbackLaw(nlp.fb_params, K, s, p, integral) if K is not None else None
+        M_claim = sol.M if law is None else sol.M_design
         ev_all = _sorted(np.linalg.eigvals(M_claim))
         designed = ev_all if law is not None else _sorted(np.linalg.eigvals(sol.M[:2, :2]))
-        ver = verify(pb, self.sim, Design(p, s, law, M_claim, 3 if law is not None else 2), cycles, progress)
+        modes = 2 if law is None else M_claim.shape[0]
+        ver = verify(pb, self.sim, Design(p, s, law, M_claim, modes), cycles, progress)
         det = float(np.linalg.det(sol.M[:2, :2]))
         bound = {"sqrt_abs_det": math.sqrt(abs(det))}
         if nlp.cycle.model == "paper":
@@ -142,7 +144,9 @@ class Designer:
             name=pb.name, model=nlp.cycle.model,
             object={"m": obj.m, "r": obj.r, "rc": obj.rc, "I": obj.inertia, "g": obj.g, "mu": obj.mu},
             plate={"family": p.family.name, **p.floats(), "y1": pb.plate.y1},
-            feedback=None if law is None else FeedbackOut(parameters=list(nlp.fb_params), K=K.tolist()),
+            feedback=None if law is None else FeedbackOut(
+                parameters=list(nlp.fb_params), K=K.tolist(),
+                integral=None if K_i is None else IntegralOut(errors=list(nlp.integral.errors), K_i=K_i.tolist())),
             fixed_point=dict(zip(STATE_NAMES, (float(s[0]), float(s[1]), float(s[2]) + X0))),
             target={"theta": math.radians(theta_deg), "X": X0},
             events={"t_nmin": sol.event("t_nmin"), "t_liftoff": t_lo, "t_flight": t_fl, "dt3": dt3},

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import (BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError, create_model,
+from pydantic import (BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt, ValidationError, create_model,
                       field_validator, model_validator)
 
 from ..plates import FAMILIES, PlateFamily
@@ -126,13 +126,37 @@ class TargetSpec(Frozen):
         return math.radians(self.theta_deg)
 
 
+class IntegralSpec(Frozen):
+    """Integral action: z_{k+1} = z_k + e_k on the measured errors of the named states against the target."""
+
+    errors: tuple[Literal["theta", "X"], ...] = ("theta", "X")
+
+    @field_validator("errors")
+    @classmethod
+    def _nonempty_unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        if not v or len(set(v)) != len(v):
+            raise ValueError("name each integrated state once (theta, X)")
+        return v
+
+
 class FeedbackSpec(Frozen):
-    """Event feedback p_k = p* + K (s_k - s*) on the named plate parameters."""
+    """Event feedback p_k = p* + K (m_k - s*) + K_i z_k on the named plate parameters (m_k measured)."""
 
     parameters: tuple[str, ...] = ("dx1", "dx2")
     max_correction: StrictFloat = Field(
         default=0.02, gt=0,
-        description="bound on |K_ij| * scale_j: correction of parameter i (m or s) per unit scaled error of state j")
+        description="bound on |K_ij| * scale_j (and |K_i,ij| * scale_j): correction of parameter i (m or s) per "
+                    "unit scaled error of state j")
+    integral: IntegralSpec | None = Field(
+        default=None, description="integral action on the errors of theta and X (zero steady-state error under "
+                                  "parameter error); null for proportional feedback only")
+
+    @model_validator(mode="after")
+    def _enough_parameters(self) -> "FeedbackSpec":
+        if self.integral is not None and len(self.integral.errors) > len(self.parameters):
+            raise ValueError(f"integral action on {len(self.integral.errors)} errors needs at least as many corrected "
+                             f"parameters (feedback.parameters has {len(self.parameters)})")
+        return self
 
     @field_validator("parameters")
     @classmethod
@@ -141,6 +165,70 @@ class FeedbackSpec(Frozen):
             raise ValueError("list at least one plate parameter, or write `feedback: null` for open loop")
         if len(set(v)) != len(v):
             raise ValueError(f"{list(v)} names a parameter twice")
+        return v
+
+
+class StageSpec(Frozen):
+    """The stage that carries the plate: its net travel per cycle and its return."""
+
+    closed: StrictBool = Field(default=True, description="net horizontal travel zero at the fixed point (a "
+                                                         "constraint; alpha is free for it)")
+    recentre: StrictBool = Field(default=True, description="each cycle's return brings the stage back to where it "
+                                                           "started (the stage knows its position): no random walk")
+
+
+class NoiseSpec(Frozen):
+    """Sensing noise of the measured section state, 1 sigma."""
+
+    theta_deg: StrictFloat = Field(default=0.0, ge=0)
+    dtheta_degps: StrictFloat = Field(default=0.0, ge=0)
+    X: StrictFloat = Field(default=0.0, ge=0, description="m")
+
+    def vector(self) -> tuple[float, float, float]:
+        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
+
+
+class JitterSpec(Frozen):
+    """Timing jitter of the plate's durations, 1 sigma, s."""
+
+    dt1: StrictFloat = Field(default=0.0, ge=0)
+    dt2: StrictFloat = Field(default=0.0, ge=0)
+
+
+class MonteCarloSpec(Frozen):
+    """The Monte-Carlo check that judges a design under the uncertainty set."""
+
+    runs: StrictInt = Field(default=10, ge=1, le=10000)
+    cycles: StrictInt = Field(default=60, ge=2, le=100000)
+    transient: StrictInt = Field(default=30, ge=0, description="cycles before errors are counted")
+    seed: StrictInt = Field(default=0, ge=0)
+
+    @model_validator(mode="after")
+    def _transient_inside(self) -> "MonteCarloSpec":
+        if self.transient >= self.cycles:
+            raise ValueError(f"transient = {self.transient} must be smaller than cycles = {self.cycles}")
+        return self
+
+
+class UncertaintySpec(Frozen):
+    """What a real machine differs by: relative parameter errors (uniform within +-), a range of mu, the models
+    that must hold, sensing noise and timing jitter; and the Monte-Carlo that judges a design against them."""
+
+    rc: StrictFloat = Field(default=0.0, ge=0, lt=1, description="relative error of rc (uniform within +-)")
+    I: StrictFloat = Field(default=0.0, ge=0, lt=1, description="relative error of I")
+    r: StrictFloat = Field(default=0.0, ge=0, lt=1, description="relative error of r")
+    mu: Interval | None = Field(default=None, description="range of the friction coefficient (default: object.mu)")
+    models: tuple[Literal["paper", "rigid"], ...] = Field(default=(), description="models that must hold (default: "
+                                                                                  "the problem's model)")
+    noise: NoiseSpec = NoiseSpec()
+    jitter: JitterSpec = JitterSpec()
+    monte_carlo: MonteCarloSpec = MonteCarloSpec()
+
+    @field_validator("mu")
+    @classmethod
+    def _mu_range(cls, v):
+        if v is not None and not 0 < v[0] <= v[1]:
+            raise ValueError(f"mu = {list(v)}: need 0 < min <= max")
         return v
 
 
@@ -219,6 +307,8 @@ class Problem(Frozen):
     initial: StateSpec = StateSpec()
     target: TargetSpec
     feedback: FeedbackSpec | None = None
+    stage: StageSpec = StageSpec()
+    uncertainty: UncertaintySpec | None = None
     design: DesignSpec = DesignSpec()
     discretisation: DiscretisationSpec = DiscretisationSpec()
     simulation: SimulationSpec = SimulationSpec()
@@ -270,6 +360,7 @@ class Problem(Frozen):
             raise ProblemError(describe_validation_error(exc)) from None
 
 
-__all__ = ["DesignSpec", "DiscretisationSpec", "FeedbackSpec", "Frozen", "Interval", "KeyPathError", "LimitsSpec",
-           "ObjectSpec", "PLATE_MODELS", "PhaseGrid", "PlateBase", "PlateSpec", "Problem", "ProblemError", "STATE_NAMES",
-           "STATE_UNITS", "ScalesSpec", "SimulationSpec", "StateSpec", "TargetSpec"]
+__all__ = ["DesignSpec", "DiscretisationSpec", "FeedbackSpec", "Frozen", "IntegralSpec", "Interval", "JitterSpec",
+           "KeyPathError", "LimitsSpec", "MonteCarloSpec", "NoiseSpec", "ObjectSpec", "PLATE_MODELS", "PhaseGrid",
+           "PlateBase", "PlateSpec", "Problem", "ProblemError", "STATE_NAMES", "STATE_UNITS", "ScalesSpec",
+           "SimulationSpec", "StageSpec", "StateSpec", "TargetSpec", "UncertaintySpec"]

@@ -1,0 +1,173 @@
+"""Builder functions of the design NLP: named variables, the cycle's equations, validity, the stage's
+limits, stability, and the NLP's parameters. Each takes the variables' :class:`~optcycle.layout.Layout`
+and the :class:`Constraints` it adds to; :mod:`optcycle.optimize.nlp` assembles them."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..cycle import CONTACT, DT3_MIN
+from ..layout import Layout
+from ..plates import Plate, quintic_limits
+from ..problem import Problem
+from ..transcription import Transcription
+from .objectives import OBJECTIVES, Lifted
+
+IPOPT_PRINT_LEVEL = int(os.environ.get("OPTCYCLE_IPOPT_PRINT", "0"))
+"""IPOPT's print level (0-12); set OPTCYCLE_IPOPT_PRINT=5 to watch the iterations."""
+SEGMENT_LIMITS = ("roll", "hop", "return")
+PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "speed", "accel", "stroke", "apex", "mu")
+"""The NLP's parameters: target (rad), regularisation weights, the stage's limits (SI) and the friction
+coefficient the cone is enforced with (``mu (1 - friction_margin)``)."""
+
+
+def parameter_values(problem: Problem, theta: float, weights: tuple[float, float]) -> np.ndarray:
+    lim = problem.limits
+    return np.array([theta, *weights, lim.speed, lim.accel, lim.stroke, lim.apex,
+                     problem.object.mu * (1 - problem.design.friction_margin)], float)
+
+
+@dataclass
+class Family:
+    """A named family of constraints: rows ``[start, stop)`` of ``g``, and the problem-file key."""
+
+    name: str
+    start: int
+    stop: int
+    key: str
+
+
+class Constraints:
+    """Named constraint families, assembled into ``lbg <= g <= ubg``."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, ca.SX, Any, Any, str]] = []
+
+    def eq(self, name: str, expr: ca.SX, key: str = "") -> None:
+        self.items.append((name, ca.vec(expr), 0.0, 0.0, key))
+
+    def ineq(self, name: str, expr: ca.SX, lb: Any, ub: Any, key: str = "") -> None:
+        self.items.append((name, ca.vec(expr), lb, ub, key))
+
+    def build(self) -> tuple[ca.SX, np.ndarray, np.ndarray, list[Family]]:
+        exprs, lbs, ubs, index, i = [], [], [], [], 0
+        for name, e, lb, ub, key in self.items:
+            n = e.numel()
+            if n == 0:
+                continue
+            exprs.append(e)
+            lbs.append(np.broadcast_to(np.asarray(lb, float), (n,)))
+            ubs.append(np.broadcast_to(np.asarray(ub, float), (n,)))
+            index.append(Family(name, i, i + n, key))
+            i += n
+        return ca.vertcat(*exprs), np.concatenate(lbs), np.concatenate(ubs), index
+
+
+def plate_variables(V: Layout, problem: Problem) -> ca.SX:
+    """The plate parameters: those with bounds are free, the others fixed at their value."""
+    values = problem.plate.values()
+    lb = [problem.bounds[k][0] if k in problem.bounds else v for k, v in values.items()]
+    ub = [problem.bounds[k][1] if k in problem.bounds else v for k, v in values.items()]
+    return V.add("p", ca.SX.sym("p", len(values)), lb, ub, list(values.values()))
+
+
+def cycle_variables(V: Layout, tr: Transcription, prefix: str) -> ca.SX:
+    """The transcription's inner unknowns, as blocks ``prefix.<name>``; returns the stacked symbol."""
+    V.extend(tr.layout, prefix)
+    return tr.w
+
+
+def gain_variables(V: Layout, name: str, problem: Problem, nfb: int, scales: np.ndarray) -> ca.SX:
+    """A gain (nfb x len(scales), column-major) with ``|K_ij| <= max_correction / scale_j``."""
+    n = len(scales)
+    K_vec = ca.SX.sym(name, nfb * n)
+    kb = np.tile(problem.feedback.max_correction / np.asarray(scales), (nfb, 1)).ravel(order="F")
+    V.add(name, K_vec, -kb, kb, 0.0)
+    return ca.reshape(K_vec, nfb, n)
+
+
+def closed_loop(M: ca.SX, B: ca.SX, K: ca.SX, K_i: ca.SX | None, err_idx: list[int]) -> ca.SX:
+    """``A + B K``; with integral action the augmented map on ``(s, z)``, ``z+ = z + C (s - s*)``::
+
+        [[A + B K, B K_i],
+         [C,       I    ]]
+    """
+    A = M + ca.mtimes(B, K)
+    if K_i is None:
+        return A
+    ne = len(err_idx)
+    Csel = np.zeros((ne, 3))
+    Csel[np.arange(ne), err_idx] = 1.0
+    return ca.vertcat(ca.horzcat(A, ca.mtimes(B, K_i)), ca.horzcat(ca.DM(Csel), ca.DM.eye(ne)))
+
+
+def dynamics(C: Constraints, out: dict[str, ca.SX], s: ca.SX, theta_target: ca.SX | None, pre: str = "") -> None:
+    """Shooting gaps and guards, periodicity ``P(s) = s`` (zero drift), the target ``(theta*, 0)`` (a copy
+    without integral action has its fixed point where the parameter error puts it: ``theta_target`` None)."""
+    C.eq(f"{pre}shooting", out["gaps"])
+    C.eq(f"{pre}periodicity", out["s_next"] - s)
+    if theta_target is not None:
+        C.eq(f"{pre}target", ca.vertcat(s[0] - theta_target, s[2]), "target.theta_deg")
+
+
+def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX], model: str,
+             pre: str = "") -> None:
+    """N >= 0 in contact, the friction cone (with its margin) where checked, the disk above the plate and
+    below the apex limit in flight, the plate's return not too short, the events inside the hop."""
+    mu = par["mu"]
+    for ph in CONTACT:
+        N, f = out[f"N_{ph.name}"], out[f"f_{ph.name}"]
+        if ph.friction:
+            C.ineq(f"{pre}normal_{ph.name}", N, 0.0, ca.inf)
+            C.ineq(f"{pre}friction_{ph.name}", (mu * N) ** 2 - f**2, 0.0, ca.inf, "object.mu")
+        else:
+            C.ineq(f"{pre}normal_{ph.name}", N[:-1], 0.0, ca.inf)       # N = 0 at lift-off by the guard
+    C.ineq(f"{pre}clearance", out["clearance"], 0.0, ca.inf)
+    C.ineq(f"{pre}apex", out["heights"] - par["apex"], -ca.inf, 0.0, "limits.apex")
+    C.ineq(f"{pre}dt3", out["dt3"], DT3_MIN, ca.inf)
+    T_hop = p.segment("hop").T
+    C.ineq(f"{pre}event_order", ca.vertcat(out["t_liftoff"] - out["t_nmin"], T_hop - out["t_liftoff"]), 0.0, ca.inf)
+    if model == "rigid":
+        C.ineq(f"{pre}liftoff_gap_accel", out["gap_accel"], 0.0, ca.inf)
+
+
+def limits(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX], pre: str = "") -> None:
+    """The stage's speed, acceleration and stroke in every plate motion of the cycle: the family's roll
+    and hop, and the flight law's return (a straight quintic)."""
+    lim = (par["speed"], par["accel"], par["stroke"])
+    rows = {seg: p.family.limits(seg, p, *lim) for seg in ("roll", "hop")}
+    rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, *lim)
+    for seg in SEGMENT_LIMITS:
+        for q in ("speed", "accel", "stroke"):
+            C.ineq(f"{pre}{seg}_{q}", ca.vertcat(*[e for name, e in rows[seg] if name == q]), -ca.inf, 0.0,
+                   f"limits.{q}")
+
+
+def stability(V: Layout, C: Constraints, Ms: ca.SX, gamma: ca.SX, problem: Problem, prefix: str = "") -> Lifted:
+    """The objective's lifted variables and constraints on the scaled designed map ``Ms``."""
+    lifted = OBJECTIVES[problem.design.objective].lifted(Ms, gamma, problem.design, prefix)
+    for name, sym, lo, hi in lifted.variables:
+        V.add(name, sym, lo, hi, 0.0)
+    for i, e in enumerate(lifted.equalities):
+        C.eq(f"{prefix}stability{i}", e, "design.objective")
+    for i, (e, lo, hi) in enumerate(lifted.inequalities):
+        C.ineq(f"{prefix}stability_ineq{i}", e, lo, hi, "design.objective")
+    return lifted
+
+
+def ipopt_options(problem: Problem) -> dict[str, Any]:
+    des = problem.design
+    return {"ipopt.print_level": IPOPT_PRINT_LEVEL, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": des.max_iter, "ipopt.tol": des.tol, "ipopt.constr_viol_tol": 1e-10,
+            "ipopt.fixed_variable_treatment": "make_parameter", "ipopt.mu_strategy": "adaptive"}
+
+
+WARM_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ipopt.warm_start_bound_push": 1e-9,
+                "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
+                "ipopt.mu_strategy": "monotone"}
+"""IPOPT started from a previous solution and its multipliers (a sweep over targets)."""

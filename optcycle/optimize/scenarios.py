@@ -1,0 +1,58 @@
+"""The copies of the cycle a design NLP holds (MODEL.md section 8, robust design).
+
+The nominal cycle always; for a robust design of a problem with an uncertainty set, also the corners of
+the declared relative errors of ``rc``, ``I`` (and ``r``) and the other models that must hold. Every copy
+shares the plate motion and the gains; each has its own orbit and fixed point (with integral action at
+the target, with its own corrected parameters).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+from ..problem import ObjectSpec, Problem
+
+PARAMETERS = ("rc", "I", "r")
+"""Object parameters an uncertainty set may perturb (relative errors)."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    model: str
+    obj: ObjectSpec
+    nominal: bool = False
+
+
+def _perturbed(obj: ObjectSpec, signs: dict[str, float], rel: dict[str, float]) -> ObjectSpec:
+    values = obj.model_dump()
+    values["I"] = obj.inertia
+    for k, sgn in signs.items():
+        values[k] = values[k] * (1 + sgn * rel[k])
+    return ObjectSpec(**values)
+
+
+def scenarios(problem: Problem, model: str, robust: bool) -> list[Scenario]:
+    """The nominal copy first; then, when ``robust`` and the problem declares an uncertainty set, every
+    corner of its relative errors for every model that must hold (each model's nominal first)."""
+    obj = problem.object
+    out = [Scenario("nominal", model, obj, nominal=True)]
+    unc = problem.uncertainty
+    if not robust or unc is None:
+        return out
+    rel = {k: getattr(unc, k) for k in PARAMETERS if getattr(unc, k) > 0}
+    models = list(unc.models) or [model]
+    for m in [model] + [x for x in models if x != model]:
+        if m != model:
+            out.append(Scenario(m, m, obj))
+        if m not in models:
+            continue
+        for signs in itertools.product((-1.0, 1.0), repeat=len(rel)):
+            sg = dict(zip(rel, signs))
+            label = ",".join(f"{k}{'+' if s > 0 else '-'}{100 * rel[k]:g}%" for k, s in sg.items())
+            out.append(Scenario(f"{m}:{label}" if m != model else label, m, _perturbed(obj, sg, rel)))
+    return out
+
+
+__all__ = ["PARAMETERS", "Scenario", "scenarios"]

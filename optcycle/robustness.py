@@ -1,0 +1,175 @@
+"""Monte-Carlo verification: what a robot would see (MODEL.md section 8).
+
+Each run draws the object's parameters within the problem's uncertainty set (``rc``, ``I``, ``r``
+uniform within their relative errors, ``mu`` uniform within its range) and simulates cycles from the
+designed fixed point with the independent simulator: every cycle the controller measures the section
+state with Gaussian sensing noise and computes the next plate parameters from the designed law (the
+nominal ``p*``, ``s*``, ``K``, ``K_i``); the stage executes them with Gaussian timing jitter on ``dt1``
+and ``dt2``. A run *fails* when a cycle cannot go on (the disk drops: no lift-off, a landing beyond the
+collision map, ...); a cycle *slips* when ``|f|/N`` exceeds the run's ``mu`` where ``N >= n_min``.
+
+Runs are seeded by ``(seed, run)``, so the figures do not depend on how the runs are spread over
+workers. Work is plain data in and out (:func:`run_one`), so it runs on a Dask cluster unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from .problem import ObjectSpec, Problem
+from .result import Result
+
+MC_RTOL, MC_ATOL = 1e-9, 1e-11
+"""The Monte-Carlo's integration tolerances: statistics need less than the fixed-point verification."""
+MC_SAMPLES = 121
+"""Force samples per contact phase in the Monte-Carlo."""
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One run's machine: the object it really has and the friction it really meets."""
+
+    model: str
+    obj: ObjectSpec
+    mu: float
+    rel: dict[str, float]          # the drawn relative errors
+
+
+def draw(problem: Problem, model: str, rng: np.random.Generator) -> Draw:
+    unc = problem.uncertainty
+    obj = problem.object
+    values = {**obj.model_dump(), "I": obj.inertia}
+    rel = {}
+    for k in ("rc", "I", "r"):
+        e = getattr(unc, k) if unc is not None else 0.0
+        rel[k] = float(rng.uniform(-e, e)) if e > 0 else 0.0
+        values[k] = values[k] * (1 + rel[k])
+    lo, hi = (unc.mu if unc is not None and unc.mu is not None else (obj.mu, obj.mu))
+    mu = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+    values["mu"] = mu
+    if values["rc"] >= values["r"]:
+        values["rc"] = 0.999 * values["r"]
+    return Draw(model, ObjectSpec(**values), mu, rel)
+
+
+def _rng(seed: int, run: int, stream: int) -> np.random.Generator:
+    return np.random.default_rng([seed, run, stream])
+
+
+_SIMULATORS: dict[tuple, Any] = {}
+
+
+def _simulator(problem: Problem, d: Draw):
+    """A simulator of the drawn machine (built once per draw and process)."""
+    from .cycle import Cycle
+    from .simulator import Simulator
+
+    key = (id(problem), d.model, tuple(sorted(d.obj.model_dump().items())))
+    if key not in _SIMULATORS:
+        if len(_SIMULATORS) > 64:
+            _SIMULATORS.clear()
+        cyc = Cycle(problem.with_changes(object=d.obj.model_dump()), d.model)
+        _SIMULATORS[key] = Simulator(cyc, rtol=MC_RTOL, atol=MC_ATOL, samples=MC_SAMPLES)
+    return _SIMULATORS[key]
+
+
+def run_one(result: Result, run: int, cycles: int, seed: int, model: str) -> dict[str, Any]:
+    """One Monte-Carlo run (plain data out): the drawn machine, per-cycle errors, slips, the stage."""
+    pb = result.problem
+    unc = pb.uncertainty
+    d = draw(pb, model, _rng(seed, run, 0))
+    sim = _simulator(pb, d)
+    law = result.feedback_law()
+    plate = result.plate_params()
+    s_star = result.s_star_rel()
+    noise = np.array(unc.noise.vector()) if unc is not None else np.zeros(3)
+    jitter = {"dt1": unc.jitter.dt1, "dt2": unc.jitter.dt2} if unc is not None else {}
+    rn, rj = _rng(seed, run, 1), _rng(seed, run, 2)
+
+    def measure(k: int, s: np.ndarray) -> np.ndarray:
+        return s + noise * rn.standard_normal(3)
+
+    def execute(k: int, p):
+        changes = {name: p[name] + sigma * rj.standard_normal() for name, sigma in jitter.items()
+                   if sigma > 0 and name in p}
+        return p.replace(**changes) if changes else p
+
+    run_ = sim.run(s_star, plate, cycles, feedback=law, measure=measure, execute=execute)
+    S = run_.states
+    target = np.array([result.target["theta"], 0.0, 0.0])
+    n_min = pb.limits.n_min * d.obj.m * d.obj.g
+    slips = [bool(r.max_friction_ratio > d.mu) for r in run_.records]
+    limits = [any(not c.ok for c in r.checks if c.key.startswith("limits.")) for r in run_.records]
+    return {"run": run, "model": model, "rel": d.rel, "mu": d.mu, "survived": run_.stopped is None,
+            "stopped": run_.stopped, "cycles": len(run_.records),
+            "theta_err": np.abs(S[1:, 0] - target[0]).tolist() if len(S) else [],
+            "X_err": np.abs(S[1:, 2] - target[2]).tolist() if len(S) else [],
+            "slips": slips, "limits": limits, "excursion": run_.excursion, "n_min": n_min}
+
+
+def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> dict[str, Any]:
+    """The figures of a set of runs: survival, slipping cycles, errors after the transient, the stage."""
+    n = len(runs)
+    survived = sum(r["survived"] for r in runs)
+    all_cycles = sum(r["cycles"] for r in runs)
+    th = np.concatenate([np.asarray(r["theta_err"][transient:]) for r in runs]) if runs else np.zeros(0)
+    X = np.concatenate([np.asarray(r["X_err"][transient:]) for r in runs]) if runs else np.zeros(0)
+    failed = [r for r in runs if not r["survived"]]
+
+    def q(a: np.ndarray, p: float) -> float | None:
+        return float(np.percentile(a, p)) if a.size else None
+
+    reasons: dict[str, int] = {}
+    for r in failed:
+        why = (r["stopped"] or "").split(": ", 1)[-1].split(":", 1)[0]
+        reasons[why] = reasons.get(why, 0) + 1
+    return {
+        "runs": n, "survival": survived / n if n else 0.0,
+        "slip_share": sum(sum(r["slips"]) for r in runs) / all_cycles if all_cycles else 0.0,
+        "limit_share": sum(sum(r["limits"]) for r in runs) / all_cycles if all_cycles else 0.0,
+        "theta_err_median_deg": None if q(th, 50) is None else math.degrees(q(th, 50)),
+        "theta_err_p95_deg": None if q(th, 95) is None else math.degrees(q(th, 95)),
+        "X_err_median": q(X, 50), "X_err_p95": q(X, 95),
+        "stage_excursion": max((r["excursion"] for r in runs), default=0.0),
+        "mean_cycles_to_failure": (float(np.mean([r["cycles"] + (0 if r["survived"] else 1) for r in runs]))
+                                   if runs else None),
+        "failures": reasons,
+    }
+
+
+def monte_carlo(result: Result, runs: int | None = None, cycles: int | None = None, seed: int | None = None,
+                transient: int | None = None, models: Iterable[str] | None = None,
+                mapper: Callable[[Callable, list], list] | None = None,
+                progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """The Monte-Carlo of a result against its problem's uncertainty set (or none: noise-free, nominal).
+
+    ``mapper(fn, argument_tuples)`` runs the runs (default: one after another here); every model that must
+    hold gets its own runs. Returns plain data: the settings and per model the figures and the runs."""
+    pb = result.problem
+    unc = pb.uncertainty
+    mc = unc.monte_carlo if unc is not None else None
+    runs = runs if runs is not None else (mc.runs if mc else 10)
+    cycles = cycles if cycles is not None else (mc.cycles if mc else 60)
+    seed = seed if seed is not None else (mc.seed if mc else 0)
+    transient = transient if transient is not None else (mc.transient if mc else min(30, cycles // 2))
+    transient = min(transient, cycles - 1)
+    models = list(models) if models is not None else (list(unc.models) if unc and unc.models else [result.model])
+    tasks = [(result, k, cycles, seed, m) for m in models for k in range(runs)]
+    if mapper is None:
+        out = []
+        for i, t in enumerate(tasks, 1):
+            out.append(run_one(*t))
+            if progress is not None:
+                progress(i, len(tasks))
+    else:
+        out = mapper(run_one, tasks)
+    per_model = {m: summarise([r for r in out if r["model"] == m], cycles, transient) for m in models}
+    return {"runs": runs, "cycles": cycles, "transient": transient, "seed": seed, "models": per_model,
+            "set": None if unc is None else unc.model_dump(mode="json")}
+
+
+__all__ = ["Draw", "draw", "monte_carlo", "run_one", "summarise"]
