@@ -13,7 +13,7 @@ from __future__ import annotations
 
 __version__ = "0.2.0"
 
-_API = ("analyze", "design", "load_problem", "plot", "simulate", "verify", "with_target")
+_API = ("analyze", "design", "load_problem", "plot", "robustness", "simulate", "verify", "with_target")
 _TYPES = {"Problem": "problem", "ProblemError": "problem", "Result": "result", "ResultError": "result",
           "load_result": "result", "DesignError": "optimize.homotopy"}
 

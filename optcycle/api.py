@@ -43,18 +43,35 @@ def with_target(problem: Problem, theta_deg: float | None = None, X: float | Non
 
 
 def design(problem: Problem | str | Path | Mapping[str, Any] | None = None, theta_deg: float | None = None,
-           X: float | None = None, *, model: str | None = None, open_loop: bool = False,
+           X: float | None = None, *, model: str | None = None, open_loop: bool = False, nominal: bool = False,
            say: Callable[[str], None] | None = None, progress: Callable[[int], None] | None = None) -> Result:
     """Design a stable cycle at ``theta_deg`` (deg) and ``X`` (m) and verify it by simulation.
 
-    Defaults come from the problem. Raises :class:`~optcycle.optimize.homotopy.DesignError` when no stable
-    cycle is found. The result's ``verification.passed`` says whether the simulator agreed."""
+    Defaults come from the problem. A problem with an uncertainty set gets a robust design (a copy of the
+    cycle per scenario) and the Monte-Carlo in its verdict (``result.robustness``); ``nominal=True``
+    designs for the nominal model only and skips the Monte-Carlo. Raises
+    :class:`~optcycle.optimize.homotopy.DesignError` when no stable cycle is found. ``result.passed`` says
+    whether the simulator agreed (and the Monte-Carlo met its goals)."""
     from .optimize.solve import Designer
 
     pb = with_target(_problem(problem), theta_deg, X, model, open_loop)
-    designer = Designer.build(pb)
+    designer = Designer.build(pb, nominal=nominal)
     designer.say = say
     return designer.design(progress=progress)
+
+
+def robustness(result: Result | str | Path, runs: int | None = None, cycles: int | None = None,
+               seed: int | None = None, *, mapper=None, progress=None):
+    """The Monte-Carlo of a result against the uncertainty set of its problem (a nominal design too).
+
+    Returns ``(Robustness, samples)``: the typed figures and goals, and every run's cycles (plain data)."""
+    from .robustness import monte_carlo, verdict
+
+    r = _result(result)
+    if r.problem.uncertainty is None:
+        raise ProblemError("robustness: the result's problem declares no uncertainty set (add `uncertainty:`)")
+    mc = monte_carlo(r, runs, cycles, seed, mapper=mapper, progress=progress)
+    return verdict(r.problem, mc), mc
 
 
 def _result(result: Result | str | Path) -> Result:
@@ -112,4 +129,4 @@ def plot(result: Result | str | Path, out_dir: str | Path | None = None, figures
     return write_all(_result(result), out_dir, svg=svg, only=figures)
 
 
-__all__ = ["analyze", "design", "load_problem", "plot", "simulate", "verify", "with_target"]
+__all__ = ["analyze", "design", "load_problem", "plot", "robustness", "simulate", "verify", "with_target"]

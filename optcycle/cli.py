@@ -167,7 +167,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     say = (lambda msg: sys.stderr.write(f"  {msg}\n")) if _interactive(args) else None
     t0 = time.perf_counter()
     try:
-        result = api.design(pb, say=say, progress=_progress(args, pb.simulation.cycles, "verifying: perturbed cycle"))
+        result = api.design(pb, say=say, nominal=args.nominal,
+                            progress=_progress(args, pb.simulation.cycles, "verifying: perturbed cycle"))
     except DesignError as exc:
         raise CliError(f"solve: no stable cycle: {exc}", EXIT_NO_CYCLE) from None
     wall = time.perf_counter() - t0
@@ -182,7 +183,38 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if result.spectral_radius >= 1:
         raise CliError(f"solve: no stable cycle found: the best cycle has spectral radius {result.spectral_radius:.6g}"
                        f"{_bound_text(result)} (written to {path} for inspection)", EXIT_NO_CYCLE)
-    return EXIT_OK if result.verification.passed else EXIT_UNVERIFIED
+    return EXIT_OK if result.passed else EXIT_UNVERIFIED
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from .result import load_result
+
+    path = Path(args.result)
+    try:
+        result = load_result(path)
+    except ProblemError as exc:
+        raise CliError(f"robustness: {exc}", EXIT_INPUT) from None
+    for name in ("runs", "cycles"):
+        v = getattr(args, name)
+        if v is not None and v < (1 if name == "runs" else 2):
+            raise ProblemError(f"command-line option: --{name} = {v}: must be at least {1 if name == 'runs' else 2}")
+    total = (args.runs or (result.problem.uncertainty.monte_carlo.runs if result.problem.uncertainty else 0))
+    show = _progress(args, total, "Monte-Carlo run") if total else None
+    rob, mc = api.robustness(result, args.runs, args.cycles, args.seed,
+                             progress=(lambda i, n: show(i)) if show else None)
+    out = Path(args.out) if args.out else path.parent
+    from .files import write_json
+    files = [write_json(out / "robustness.json", {"result": str(path), **rob.model_dump(mode="json")})]
+    if not args.no_plots:
+        from .plots.robustness import write
+        from .robustness import basin
+        offsets = np.linspace(-6.0, 6.0, 9)
+        rates = np.linspace(-60.0, 60.0, 9)
+        grid = basin(result, offsets, rates, cycles=12)
+        files += write(result, mc, (grid, offsets, rates, 12), out, svg=args.svg)
+    _emit(args, report.robustness_summary(result, rob) + "\n" + "\n".join(f"  wrote {f}" for f in files),
+          {"robustness": rob.model_dump(mode="json"), "files": [str(f) for f in files]})
+    return EXIT_OK if rob.passed else EXIT_UNVERIFIED
 
 
 def _bound_text(result) -> str:
@@ -304,6 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--x", type=float, default=None, metavar="M", help="target position, m")
     d.add_argument("--model", choices=["paper", "rigid"], default=None)
     d.add_argument("--open-loop", action="store_true", help="no event feedback: design the (theta, dtheta) modes")
+    d.add_argument("--nominal", action="store_true", help="design for the nominal model only and skip the "
+                   "Monte-Carlo (a problem with an uncertainty set is otherwise designed robustly)")
     d.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<problem name>)")
     d.add_argument("--no-plots", action="store_true", help="write cycle.json only")
     d.add_argument("--svg", action="store_true", help="also write SVG figures")
@@ -315,6 +349,20 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     pl.add_argument("--quiet", action="store_true", help="print nothing but errors")
     pl.set_defaults(fn=cmd_plot)
+    rb = sub.add_parser("robustness", help="Monte-Carlo of a result against its problem's uncertainty set",
+                        description="Monte-Carlo of a result (cycle.json) against the uncertainty set of its problem: "
+                                    "drawn parameters, sensing noise, timing jitter; survival, slipping cycles, errors, "
+                                    "the stage's excursion; robustness.json, robustness.png and basin.png")
+    rb.add_argument("result", help="a result file (cycle.json)")
+    rb.add_argument("--runs", type=int, default=None, help="runs (default: the problem's uncertainty.monte_carlo)")
+    rb.add_argument("--cycles", type=int, default=None, help="cycles per run (default: the problem's)")
+    rb.add_argument("--seed", type=int, default=None, help="random seed (default: the problem's)")
+    rb.add_argument("--out", default=None, metavar="DIR", help="output folder (default: the result file's folder)")
+    rb.add_argument("--no-plots", action="store_true", help="write robustness.json only")
+    rb.add_argument("--svg", action="store_true", help="also write SVG figures")
+    rb.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+    rb.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    rb.set_defaults(fn=cmd_robustness)
     sc = sub.add_parser("schema", help="print the JSON Schema of cycle.json (docs/cycle.schema.json)",
                         description="print the JSON Schema of cycle.json, generated from the result model")
     sc.add_argument("--out", default=None, metavar="FILE", help="write it to FILE instead")

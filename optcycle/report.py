@@ -111,6 +111,8 @@ def design_summary(r, wall_s: float | None = None) -> str:
     lines += limit_lines(r)
     lines += [f"  verification {'PASSED' if v.passed else 'FAILED'}", verification_rows(v, r.object["mu"])]
     lines += [f"    FAILED: {f}" for f in v.failures] + [f"    warning: {w}" for w in v.warnings]
+    if r.robustness is not None:
+        lines.append(robustness_summary(r, r.robustness))
     return "\n".join(lines)
 
 
@@ -130,6 +132,25 @@ def limit_lines(r) -> list[str]:
     lines.append("  binding      " + ("; ".join(f"{b.what} [{b.key}]" for b in binding) if binding else
                                      "nothing the problem file sets is active at the optimum"))
     return lines
+
+
+def robustness_summary(r, rob) -> str:
+    """The Monte-Carlo's figures per model beside its goals."""
+    lines = [f"  Monte-Carlo  {rob.runs} runs x {rob.cycles} cycles (seed {rob.seed}; errors after {rob.transient} "
+             f"cycles) against the uncertainty set: {'goals MET' if rob.passed else 'goals MISSED'}"]
+    rows = []
+    for model, st in rob.models.items():
+        def pct(x):
+            return f"{100 * x:.3g} %"
+        rows.append([model, pct(st.survival), pct(st.slip_share),
+                     "-" if st.theta_err_median_deg is None else f"{st.theta_err_median_deg:.3g} / {st.theta_err_p95_deg:.3g}",
+                     "-" if st.X_err_median is None else f"{1e3 * st.X_err_median:.3g} / {1e3 * st.X_err_p95:.3g}",
+                     f"{st.stage_excursion:.3g}", "-" if st.mean_cycles_to_failure is None else f"{st.mean_cycles_to_failure:.4g}",
+                     pct(st.limit_share)])
+    lines.append(table(rows, ["model", "survive", "cycles slip", "|theta err| deg (median / 95 %)",
+                              "|X err| mm (median / 95 %)", "stage m", "cycles to failure", "limits broken"], "    "))
+    lines += [f"    MISSED: {f}" for f in rob.failures]
+    return "\n".join(lines)
 
 
 def verification_rows(v, mu: float) -> str:

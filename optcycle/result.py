@@ -114,6 +114,36 @@ class InitialRun(Strict):
     final_distance: float | None = Field(default=None, description="scaled distance to the fixed point at the end")
 
 
+class RobustnessStats(Strict):
+    """Monte-Carlo figures of one model (shares are fractions, errors after the transient)."""
+
+    runs: int
+    survival: float = Field(description="share of runs that survive every cycle")
+    slip_share: float = Field(description="share of simulated cycles where |f|/N > mu where N >= n_min")
+    limit_share: float = Field(description="share of cycles where a corrected plate breaks a stage limit")
+    theta_err_median_deg: float | None = None
+    theta_err_p95_deg: float | None = None
+    X_err_median: float | None = Field(default=None, description="m")
+    X_err_p95: float | None = Field(default=None, description="m")
+    stage_excursion: float = Field(description="the stage's largest distance from its start, m")
+    mean_cycles_to_failure: float | None = Field(default=None, description="mean cycles completed plus the failing "
+                                                                           "one (survivors count as all cycles)")
+    failures: dict[str, int] = Field(default_factory=dict, description="why runs ended, by phase")
+
+
+class Robustness(Strict):
+    """The Monte-Carlo verification against the problem's uncertainty set (MODEL.md section 8)."""
+
+    runs: int
+    cycles: int
+    transient: int
+    seed: int
+    models: dict[str, RobustnessStats]
+    passed: StrictBool
+    failures: list[str] = Field(default_factory=list, description="the goals missed")
+    goals: dict[str, float] = Field(default_factory=dict)
+
+
 class Verification(Strict):
     """The simulator's verdict on a design (MODEL.md section 6, "verified"); ``None`` where a quantity
     could not be computed (the verdict's failures say why)."""
@@ -166,6 +196,7 @@ class Result(Strict):
     bound: dict[str, float]
     active: list[BindingOut] = Field(default_factory=list,
                                      description="constraints and bounds active at the optimum, by problem-file key")
+    robustness: Robustness | None = Field(default=None, description="the Monte-Carlo against the uncertainty set")
     problem: Problem
 
     @field_validator("object")
@@ -253,6 +284,12 @@ class Result(Strict):
     def problem_spec(self) -> Problem:
         return self.problem
 
+    @property
+    def passed(self) -> bool:
+        """Verified by the simulator, and (where the problem declares an uncertainty set and the Monte-Carlo
+        ran) meeting its goals."""
+        return self.verification.passed and (self.robustness is None or self.robustness.passed)
+
     def multiplier_array(self) -> np.ndarray:
         return np.array([z.value() for z in self.multipliers])
 
@@ -325,5 +362,5 @@ def json_schema() -> dict[str, Any]:
     return Result.model_json_schema(mode="serialization")
 
 
-__all__ = ["BindingOut", "CheckOut", "InitialRun", "Complex", "FeedbackOut", "IntegralOut", "Result", "ResultError", "UNITS", "VERSION",
+__all__ = ["BindingOut", "CheckOut", "InitialRun", "Robustness", "RobustnessStats", "Complex", "FeedbackOut", "IntegralOut", "Result", "ResultError", "UNITS", "VERSION",
            "Verification", "complex_list", "json_schema", "load_result", "write_json_atomic"]

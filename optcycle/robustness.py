@@ -106,6 +106,7 @@ def run_one(result: Result, run: int, cycles: int, seed: int, model: str) -> dic
     limits = [any(not c.ok for c in r.checks if c.key.startswith("limits.")) for r in run_.records]
     return {"run": run, "model": model, "rel": d.rel, "mu": d.mu, "survived": run_.stopped is None,
             "stopped": run_.stopped, "cycles": len(run_.records),
+            "theta": S[:, 0].tolist(), "X": (S[:, 2] + result.origin).tolist(),
             "theta_err": np.abs(S[1:, 0] - target[0]).tolist() if len(S) else [],
             "X_err": np.abs(S[1:, 2] - target[2]).tolist() if len(S) else [],
             "slips": slips, "limits": limits, "excursion": run_.excursion, "n_min": n_min}
@@ -169,7 +170,63 @@ def monte_carlo(result: Result, runs: int | None = None, cycles: int | None = No
         out = mapper(run_one, tasks)
     per_model = {m: summarise([r for r in out if r["model"] == m], cycles, transient) for m in models}
     return {"runs": runs, "cycles": cycles, "transient": transient, "seed": seed, "models": per_model,
-            "set": None if unc is None else unc.model_dump(mode="json")}
+            "set": None if unc is None else unc.model_dump(mode="json"), "samples": out}
 
 
-__all__ = ["Draw", "draw", "monte_carlo", "run_one", "summarise"]
+def basin(result: Result, offsets_deg: Sequence[float], offsets_degps: Sequence[float], cycles: int = 15,
+          settle: float = 1e-2) -> np.ndarray:
+    """Outcome of starts offset from the fixed point in (theta, dtheta), nominal model, no noise: 0 converged,
+    1 converged but slipped on the way, 2 did not settle, 3 fell (the disk dropped). Shape (len(dtheta),
+    len(theta))."""
+    from .cycle import Cycle
+    from .simulator import Simulator
+
+    sim = Simulator(Cycle(result.problem, result.model), rtol=MC_RTOL, atol=MC_ATOL, samples=MC_SAMPLES)
+    law, plate, s_star = result.feedback_law(), result.plate_params(), result.s_star_rel()
+    scales = np.array(result.problem.design.scales.vector())
+    n = 2 if law is None else 3
+    out = np.zeros((len(offsets_degps), len(offsets_deg)), int)
+    for i, dw in enumerate(offsets_degps):
+        for j, dth in enumerate(offsets_deg):
+            run = sim.run(s_star + [math.radians(dth), math.radians(dw), 0.0], plate, cycles, feedback=law)
+            if run.stopped:
+                out[i, j] = 3
+                continue
+            err = np.linalg.norm(((run.states[-1] - s_star) / scales)[:n])
+            slipped = any(r.max_friction_ratio > result.problem.object.mu for r in run.records)
+            out[i, j] = 2 if err > settle else (1 if slipped else 0)
+    return out
+
+
+def verdict(problem: Problem, mc: dict[str, Any]):
+    """The typed robustness block: the figures per model and the goals they miss."""
+    from .result import Robustness, RobustnessStats
+
+    unc = problem.uncertainty
+    goals = unc.goals if unc is not None else None
+    failures = []
+    for model, st in mc["models"].items():
+        if goals is None:
+            break
+        tag = f"{model}: " if len(mc["models"]) > 1 else ""
+        checks = [("runs surviving every cycle", st["survival"], goals.survival, ">=", "%"),
+                  ("cycles that slip", st["slip_share"], goals.slip, "<=", "%"),
+                  ("median |theta - target|", st["theta_err_median_deg"], goals.theta_err_deg, "<=", "deg"),
+                  ("median |X - target|", st["X_err_median"], goals.X_err, "<=", "m"),
+                  ("the stage's largest excursion", st["stage_excursion"], goals.excursion, "<=", "m")]
+        for what, value, goal, sense, unit in checks:
+            if value is None:
+                failures.append(f"{tag}{what}: not measured (no cycle after the transient)")
+                continue
+            bad = value < goal if sense == ">=" else value > goal
+            if bad:
+                v, g = (f"{100 * value:.3g} %", f"{100 * goal:.3g} %") if unit == "%" else (f"{value:.3g} {unit}",
+                                                                                          f"{goal:g} {unit}")
+                failures.append(f"{tag}{what} {v}, goal {sense} {g} (uncertainty.goals)")
+    return Robustness(runs=mc["runs"], cycles=mc["cycles"], transient=mc["transient"], seed=mc["seed"],
+                      models={m: RobustnessStats(**st) for m, st in mc["models"].items()},
+                      passed=not failures, failures=failures,
+                      goals={} if goals is None else goals.model_dump())
+
+
+__all__ = ["Draw", "basin", "draw", "monte_carlo", "run_one", "summarise", "verdict"]

@@ -31,8 +31,9 @@ from ..layout import Layout
 from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
 from ..transcription import Transcription, grids
-from .builders import (PARAMETERS, WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, dynamics,
-                       gain_variables, ipopt_options, limits, parameter_values, plate_variables, stability, validity)
+from .builders import (PARAMETERS, WARM_OPTIONS, Constraints, Family, closed_loop, covariance_start, cycle_variables,
+                       dynamics, gain_variables, ipopt_options, limits, noise_covariance, parameter_values,
+                       plate_variables, stability, validity)
 from .objectives import OBJECTIVES
 from .scenarios import Scenario, scenarios
 
@@ -90,8 +91,13 @@ class CycleNLP:
         robust = problem.uncertainty is not None if robust is None else robust
         self.scenarios: list[Scenario] = scenarios(problem, self.model, robust)
         grid = grids(problem.discretisation)
+        unc = problem.uncertainty
+        self.noise = (not self.open_loop and unc is not None and problem.design.noise_weight > 0)
+        names = problem.plate_family.names
+        self.jitter = tuple(k for k in ("dt1", "dt2") if self.noise and getattr(unc.jitter, k) > 0 and k in names)
         self.cycles = [Cycle(problem, sc.model, sc.obj) for sc in self.scenarios]
-        self.trs = [Transcription(c, grid, self.fb_params) for c in self.cycles]
+        self.trs = [Transcription(c, grid, self.fb_params + (self.jitter if j == 0 else ()))
+                    for j, c in enumerate(self.cycles)]
         self.cycle, self.tr = self.cycles[0], self.trs[0]
         des = problem.design
         scales = np.array(des.scales.vector())
@@ -139,12 +145,17 @@ class CycleNLP:
             self.lifted.append(stability(V, C, Ms, gamma, problem, pre))
             maps.append((Md, Ms))
             outs.append(out)
+        noise_G = self._noise_input(outs[0], par) if self.noise else None
+        if noise_G is not None:
+            P = noise_covariance(V, C, maps[0][1], noise_G)
 
         # objective; the regularisation weights are NLP parameters (a cold solve starts with weaker ones)
         self.weights = (des.nonnormality, des.gain_weight)
         p = self.cycle.plate(pv)
         effort = p.family.accel2("hop", p) / par["accel"] ** 2
         J = self.objective.cost(gamma, effort, des) + par["w_nonnormal"] * sum(ca.sumsqr(Ms) for _, Ms in maps)
+        if noise_G is not None:
+            J = J + par["w_noise"] * (P[0, 0] + P[2, 2])             # variance of theta and X, scaled
         if self.K is not None:
             gains = self.K if self.K_i is None else ca.horzcat(self.K, self.K_i)
             J = J + par["w_gain"] * ca.sumsqr(ca.mtimes(gains, self.S) / problem.feedback.max_correction)
@@ -155,10 +166,10 @@ class CycleNLP:
         self.solver = ca.nlpsol("optcycle", "ipopt", self._nlp, self._opts)
         self._shared: dict[str, ca.Function] = {}          # the warm solver, shared with views
         out0 = outs[0]
-        self.outputs = ca.Function(
-            "outputs", [V.x, par], [out0["M"], out0["B"], maps[0][0], g, ca.vertcat(out0["dt3"], out0["dx3"])]
-            + [Md for Md, _ in maps[1:]], ["x", "par"], ["M", "B", "Md", "g", "flight_law"]
-            + [f"Md{j}" for j in range(1, len(maps))])
+        named = {"M": out0["M"], "B": out0["B"][:, :len(self.fb_params)], "Md": maps[0][0], "g": g,
+                 "flight_law": ca.vertcat(out0["dt3"], out0["dx3"]), "G": ca.SX(0, 1) if noise_G is None else noise_G,
+                 **{f"Md{j}": Md for j, (Md, _) in enumerate(maps[1:], 1)}}
+        self.outputs = ca.Function("outputs", [V.x, par], list(named.values()), ["x", "par"], list(named))
         self.lbx, self.ubx = self.bounds(problem)
 
     def _copy_plate(self, V: Layout, pre: str, pv: ca.SX, ds: ca.SX) -> ca.SX:
@@ -182,7 +193,26 @@ class CycleNLP:
         is neutral); with feedback the closed loop ``A + B K``, augmented with the integrators."""
         if self.open_loop:
             return out["M"][:2, :2]
-        return closed_loop(out["M"], out["B"], self.K, self.K_i, self.err_idx)
+        return closed_loop(out["M"], out["B"][:, :len(self.fb_params)], self.K, self.K_i, self.err_idx)
+
+    def _noise_input(self, out: dict[str, ca.SX], par: dict[str, ca.SX]) -> ca.SX:
+        """How 1 sigma of sensing noise (and timing jitter) enters the scaled augmented state per cycle: the
+        controller acts on the measured state, ``p = p* + K (s + n - s*) + K_i z``, ``z+ = z + C (s + n - s*)``;
+        the stage runs ``dt1, dt2`` off by the jitter."""
+        nfb, ne = len(self.fb_params), len(self.err_idx)
+        B = out["B"]
+        Bf = B[:, :nfb]
+        sig = ca.diag(ca.vertcat(par["sigma_theta"], par["sigma_dtheta"], par["sigma_X"]))
+        Gn = ca.mtimes(Bf, self.K)
+        if ne:
+            Csel = np.zeros((ne, 3))
+            Csel[np.arange(ne), self.err_idx] = 1.0
+            Gn = ca.vertcat(Gn, ca.DM(Csel))
+        cols = [ca.mtimes(Gn, sig)]
+        for i, name in enumerate(self.jitter):
+            col = B[:, nfb + i] * par[f"sigma_{name}"]
+            cols.append(ca.vertcat(col, ca.SX(ne, 1)) if ne else col)
+        return ca.mtimes(np.linalg.inv(self.S), ca.horzcat(*cols))
 
     # ----------------------------------------------------------------------------------------
     def initial_vector(self, start: Start) -> np.ndarray:
@@ -198,13 +228,14 @@ class CycleNLP:
         if self.K is not None:
             K, K_i = start.K, start.K_i
             if K is None or (self.K_i is not None and K_i is None):
-                M, B, *_ = self.outputs(self.vars.pack(values), self._par0)
-                K, K_i = self.lqr_gains(np.asarray(M), np.asarray(B))
+                ev = self.outputs.call({"x": self.vars.pack(values), "par": self._par0})
+                K, K_i = self.lqr_gains(np.asarray(ev["M"]), np.asarray(ev["B"]))
             values["K"] = K
             if self.K_i is not None:
                 values["K_i"] = K_i
         x = self.vars.pack(values)
-        maps = self._maps(self.outputs(x, self._par0))
+        ev = self.outputs.call({"x": x, "par": self._par0})
+        maps = self._maps(ev)
         des = self.problem.design
         Ms_all = [np.linalg.solve(self.S, Md @ self.S) for Md in maps]
         rho0 = max(float(np.max(np.abs(np.linalg.eigvals(Ms)))) for Ms in Ms_all)
@@ -213,12 +244,13 @@ class CycleNLP:
         for lifted, Ms in zip(self.lifted, Ms_all):
             for (name, *_), x0 in zip(lifted.variables, self.objective.start(Ms, gamma0, des)):
                 values[name] = x0
+        if self.noise:
+            values["cov"] = covariance_start(Ms_all[0], np.asarray(ev["G"]))
         return self.vars.pack(values)
 
-    @staticmethod
-    def _maps(outputs) -> list[np.ndarray]:
+    def _maps(self, ev: dict) -> list[np.ndarray]:
         """The designed map of every copy, from an evaluation of :attr:`outputs`."""
-        return [np.asarray(outputs[2])] + [np.asarray(v) for v in outputs[5:]]
+        return [np.asarray(ev["Md"])] + [np.asarray(ev[f"Md{j}"]) for j in range(1, len(self.scenarios))]
 
     @property
     def _par0(self) -> np.ndarray:
@@ -312,15 +344,15 @@ class CycleNLP:
         wall = time.perf_counter() - t0
         st = solver.stats()
         x = np.asarray(sol["x"]).ravel()
-        outputs = self.outputs(x, par)
-        M, B, Md, g, fl = (np.asarray(v) for v in outputs[:5])
+        ev = self.outputs.call({"x": x, "par": par})
+        M, B, Md, g, fl = (np.asarray(ev[k]) for k in ("M", "B", "Md", "g", "flight_law"))
         values = self.vars.unpack(x)
         g = g.ravel()
         return Solution(status=st["return_status"], success=bool(st["success"]), iterations=int(st["iter_count"]),
                         wall_s=wall, values=values, M=M, B=B, M_design=Md, x=x, g=g,
                         lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel(),
                         violations=self.violated(g), plate=self.cycle.plate(values["p"]),
-                        flight_law=(float(fl.ravel()[0]), float(fl.ravel()[1])), copies=self._maps(outputs)[1:])
+                        flight_law=(float(fl.ravel()[0]), float(fl.ravel()[1])), copies=self._maps(ev)[1:])
 
     def gains(self, sol: Solution) -> tuple[np.ndarray | None, np.ndarray | None]:
         """``(K, K_i)`` of a solution (None where the design has none)."""

@@ -18,7 +18,8 @@ from ..verification import RESIDUAL_TOL, Design, verify
 from . import explain
 from .homotopy import DesignError, solve_from, status_text
 from .nlp import CycleNLP, Solution
-from .starts import multistart
+from .ladder import rungs, start_from
+from .starts import StartError, multistart
 
 MAX_REFINEMENTS = 2
 
@@ -31,22 +32,27 @@ class Designer:
     nlp: CycleNLP
     sim: Simulator
     say: Callable[[str], None] | None = None      # progress messages (starts, homotopy steps)
+    monte_carlo: bool = True                      # run the problem's Monte-Carlo (when it declares a set)
+    mapper: Callable | None = None                # runs the Monte-Carlo's runs (default: here, in order)
 
     def _say(self, msg: str) -> None:
         if self.say is not None:
             self.say(msg)
 
     @classmethod
-    def build(cls, problem: Problem, model: str | None = None, open_loop: bool | None = None) -> "Designer":
+    def build(cls, problem: Problem, model: str | None = None, open_loop: bool | None = None,
+              nominal: bool = False) -> "Designer":
+        """The designer of a problem: robust (a copy of the cycle per scenario of its uncertainty set, and the
+        Monte-Carlo in the verdict) unless ``nominal`` or the problem declares no set."""
         if not problem.free_parameters():
             raise DesignError("no plate parameter has design bounds: add `bounds:` to the problem file")
-        nlp = CycleNLP(problem, model, open_loop)
-        return cls(problem, nlp, Simulator(nlp.cycle))
+        nlp = CycleNLP(problem, model, open_loop, robust=not nominal)
+        return cls(problem, nlp, Simulator(nlp.cycle), monte_carlo=not nominal)
 
     def variant(self, problem: Problem) -> "Designer":
         """A designer for another problem of the same structure (other limits, bounds or gain bound), sharing
         this one's NLP and simulator: no rebuild (a sweep over a hardware limit)."""
-        return Designer(problem, self.nlp.view(problem), self.sim, self.say)
+        return Designer(problem, self.nlp.view(problem), self.sim, self.say, self.monte_carlo, self.mapper)
 
     # --- solve ------------------------------------------------------------------------------
     def solve(self, theta: float, warm: Solution | None = None) -> tuple[Solution, str]:
@@ -56,6 +62,11 @@ class Designer:
             if sol.success:
                 return sol, "warm start"
         failures: list[DesignError] = []
+        for rung, open_loop in rungs(self.problem):
+            try:
+                return self._from_rung(rung, open_loop, theta)
+            except (DesignError, StartError) as exc:
+                failures.append(exc if isinstance(exc, DesignError) else DesignError(str(exc)))
         base = self.nlp.cycle.plate(self.problem.plate.values())
         for k, (start, theta0) in enumerate(multistart(self.sim, self.nlp.tr, self.problem, base, theta,
                                                        self.nlp.open_loop), 1):
@@ -72,6 +83,17 @@ class Designer:
                               None if best.reached is None else math.degrees(best.reached))
         raise DesignError(f"{best} ({len(failures)} starting point(s) tried)" + (f". {why}" if why else ""),
                           best.progress, best.solution, best.reached, best.reached_solution)
+
+    def _from_rung(self, rung: Problem, open_loop: bool, theta: float) -> tuple[Solution, str]:
+        """Solve a simpler problem first (:mod:`.ladder`) and start this one from its solution."""
+        self._say(f"first the nominal cycle {'open loop' if open_loop else 'with proportional feedback'} "
+                  "(the ladder's first rung)")
+        simple = Designer.build(rung, self.nlp.model, open_loop, nominal=True)
+        simple.say = self.say
+        prev, how = simple.solve(theta)
+        start = start_from(self.nlp, simple.nlp, prev, f"{how}; then the problem itself from that design")
+        self._say("then the problem itself, started from it")
+        return solve_from(self.nlp, start, theta, theta, self._say)
 
     def design(self, theta_deg: float | None = None, warm: Solution | None = None, verify_cycles: int | None = None,
                progress=None) -> Result:
@@ -92,7 +114,13 @@ class Designer:
         theta = math.radians(theta_deg)
         sol, how = self.solve(theta, warm)
         sol, how = self._refine(sol, how, theta)
-        return self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress), sol
+        result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress)
+        if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
+            from ..robustness import monte_carlo, verdict
+
+            self._say("Monte-Carlo against the uncertainty set ...")
+            result = result.model_copy(update={"robustness": verdict(pb, monte_carlo(result, mapper=self.mapper))})
+        return result, sol
 
     def _refine(self, sol: Solution, how: str, theta: float) -> tuple[Solution, str]:
         """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less

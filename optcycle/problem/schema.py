@@ -210,6 +210,17 @@ class MonteCarloSpec(Frozen):
         return self
 
 
+class GoalsSpec(Frozen):
+    """What a robust design must show in its Monte-Carlo (MODEL.md section 8)."""
+
+    survival: StrictFloat = Field(default=0.975, ge=0, le=1, description="share of runs surviving every cycle")
+    slip: StrictFloat = Field(default=0.01, ge=0, le=1, description="largest share of cycles that slip")
+    theta_err_deg: StrictFloat = Field(default=0.5, gt=0, description="largest median |theta - target| after "
+                                                                       "the transient, deg")
+    X_err: StrictFloat = Field(default=0.002, gt=0, description="largest median |X - target| after the transient, m")
+    excursion: StrictFloat = Field(default=0.15, gt=0, description="largest distance of the stage from its start, m")
+
+
 class UncertaintySpec(Frozen):
     """What a real machine differs by: relative parameter errors (uniform within +-), a range of mu, the models
     that must hold, sensing noise and timing jitter; and the Monte-Carlo that judges a design against them."""
@@ -223,6 +234,7 @@ class UncertaintySpec(Frozen):
     noise: NoiseSpec = NoiseSpec()
     jitter: JitterSpec = JitterSpec()
     monte_carlo: MonteCarloSpec = MonteCarloSpec()
+    goals: GoalsSpec = GoalsSpec()
 
     @field_validator("mu")
     @classmethod
@@ -260,6 +272,10 @@ class DesignSpec(Frozen):
     nonnormality: StrictFloat = Field(default=1e-2, ge=0, description="weight of |M|_F^2 in scaled coordinates")
     gain_weight: StrictFloat = Field(default=1e-3, ge=0, description="weight of the scaled gain |K S|^2")
     accel_weight: StrictFloat = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
+    noise_weight: StrictFloat = Field(
+        default=0.0, ge=0, description="weight of the H2 cost: the steady-state variance of theta and X (scaled) "
+                                       "that the uncertainty set's sensing noise and timing jitter cause through the "
+                                       "closed loop (0: not in the NLP)")
     max_iter: StrictInt = Field(default=300, gt=0)
     tol: StrictFloat = Field(default=1e-10, gt=0)
     multistarts: StrictInt = Field(
