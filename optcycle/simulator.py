@@ -1,9 +1,9 @@
 """Event-located simulation of cycles: the independent check of every design.
 
 The phases, vector fields, guards and resets come from :mod:`optcycle.cycle` (the same CasADi
-expressions the NLP uses); what is independent of the NLP is the integration (scipy's adaptive
-DOP853 with dense output) and the event location (scipy's root finding of the guards on the dense
-output). Work is bounded whatever the numbers: plate parameters are checked against their
+expressions the NLP uses); what is independent of the NLP is the integration (adaptive DOP853 with
+dense output: :mod:`optcycle.integrate`, whose steps run in compiled CasADi, or scipy's ``solve_ivp``,
+see :data:`INTEGRATOR`) and the event location (root finding of the guards on the dense output). Work is bounded whatever the numbers: plate parameters are checked against their
 physical domain before a cycle, each phase has a cap on right-hand-side evaluations, and the
 flight a cap on its duration; a cycle that cannot go on raises :class:`PhaseError` with a reason.
 """
@@ -14,13 +14,19 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+import casadi as ca
 import numpy as np
 
 from . import plates
+from .integrate import DOP853, WorkLimit
 from .checks import Check, cycle_checks, failed
 from .cycle import CONTACT, Contact, Cycle
 from .plates import Plate
 
+INTEGRATOR = "dop853"
+"""The simulators' integration engine: ``"dop853"`` (:mod:`optcycle.integrate`: the same method, error control,
+dense output and event location as scipy's, about ten times faster) or ``"scipy"`` (``solve_ivp``, kept as the
+reference the tests compare with). A simulator reads it when built; its ``integrator`` attribute overrides it."""
 FLIGHT_MAX_S = 10.0
 """Longest flight searched for a landing, s."""
 MAX_RHS = 200_000
@@ -196,7 +202,7 @@ class _Budget:
 
 
 class Simulator:
-    """Simulates cycles of a :class:`Cycle` with scipy's event-locating integrator."""
+    """Simulates cycles of a :class:`Cycle` with an event-locating DOP853 (:data:`INTEGRATOR`)."""
 
     def __init__(self, cycle: Cycle, rtol: float | None = None, atol: float | None = None,
                  samples: int = SAMPLES) -> None:
@@ -211,6 +217,8 @@ class Simulator:
         self._guards = {k: Numeric(f) for k, f in cycle.guards.items()}
         self._flight, self._gap = Numeric(cycle.flight), Numeric(cycle.landing_gap)
         self._maps: dict[tuple[int, int], Any] = {}
+        self.integrator = INTEGRATOR
+        self._compiled: dict[tuple[str, str | None], DOP853] = {}
 
     # --- helpers ---------------------------------------------------------------------------
     def _mapped(self, fn, n: int):
@@ -225,14 +233,62 @@ class Simulator:
         N, f = self._mapped(self.cycle.forces[seg], n)(q, t[None, :], np.tile(p[:, None], (1, n)))
         return np.asarray(N).ravel(), np.asarray(f).ravel()
 
-    def _solve(self, rhs, t0: float, t1: float, y0, what: str, events=None, max_step=np.inf):
+    def _fields(self, rhs: str, guard: str | None) -> tuple[ca.Function, ca.Function | None]:
+        """Vector field ``rhs`` (a segment or ``"flight"``) and guard (a contact guard, ``"landing"`` or
+        ``None``) as functions of ``(t, y, p)``, the form the integrators take."""
+        cyc, t = self.cycle, ca.SX.sym("t")
+        if rhs == "flight":
+            y, p = ca.SX.sym("y", cyc.flight.nnz_in(0)), ca.SX.sym("p", 0)
+            f = ca.Function("f_flight", [t, y, p], [cyc.flight(y)])
+            g = ca.Function("g_landing", [t, y, p], [cyc.landing_gap(y)]) if guard else None
+            return f, g
+        ode = cyc.ode[rhs]
+        y, p = ca.SX.sym("q", ode.nnz_in(0)), ca.SX.sym("p", ode.nnz_in(2))
+        f = ca.Function(f"f_{rhs}", [t, y, p], [ode(y, t, p)])
+        g = ca.Function(f"g_{guard}", [t, y, p], [cyc.guards[guard](y, t, p)]) if guard else None
+        return f, g
+
+    def _solve(self, rhs: str, guard: str | None, t0: float, t1: float, y0, pv, what: str, max_step=np.inf):
+        """Integrate ``rhs`` from ``t0`` to ``t1`` or to the guard's first downward crossing (terminal)."""
+        if self.integrator == "scipy":
+            return self._solve_scipy(rhs, guard, t0, t1, y0, pv, what, max_step)
+        key = (rhs, guard)
+        if key not in self._compiled:
+            self._compiled[key] = DOP853(*self._fields(rhs, guard))
+        try:
+            sol = self._compiled[key].solve(t0, t1, y0, pv, rtol=self.rtol, atol=self.atol, max_step=max_step,
+                                            max_rhs=MAX_RHS)
+        except WorkLimit:
+            raise PhaseError(f"{what}: more than {MAX_RHS} right-hand-side evaluations (the integration does "
+                             "not advance: absurd plate parameters or a diverging state)") from None
+        if not sol.success:
+            raise PhaseError(f"{what}: integration failed ({sol.message})")
+        return sol
+
+    def _solve_scipy(self, rhs: str, guard: str | None, t0: float, t1: float, y0, pv, what: str, max_step=np.inf):
         from scipy.integrate import solve_ivp
 
         budget = _Budget(what)
+        if rhs == "flight":
+            fl = self._flight
 
-        def counted(t, y):
-            budget.tick()
-            return rhs(t, y)
+            def counted(t, y):
+                budget.tick()
+                return fl(y)[0]
+        else:
+            ode = self._ode[rhs]
+
+            def counted(t, y):
+                budget.tick()
+                return ode(y, t, pv)[0]
+        events = None
+        if guard is not None:
+            g = self._guards.get(guard)
+
+            def event(t, y):
+                return float(self._gap(y)[0][0]) if g is None else float(g(y, t, pv)[0][0])
+            event.terminal, event.direction = True, -1
+            events = [event]
         sol = solve_ivp(counted, (t0, t1), y0, method="DOP853", rtol=self.rtol, atol=self.atol, dense_output=True,
                         events=events, max_step=max_step)
         if not sol.success:
@@ -241,20 +297,14 @@ class Simulator:
 
     def _contact(self, ph: Contact, q0: np.ndarray, t0: float, T: float, pv: np.ndarray):
         """Integrate a contact phase from ``t0``; returns (solution, end time, end state)."""
-        ode = self._ode[ph.segment]
         if ph.end == "segment_end":
-            sol = self._solve(lambda t, q: ode(q, t, pv)[0], t0, T, q0, ph.name)
+            sol = self._solve(ph.segment, None, t0, T, q0, pv, ph.name)
             return sol, T, sol.y[:, -1]
         guard = self._guards[ph.end]
         fmt = {"n_min": self.cycle.n_min}
         if float(guard(q0, t0, pv)[0][0]) < 0:
             raise PhaseError(f"{ph.name}: " + CROSSED_AT_START[ph.end].format(**fmt))
-
-        def event(t, q):
-            return float(guard(q, t, pv)[0][0])
-        event.terminal, event.direction = True, -1
-        sol = self._solve(lambda t, q: ode(q, t, pv)[0], t0, T, q0, ph.name, events=[event],
-                          max_step=T / EVENT_STEPS)
+        sol = self._solve(ph.segment, ph.end, t0, T, q0, pv, ph.name, max_step=T / EVENT_STEPS)
         if sol.t_events[0].size == 0:
             raise PhaseError(f"{ph.name}: " + NO_EVENT[ph.end].format(**fmt))
         return sol, float(sol.t_events[0][0]), sol.y_events[0][0]
@@ -293,12 +343,7 @@ class Simulator:
 
         # lift-off, flight until the disk's lowest point reaches y1
         y_lo = np.asarray(cyc.liftoff_state(s0, q_lo, t_lo, p)).ravel()
-        fl, gap = self._flight, self._gap
-
-        def landing(t, y):
-            return float(gap(y)[0][0])
-        landing.terminal, landing.direction = True, -1
-        flight = self._solve(lambda t, y: fl(y)[0], 0.0, FLIGHT_MAX_S, y_lo, "flight", events=[landing])
+        flight = self._solve("flight", "landing", 0.0, FLIGHT_MAX_S, y_lo, np.zeros(0), "flight")
         if flight.t_events[0].size == 0:
             raise PhaseError(f"flight: no landing within {FLIGHT_MAX_S} s")
         t_fl = float(flight.t_events[0][0])
@@ -431,4 +476,4 @@ class Simulator:
         return Simulation(records, measured=measured)
 
 
-__all__ = ["CycleRecord", "FLIGHT_MAX_S", "MAX_RHS", "Numeric", "PhaseError", "Simulation", "Simulator", "Trace"]
+__all__ = ["CycleRecord", "FLIGHT_MAX_S", "INTEGRATOR", "MAX_RHS", "Numeric", "PhaseError", "Simulation", "Simulator", "Trace"]
