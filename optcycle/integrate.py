@@ -17,8 +17,9 @@ The right-hand side and the guard are CasADi functions ``f(t, y, p)`` (``p`` con
 
 from __future__ import annotations
 
+import bisect
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -93,29 +94,37 @@ def _combine(K: list, row: dict[int, float]) -> Any:
 
 
 class Dense:
-    """Piecewise dense output of a solve, evaluated like scipy's ``OdeSolution`` (a point on a step
-    boundary belongs to the earlier step; outside the span the nearest step's polynomial is used)."""
+    """Piecewise dense output of a solve, evaluated like scipy's ``OdeSolution``: a point on a step boundary
+    belongs to the earlier step; outside the span the nearest step's polynomial is used."""
 
-    def __init__(self, ts: np.ndarray, t_old: np.ndarray, h: np.ndarray, y_old: np.ndarray, F: np.ndarray) -> None:
-        self.ts, self.t_old, self.h, self.y_old, self.F = ts, t_old, h, y_old, F   # F: (steps, 7, n)
+    def __init__(self, ts: list[float], rows: np.ndarray, y_end: np.ndarray, fn: _Buffered | None = None) -> None:
+        self._ts, self.ts, self.rows, self._fn = ts, np.array(ts), rows, fn   # rows: t_old, h, y_old, F_0..F_6
+        self._inner = self.ts[1:-1]                        # searching the inner boundaries clamps to the steps
+        self.n, self.y_end = len(y_end), y_end
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_fn": None}              # a CasADi buffer does not pickle: numpy path then
 
     def __call__(self, t: Any) -> np.ndarray:
         """``y(t)``: shape ``(n,)`` for a scalar ``t``, ``(n, len(t))`` for an array."""
+        m, n, R = len(self.rows), self.n, self.rows
+        if np.ndim(t) == 0 and self._fn is not None and m:
+            i = min(max(bisect.bisect_left(self._ts, t) - 1, 0), m - 1)
+            fn = self._fn                                  # one compiled call (brentq in the slip window)
+            fn.args[0][0] = t
+            fn.args[1][:] = R[i]
+            fn.trigger()
+            return fn.res[0][-n:].copy()
         t = np.asarray(t, float)
-        m = len(self.h)
         if m == 0:
-            return self.y_old[0].copy() if t.ndim == 0 else np.repeat(self.y_old[0][:, None], t.size, 1)
-        i = np.clip(np.searchsorted(self.ts, t, side="left") - 1, 0, m - 1)
-        x = (t - self.t_old[i]) / self.h[i]
-        F = self.F[i]
-        if t.ndim:
-            x = x[:, None]
-        y = np.zeros(F.shape[:-2] + F.shape[-1:])
-        for k in range(6, -1, -1):          # Hairer's CONTD8: alternating factors x and 1 - x
-            y += F[..., k, :]
-            y *= x if k % 2 == 0 else 1 - x
-        y += self.y_old[i]
-        return y.T
+            return np.broadcast_to(self.y_end, t.shape + (n,)).T.copy()
+        r = R[np.searchsorted(self._inner, np.atleast_1d(t), side="left")]
+        x = (np.atleast_1d(t) - r[:, 0]) / r[:, 1]
+        # Hairer's CONTD8 form, expanded: y = y_old + sum_k F_k w_k, w = cumprod(x, 1 - x, x, ...)
+        w = np.empty((x.size, 7))
+        w[:, 0::2], w[:, 1::2] = x[:, None], (1 - x)[:, None]
+        y = np.einsum("mk,mkn->nm", np.cumprod(w, axis=1), r[:, 2 + n:].reshape(-1, 7, n)) + r[:, 2:2 + n].T
+        return y[:, 0] if t.ndim == 0 else y
 
 
 @dataclass
@@ -123,7 +132,7 @@ class Solution:
     """What a solve returns: the fields of scipy's ``OdeResult`` that the simulator uses."""
 
     t: np.ndarray
-    y: np.ndarray                     # (n, len(t)): states at the accepted steps' ends (the event last)
+    y: np.ndarray                     # (n, len(t)): states at the accepted steps' ends (the event's last)
     sol: Dense
     t_events: list[np.ndarray] | None
     y_events: list[np.ndarray] | None
@@ -132,7 +141,6 @@ class Solution:
     nfev: int = 0
     nsteps: int = 0
     nrejected: int = 0
-    stats: dict[str, int] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -144,11 +152,17 @@ class DOP853:
     each component is a terminal event crossing downwards (scipy's ``terminal=True, direction=-1``)."""
 
     def __init__(self, f: ca.Function, guard: ca.Function | None = None) -> None:
-        self.n, self.np = f.nnz_in(1), f.nnz_in(2)
-        self.ng = guard.nnz_out(0) if guard is not None else 0
-        n, SX = self.n, ca.SX
-        t, h, rtol, atol = SX.sym("t"), SX.sym("h"), SX.sym("rtol"), SX.sym("atol")
-        y, f0, p = SX.sym("y", n), SX.sym("f0", n), SX.sym("p", self.np)
+        n = self.n = f.nnz_in(1)
+        ng = self.ng = guard.nnz_out(0) if guard is not None else 0
+        SX = ca.SX
+        t, h, t1, max_step = SX.sym("t"), SX.sym("h"), SX.sym("t1"), SX.sym("max_step")
+        y, f0, p, tol = SX.sym("y", n), SX.sym("f0", n), SX.sym("p", f.nnz_in(2)), SX.sym("tol", 2)
+        rtol, atol = tol[0], tol[1]
+
+        def g_of(tt: Any, yy: Any) -> Any:
+            return guard(tt, yy, p) if guard is not None else SX.zeros(0)
+
+        # the step: 12 stages, the solution, the error norm, 3 dense stages, the dense coefficients, the guard
         K = [f0]
         for i in range(1, 12):                       # as scipy: y + (sum a_ij K_j) h
             K.append(f(t + C[i] * h, y + _combine(K, A[i]) * h, p))
@@ -164,107 +178,74 @@ class DOP853:
             K.append(f(t + c * h, y + _combine(K, a) * h, p))
         dy = y_new - y
         F = [dy, h * f0 - dy, 2 * dy - h * (f_new + f0)] + [h * _combine(K, d) for d in D]
-        g_new = guard(t + h, y_new, p) if guard is not None else SX.zeros(0)
-        # one packed output: a single copy per step
-        out = ca.vertcat(y_new, f_new, err, g_new, *F)
-        self._step = _Buffered(ca.Function("dop853_step", [ca.vertcat(t, h, y, f0), p, ca.vertcat(rtol, atol)],
-                                           [out]))
-        ty, tt = SX.sym("y", n), SX.sym("t")
-        self._rhs = _Buffered(ca.Function("rhs", [tt, ty, p], [f(tt, ty, p)]))
-        if guard is not None:
-            self._guard = _Buffered(ca.Function("guard", [tt, ty, p], [guard(tt, ty, p)]))
-            # the guard on the dense output, for the root finder: t -> g(t, y(t))
-            t_old, hh, y_old, FF = SX.sym("t_old"), SX.sym("h"), SX.sym("y_old", n), SX.sym("F", n, 7)
-            x, yd = (tt - t_old) / hh, SX.zeros(n)
-            for k in range(6, -1, -1):
-                yd = (yd + FF[:, k]) * (x if k % 2 == 0 else 1 - x)
-            self._gdense = _Buffered(ca.Function("guard_dense", [tt, ca.vertcat(t_old, hh, y_old, FF[:]), p],
-                                                 [guard(tt, yd + y_old, p)]))
+        # one packed output (one copy per step): err, g, y_new, f_new | the dense row t, h, y, F_0..F_6
+        out = ca.vertcat(err, g_of(t + h, y_new), y_new, f_new, t, h, y, *F)
+        self._step = _Buffered(ca.Function("dop853_step", [ca.vertcat(t, h, y, f0), p, tol], [out]))
+        self._o_y, self._o_seg = 1 + ng, 1 + ng + 2 * n
 
-    # --- building blocks ---------------------------------------------------------------------------
-    def _f(self, t: float, y: np.ndarray) -> np.ndarray:
-        r = self._rhs
-        r.args[0][0] = t
-        r.args[1][:] = y
-        r.trigger()
-        return r.res[0].copy()
+        # the starting step (scipy's select_initial_step, order 7), f and the guard at the start
+        length, rms = t1 - t, math.sqrt(n)
+        sc = atol + ca.fabs(y) * rtol
+        fy = f(t, y, p)
+        d0, d1 = ca.norm_2(y / sc) / rms, ca.norm_2(fy / sc) / rms
+        h0 = ca.fmin(ca.if_else(ca.logic_or(d0 < 1e-5, d1 < 1e-5), 1e-6, 0.01 * d0 / d1), length)
+        d2 = ca.norm_2((f(t + h0, y + h0 * fy, p) - fy) / sc) / rms / h0
+        h1 = ca.if_else(ca.logic_and(d1 <= 1e-15, d2 <= 1e-15), ca.fmax(1e-6, h0 * 1e-3),
+                        (0.01 / ca.fmax(d1, d2)) ** (1.0 / 8.0))
+        h_init = ca.fmin(ca.fmin(ca.fmin(100 * h0, h1), length), max_step)
+        self._init = _Buffered(ca.Function("dop853_init", [ca.vertcat(t, t1, max_step, y), p, tol],
+                                           [ca.vertcat(h_init, fy, g_of(t, y))]))
 
-    def _g(self, t: float, y: np.ndarray) -> np.ndarray:
-        g = self._guard
-        g.args[0][0] = t
-        g.args[1][:] = y
-        g.trigger()
-        return g.res[0].copy()
-
-    def _initial_step(self, t0: float, y0: np.ndarray, f0: np.ndarray, t1: float, max_step: float,
-                      rtol: float, atol: float) -> float:
-        """Hairer's starting step (scipy's ``select_initial_step``): one extra right-hand side."""
-        length = abs(t1 - t0)
-        if length == 0.0:
-            return 0.0
-        scale = atol + np.abs(y0) * rtol
-        rms = math.sqrt(self.n)
-        d0, d1 = np.linalg.norm(y0 / scale) / rms, np.linalg.norm(f0 / scale) / rms
-        h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
-        h0 = min(h0, length)
-        f1 = self._f(t0 + h0, y0 + h0 * f0)
-        d2 = np.linalg.norm((f1 - f0) / scale) / rms / h0
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            h1 = max(1e-6, h0 * 1e-3)
-        else:
-            h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
-        return min(100 * h0, h1, length, max_step)
+        # the dense output of one step (and the guard on it, for the root finder): t -> (g, y)(t)
+        tt, seg = SX.sym("t"), SX.sym("seg", 2 + 8 * n)
+        x, yd = (tt - seg[0]) / seg[1], SX.zeros(n)
+        for k in range(6, -1, -1):                   # Hairer's CONTD8: alternating factors x and 1 - x
+            yd = (yd + seg[2 + n + k * n:2 + n + (k + 1) * n]) * (x if k % 2 == 0 else 1 - x)
+        yd = yd + seg[2:2 + n]
+        self._dense = _Buffered(ca.Function("dop853_dense", [tt, seg, p], [ca.vertcat(g_of(tt, yd), yd)]))
 
     def _root(self, k: int, t_old: float, t_new: float, seg: np.ndarray) -> float:
         """Where guard ``k`` vanishes on the step's dense output (brentq to 4 eps, as scipy)."""
-        gd = self._gdense
-        gd.args[1][:] = seg
+        d = self._dense
+        d.args[1][:] = seg
+        a, r, trigger = d.args[0], d.res[0], d.trigger
 
         def g(t: float) -> float:
-            gd.args[0][0] = t
-            gd.trigger()
-            return float(gd.res[0][k])
+            a[0] = t
+            trigger()
+            return float(r[k])
         return brentq(g, t_old, t_new, xtol=4 * EPS, rtol=4 * EPS)
 
-    # --- a solve ----------------------------------------------------------------------------------
     def solve(self, t0: float, t1: float, y0: Any, p: Any = (), rtol: float = 1e-3, atol: float = 1e-6,
               max_step: float = np.inf, max_rhs: int | None = None, events: bool = True) -> Solution:
-        """Integrate from ``t0`` to ``t1 > t0`` (or to the first event) with scipy's DOP853 control.
+        """Integrate from ``t0`` to ``t1 >= t0`` (or to the first event) with scipy's DOP853 control.
 
         ``max_rhs`` caps the right-hand-side evaluations (:class:`WorkLimit` beyond); ``events=False``
         ignores the guard."""
+        t0, t1, max_step = float(t0), float(t1), float(max_step)
         if not t1 >= t0:
             raise ValueError(f"integration backwards is not supported (t0 = {t0}, t1 = {t1})")
         if not max_step > 0:
             raise ValueError("max_step must be positive")
-        n = self.n
+        n, ng, st, ini = self.n, self.ng, self._step, self._init
         y = np.array(y0, float).reshape(n)
-        st = self._step
-        st.args[1][:] = np.asarray(p, float).ravel()
-        st.args[2][:] = (rtol, atol)
-        self._rhs.args[2][:] = st.args[1]
+        pv = np.asarray(p, float).ravel()
+        st.args[1][:] = ini.args[1][:] = self._dense.args[2][:] = pv
+        st.args[2][:] = ini.args[2][:] = (rtol, atol)
+        ini.args[0][:] = np.concatenate(([t0, t1, max_step], y))
+        ini.trigger()
         z = st.args[0]
-        t, f = float(t0), self._f(t0, y)
-        nfev, nsteps, nrej = 1, 0, 0
-        h_abs = self._initial_step(t, y, f, t1, max_step, rtol, atol)
-        nfev += 1
-        use_events = events and self.ng > 0
-        if use_events:
-            self._guard.args[2][:] = st.args[1]
-            self._gdense.args[2][:] = st.args[1]
-            g = self._g(t, y)
-            t_events: list[list[float]] | None = [[] for _ in range(self.ng)]
-            y_events: list[list[np.ndarray]] | None = [[] for _ in range(self.ng)]
-        else:
-            t_events = y_events = None
-        ts, ys, segs = [t], [y], []
-        status = None
-        i_err, i_g, i_F = 2 * n, 2 * n + 1, 2 * n + 1 + self.ng
+        z[2:2 + n], z[2 + n:] = y, ini.res[0][1:1 + n]
+        h_abs = float(ini.res[0][0])
+        use_events = events and ng > 0
+        g = ini.res[0][1 + n:].tolist() if use_events else []
+        nfev, nrej, o_y, o_seg = 2, 0, self._o_y, self._o_seg
+        ts, rows, status, t, k_event = [t0], [], None, t0, -1
         while status is None:
             if t == t1:                                  # an empty interval (scipy's corner case)
                 status = 0
                 break
-            min_step = 10 * abs(np.nextafter(t, np.inf) - t)
+            min_step = 10 * abs(math.nextafter(t, math.inf) - t)
             h_abs = max_step if h_abs > max_step else (min_step if h_abs < min_step else h_abs)
             rejected = False
             while True:
@@ -276,14 +257,13 @@ class DOP853:
                     t_new = t1
                 h = t_new - t
                 h_abs = abs(h)
-                z[0], z[1], z[2:2 + n], z[2 + n:] = t, h, y, f
+                z[0], z[1] = t, h
                 st.trigger()
                 nfev += RHS_PER_STEP
                 if max_rhs is not None and nfev > max_rhs:
                     raise WorkLimit(f"more than {max_rhs} right-hand-side evaluations (at t = {t:.6g} of "
                                     f"[{t0:.6g}, {t1:.6g}], step {h_abs:.3g})")
-                out = st.res[0]
-                err = out[i_err]
+                err = float(st.res[0][0])
                 if err < 1:                              # accepted: scipy's factor, no growth after a rejection
                     factor = MAX_FACTOR if err == 0 else min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
                     if rejected:
@@ -295,45 +275,33 @@ class DOP853:
                 nrej += 1
             if status == -1:
                 break
-            out = out.copy()
-            nsteps += 1
-            segs.append((t, h, y, out[i_F:]))
-            t_old, t, y, f = t, t_new, out[:n], out[n:2 * n]
+            out = st.res[0].copy()
+            rows.append(out)
+            z[2:] = out[o_y:o_seg]
+            t_old, t = t, t_new
             if t >= t1:
                 status = 0
             if use_events:
-                g_new = out[i_g:i_F]
-                active = np.nonzero((g >= 0) & (g_new <= 0))[0]
-                if active.size:
-                    seg = np.concatenate(([t_old, h], segs[-1][2], segs[-1][3]))
-                    roots = [self._root(int(k), t_old, t, seg) for k in active]
-                    j = int(np.argmin(roots))                # all events terminal: the first one ends it
-                    te = roots[j]
-                    t_events[int(active[j])].append(te)
-                    status, t = 1, te
+                g_new = out[1:o_y].tolist()
+                active = [k for k in range(ng) if g[k] >= 0 and g_new[k] <= 0]
+                if active:                               # all events terminal: the first root ends the solve
+                    roots = [(self._root(k, t_old, t, out[o_seg:]), k) for k in active]
+                    t, k_event = min(roots)
+                    status = 1
                 g = g_new
-            ys.append(y)
             ts.append(t)
-        dense = self._dense(ts, segs, y)
+        R = np.array(rows) if rows else np.zeros((0, 1 + ng + 2 * n + 2 + 8 * n))
+        dense = Dense(ts, R[:, o_seg:], R[-1, o_y:o_y + n] if rows else y, self._dense)
+        Y = np.vstack([y[None, :], R[:, o_y:o_y + n]]).T
+        t_events = y_events = None
+        if use_events:
+            t_events = [np.array([t] if k == k_event else []) for k in range(ng)]
+            y_events = [np.zeros((0, n)) for _ in range(ng)]
         if status == 1:
-            k = next(i for i, v in enumerate(t_events) if v)
-            ys[-1] = dense(ts[-1])
-            y_events[k].append(ys[-1])
-        return Solution(
-            t=np.array(ts), y=np.array(ys).T, sol=dense,
-            t_events=None if t_events is None else [np.array(v) for v in t_events],
-            y_events=None if y_events is None else [np.array(v).reshape(-1, n) for v in y_events],
-            status=status, message=MESSAGES[status], nfev=nfev, nsteps=nsteps, nrejected=nrej)
-
-    def _dense(self, ts: list[float], segs: list, y_end: np.ndarray) -> Dense:
-        n = self.n
-        if not segs:
-            return Dense(np.array(ts), np.zeros(0), np.zeros(0), y_end[None, :], np.zeros((0, 7, n)))
-        t_old = np.array([s[0] for s in segs])
-        h = np.array([s[1] for s in segs])
-        y_old = np.array([s[2] for s in segs])
-        F = np.array([s[3] for s in segs]).reshape(len(segs), 7, n)   # packed F_0 .. F_6
-        return Dense(np.array(ts), t_old, h, y_old, F)
+            Y[:, -1] = dense(t)
+            y_events[k_event] = Y[:, -1][None, :].copy()
+        return Solution(t=np.array(ts), y=Y, sol=dense, t_events=t_events, y_events=y_events, status=status,
+                        message=MESSAGES[status], nfev=nfev, nsteps=len(rows), nrejected=nrej)
 
 
 def solve_ivp(f: ca.Function, t_span: tuple[float, float], y0: Any, p: Any = (), guard: ca.Function | None = None,
