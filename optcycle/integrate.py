@@ -131,8 +131,6 @@ class Dense:
 class Solution:
     """What a solve returns: the fields of scipy's ``OdeResult`` that the simulator uses."""
 
-    t: np.ndarray
-    y: np.ndarray                     # (n, len(t)): states at the accepted steps' ends (the event's last)
     sol: Dense
     t_events: list[np.ndarray] | None
     y_events: list[np.ndarray] | None
@@ -145,6 +143,17 @@ class Solution:
     @property
     def success(self) -> bool:
         return self.status >= 0
+
+    @property
+    def t(self) -> np.ndarray:
+        """The start, the accepted steps' ends, the event last if one ended the solve."""
+        return self.sol.ts
+
+    @property
+    def y(self) -> np.ndarray:
+        """``(n, len(t))``: the states at :attr:`t` (built on demand: the simulator mostly needs the last)."""
+        d = self.sol
+        return np.vstack([d.rows[:, 2:2 + d.n], d.y_end[None, :]]).T
 
 
 class DOP853:
@@ -290,18 +299,17 @@ class DOP853:
                     status = 1
                 g = g_new
             ts.append(t)
-        R = np.array(rows) if rows else np.zeros((0, 1 + ng + 2 * n + 2 + 8 * n))
-        dense = Dense(ts, R[:, o_seg:], R[-1, o_y:o_y + n] if rows else y, self._dense)
-        Y = np.vstack([y[None, :], R[:, o_y:o_y + n]]).T
+        R = np.array(rows)[:, o_seg:] if rows else np.zeros((0, 2 + 8 * n))
+        dense = Dense(ts, R, rows[-1][o_y:o_y + n] if rows else y, self._dense)
         t_events = y_events = None
         if use_events:
             t_events = [np.array([t] if k == k_event else []) for k in range(ng)]
             y_events = [np.zeros((0, n)) for _ in range(ng)]
-        if status == 1:
-            Y[:, -1] = dense(t)
-            y_events[k_event] = Y[:, -1][None, :].copy()
-        return Solution(t=np.array(ts), y=Y, sol=dense, t_events=t_events, y_events=y_events, status=status,
-                        message=MESSAGES[status], nfev=nfev, nsteps=len(rows), nrejected=nrej)
+        if status == 1:                                  # the solve ends at the event, on the dense output
+            dense.y_end = dense(t)
+            y_events[k_event] = dense.y_end[None, :].copy()
+        return Solution(sol=dense, t_events=t_events, y_events=y_events, status=status, message=MESSAGES[status],
+                        nfev=nfev, nsteps=len(rows), nrejected=nrej)
 
 
 def solve_ivp(f: ca.Function, t_span: tuple[float, float], y0: Any, p: Any = (), guard: ca.Function | None = None,
