@@ -223,7 +223,10 @@ class DOP853:
             a[0] = t
             trigger()
             return float(r[k])
-        return brentq(g, t_old, t_new, xtol=4 * EPS, rtol=4 * EPS)
+        try:
+            return brentq(g, t_old, t_new, xtol=4 * EPS, rtol=4 * EPS)
+        except ValueError:           # a root at a step's end, where the dense output's sign differs by rounding
+            return t_old if g(t_old) <= 0 else t_new
 
     def solve(self, t0: float, t1: float, y0: Any, p: Any = (), rtol: float = 1e-3, atol: float = 1e-6,
               max_step: float = np.inf, max_rhs: int | None = None, events: bool = True) -> Solution:
