@@ -90,7 +90,11 @@ class _Buffered:
 
 
 def _combine(K: list, row: dict[int, float]) -> Any:
-    return sum((w * K[j] for j, w in row.items() if w != 0.0), ca.SX.zeros(K[0].shape))
+    """``sum_j row[j] K_j`` as one product with a sparse column (building term by term is 10x slower)."""
+    s = max(row) + 1
+    w = ca.DM.triplet([j for j in row if row[j] != 0.0], [0] * sum(v != 0.0 for v in row.values()),
+                      [v for v in row.values() if v != 0.0], s, 1)
+    return ca.mtimes(ca.horzcat(*K[:s]), w)
 
 
 class Dense:

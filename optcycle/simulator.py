@@ -3,9 +3,10 @@
 The phases, vector fields, guards and resets come from :mod:`optcycle.cycle` (the same CasADi
 expressions the NLP uses); what is independent of the NLP is the integration (adaptive DOP853 with
 dense output: :mod:`optcycle.integrate`, whose steps run in compiled CasADi, or scipy's ``solve_ivp``,
-see :data:`INTEGRATOR`) and the event location (root finding of the guards on the dense output). Work is bounded whatever the numbers: plate parameters are checked against their
-physical domain before a cycle, each phase has a cap on right-hand-side evaluations, and the
-flight a cap on its duration; a cycle that cannot go on raises :class:`PhaseError` with a reason.
+see :data:`INTEGRATOR`) and the event location (root finding of the guards on the dense output).
+Work is bounded whatever the numbers: plate parameters are checked against their physical domain
+before a cycle, each phase has a cap on right-hand-side evaluations, and the flight a cap on its duration;
+a cycle that cannot go on raises :class:`PhaseError` with a reason.
 """
 
 from __future__ import annotations
@@ -18,15 +19,16 @@ import casadi as ca
 import numpy as np
 
 from . import plates
-from .integrate import DOP853, WorkLimit
 from .checks import Check, cycle_checks, failed
 from .cycle import CONTACT, Contact, Cycle
+from .integrate import DOP853, WorkLimit
 from .plates import Plate
 
 INTEGRATOR = "dop853"
 """The simulators' integration engine: ``"dop853"`` (:mod:`optcycle.integrate`: the same method, error control,
-dense output and event location as scipy's, about ten times faster) or ``"scipy"`` (``solve_ivp``, kept as the
-reference the tests compare with). A simulator reads it when built; its ``integrator`` attribute overrides it."""
+dense output and event location as scipy's, its integration about ten times faster) or ``"scipy"``
+(``solve_ivp``, the reference the tests compare with). A simulator reads it when built; its ``integrator``
+attribute overrides it."""
 FLIGHT_MAX_S = 10.0
 """Longest flight searched for a landing, s."""
 MAX_RHS = 200_000
@@ -476,4 +478,5 @@ class Simulator:
         return Simulation(records, measured=measured)
 
 
-__all__ = ["CycleRecord", "FLIGHT_MAX_S", "INTEGRATOR", "MAX_RHS", "Numeric", "PhaseError", "Simulation", "Simulator", "Trace"]
+__all__ = ["CycleRecord", "FLIGHT_MAX_S", "INTEGRATOR", "MAX_RHS", "Numeric", "PhaseError", "Simulation", "Simulator",
+           "Trace"]
