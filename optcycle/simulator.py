@@ -223,17 +223,19 @@ class Simulator:
         self._compiled: dict[tuple[str, str | None], DOP853] = {}
 
     # --- helpers ---------------------------------------------------------------------------
-    def _mapped(self, fn, n: int):
+    def _mapped(self, fn, n: int) -> "Numeric":
+        """``fn`` evaluated at ``n`` points in one call (mapped, expanded to one SX function, buffered)."""
         key = (id(fn), n)
         if key not in self._maps:
-            self._maps[key] = fn.map(n)
+            self._maps[key] = Numeric(fn.map(n).expand())
         return self._maps[key]
 
     def forces(self, seg: str, q: np.ndarray, t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Normal and friction force at states ``q`` (2 x n) and times ``t`` of a segment."""
         n = t.size
-        N, f = self._mapped(self.cycle.forces[seg], n)(q, t[None, :], np.tile(p[:, None], (1, n)))
-        return np.asarray(N).ravel(), np.asarray(f).ravel()
+        N, f = self._mapped(self.cycle.forces[seg], n)(np.asarray(q, float).ravel(order="F"), t,
+                                                       np.tile(p, n))
+        return N, f
 
     def _fields(self, rhs: str, guard: str | None) -> tuple[ca.Function, ca.Function | None]:
         """Vector field ``rhs`` (a segment or ``"flight"``) and guard (a contact guard, ``"landing"`` or
@@ -363,7 +365,7 @@ class Simulator:
 
         t_f = np.linspace(0.0, t_fl, 401)
         y_f = flight.sol(t_f)
-        cy = np.asarray(self._mapped(cyc.centre_rates, t_f.size)(y_f)[0]).T
+        cy = self._mapped(cyc.centre_rates, t_f.size)(np.asarray(y_f, float).ravel(order="F"))[0].reshape(-1, 2)
         plate_f = np.array(cyc.plate_in_flight(t_f, t_lo, dt3, dx3, p)).T
         quantities = self._contact_quantities(samples, dense, p, t_lo)
         quantities.update(
