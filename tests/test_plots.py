@@ -2,7 +2,8 @@
 
 Each figure is written once on a short run (4 cycles) and checked to be a valid, non-empty PNG
 of exactly ``figsize * DPI`` pixels; the GIF has several frames; ``optcycle plot`` writes them
-all and rejects bad input with exit 2 and one line.
+all and rejects bad input with exit 2 and one line. The simulations behind the figures run once
+(each distinct cycle simulated once) and the figures can be drawn from saved panels alone.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from PIL import Image
 
 from optcycle.cli import main
 from optcycle.plots import DPI, FIGURES, write_all, write_simulation
-from optcycle.plots import animation, figures, stability
-from optcycle.plots.common import new_figure, prepare
+from optcycle.plots import Panels, animation, compute_panels, draw_all, figures, stability
+from optcycle.plots.common import new_figure
 from optcycle.result import load_result
 
 RESULT = Path(__file__).resolve().parents[1] / "results" / "paper" / "cycle.json"
@@ -81,33 +82,97 @@ def test_svg_written_on_request(written, stem):
     assert "<svg" in text[:2000] and text.rstrip().endswith("</svg>")
 
 
-def test_gif_is_a_small_animation(written):
+def test_gif_is_an_animation_at_least_480_px_wide(written):
     out, _, _ = written
     gif = out / "cycle.gif"
     assert 0 < gif.stat().st_size < 1_000_000
     with Image.open(gif) as im:
         assert im.format == "GIF"
-        assert im.n_frames == animation.FRAMES > 1
+        assert im.n_frames == animation.FRAMES == 90
         assert im.size == (round(animation.SIZE_GIF[0] * animation.DPI_GIF),
                            round(animation.SIZE_GIF[1] * animation.DPI_GIF))
+        assert im.size[0] >= 480
 
 
-def test_shared_simulations_start_where_the_result_says(result):
+@pytest.fixture(scope="module")
+def panels(result):
+    return compute_panels(result, cycles=3)
+
+
+def test_shared_simulations_start_where_the_result_says(result, panels):
     """The perturbed run starts at s* + perturbation and converges; the orbit is the fixed point."""
-    data = prepare(result, cycles=3)
-    S = data.perturbed.states
+    S = panels.perturbed.states
     np.testing.assert_allclose(S[0], result.s_star() + np.array(result.verification.perturbation))
-    assert np.linalg.norm((S[-1] - result.s_star()) / data.scales) < 1e-2 * np.linalg.norm((S[0] - result.s_star()) / data.scales)
-    np.testing.assert_allclose(data.orbit.s1, result.s_star_rel(), atol=1e-8)
-    np.testing.assert_array_equal(data.initial.states[0], data.problem.initial.vector())
+    assert np.linalg.norm((S[-1] - result.s_star()) / panels.scales) < 1e-2 * np.linalg.norm((S[0] - result.s_star()) / panels.scales)
+    assert panels.perturbed.n_cycles == 3
+    np.testing.assert_array_equal(panels.initial.states[0], result.problem.initial.vector())
+    assert panels.initial.n_cycles == 3
 
 
-def test_hand_tuned_comparison_is_the_articles_unstable_point(result):
+def test_the_orbit_is_the_fixed_point(result, panels):
+    """The designed cycle re-simulated from s* lands on s* (the Poincare map's centre sample is that cycle)."""
+    for sl in panels.poincare:
+        c = list(sl.values).index(sl.centre)
+        assert sl.next[c] == pytest.approx(result.s_star()[sl.index], abs=1e-8)
+    assert panels.orbit.t_liftoff == pytest.approx(result.events["t_liftoff"], rel=1e-6)
+
+
+def test_every_cycle_is_simulated_once(result, panels):
+    """Figures share their cycles: no (start, plate) pair is simulated twice.
+
+    Distinct cycles: perturbed 3 + initial 3 + orbit 1 + portraits 8 starts x 3 cycles + the Poincare
+    samples not shared with them (+-3 deg, +-5 mm) 4 + the hand-tuned fixed point and its finite
+    differences; the orbit (twice, as both maps' centre) and the portraits' first cycles (8) are reused."""
+    assert panels.portrait_cycles == 3
+    assert panels.reused >= 2 + 8
+    hand = panels.simulated - (3 + 3 + 1 + 8 * 3 + 4)
+    assert 6 < hand <= 20, f"{panels.simulated} cycles simulated, {panels.reused} reused"
+
+
+def test_poincare_samples_contain_the_portrait_starts(panels):
+    th, x = panels.poincare
+    starts = {round(math.degrees(v - th.centre), 9) for v in th.values}
+    assert {-2.0, -1.0, 0.0, 1.0, 2.0} <= starts
+    assert {-4.0, -2.0, 0.0, 2.0, 4.0} <= {round(1e3 * (v - x.centre), 9) for v in x.values}
+    assert math.degrees(th.span) == pytest.approx(3.0) and 1e3 * x.span == pytest.approx(5.0)
+    assert np.all(np.isfinite(th.next)) and np.all(np.isfinite(x.next))
+
+
+def test_only_the_requested_figures_are_simulated(result):
+    """``cycle`` alone needs one cycle, the animation three; nothing else is simulated."""
+    alone = compute_panels(result, only=["cycle"])
+    assert alone.simulated == 1 and alone.perturbed is None and alone.hand is None
+    gif = compute_panels(result, only=["animation"])
+    assert gif.perturbed.n_cycles == animation.CYCLES and gif.track.n_cycles == animation.CYCLES
+    assert gif.simulated == animation.CYCLES
+
+
+def test_panels_round_trip_and_draw_without_the_simulator(panels, tmp_path):
+    """Saved panels load back equal, and drawing them imports neither the simulator nor CasADi nor scipy."""
+    import subprocess
+    import sys
+
+    path = panels.save(tmp_path / "panels.npz")
+    back = Panels.load(path)
+    assert back.name == panels.name and back.cycles == panels.cycles
+    np.testing.assert_array_equal(back.perturbed.states, panels.perturbed.states)
+    np.testing.assert_array_equal(back.portrait_x.starts[1].xy, panels.portrait_x.starts[1].xy)
+    np.testing.assert_array_equal(back.hand.z, panels.hand.z)
+    assert back.poincare[1].index == 2 and back.orbit.slip_window_s == panels.orbit.slip_window_s
+    code = ("import sys; from optcycle.plots import Panels, draw_all; "
+            f"files = draw_all(Panels.load({str(path)!r}), {str(tmp_path / 'figs')!r}); "
+            "heavy = [m for m in ('casadi', 'scipy', 'optcycle.simulator', 'optcycle.result') if m in sys.modules]; "
+            "print(len(files), heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[1]).stdout.split(maxsplit=1)
+    assert out == [str(len(FIGURES) + 1), "[]\n"]
+
+
+def test_hand_tuned_comparison_is_the_articles_unstable_point(panels):
     """The multipliers figure compares with the article's plate: theta* 4.89 deg, -14.4 (MODEL.md section 7)."""
-    data = prepare(result, cycles=1)
-    fp, z = stability.hand_tuned(data)
+    z = panels.hand.z
     assert z is not None
-    assert math.degrees(fp.s[0]) == pytest.approx(4.89, abs=0.01)
+    assert math.degrees(panels.hand.theta_star) == pytest.approx(4.89, abs=0.01)
     assert z[0].real == pytest.approx(-14.4, abs=0.1)
     assert min(abs(z - 1)) < 1e-6                           # open loop: the neutral position mode
 

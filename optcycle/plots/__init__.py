@@ -1,7 +1,8 @@
 """Figures of a design result (the article's Figs. 7-14) and of a plain simulation.
 
 ``write_all(result, out_dir)`` re-simulates the result with the event-located simulator (never
-the NLP) and writes
+the NLP), every simulation once (:mod:`.compute`), and draws each figure once from those data
+(:class:`~.panels.Panels`):
 
 - ``convergence.png``    theta[k], X[k] over cycles from the perturbed start and the initial state [Figs. 7, 8]
 - ``snapshots.png``      disk and plate just after each landing [Fig. 9]
@@ -13,38 +14,31 @@ the NLP) and writes
 - ``cycle.gif``          an animation of 3 cycles
 
 ``write_simulation(problem, simulation, out_dir)`` writes the convergence and plate figures of a
-run of ``optcycle simulate`` (traced).
+run of ``optcycle simulate`` (traced). ``draw_all(panels, out_dir)`` draws saved panels
+(``Panels.load``) without simulating: this package's drawing modules import only numpy and
+matplotlib; the simulator is imported by :mod:`.compute` when a result is to be re-simulated.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Iterable
 
-import matplotlib
+from .common import DPI, STYLE, save
+from .panels import Panels
 
-from ..problem import Problem
-from ..result import Result, load_result
-from ..simulator import Simulation
-from . import animation, figures, stability
-from .common import DPI, STYLE, PlotData, for_simulation, prepare, save
+if TYPE_CHECKING:
+    from ..problem import Problem
+    from ..result import Result
+    from ..simulator import Simulation
 
 FIGURES = ("convergence", "snapshots", "plate", "cycle", "phase_portrait", "poincare", "multipliers")
 """Stems of the PNG figures of a result, in the order written (then ``cycle.gif``)."""
 NAMES = FIGURES + ("animation",)
 """What ``--figures`` accepts: the PNG stems and ``animation`` (``cycle.gif``)."""
 
-_DRAW = {
-    "convergence": figures.convergence,
-    "snapshots": figures.snapshots,
-    "plate": figures.plate,
-    "cycle": figures.cycle,
-    "phase_portrait": stability.phase_portrait,
-    "poincare": stability.poincare,
-    "multipliers": stability.multipliers,
-}
 
-
-def check_names(names) -> tuple[str, ...]:
+def check_names(names: Iterable[str]) -> tuple[str, ...]:
     """Validate figure names (``--figures``); raise ``ValueError`` naming the allowed ones."""
     names = tuple(names)
     bad = [n for n in names if n not in NAMES]
@@ -53,43 +47,66 @@ def check_names(names) -> tuple[str, ...]:
     return names
 
 
-def write_all(result: Result | str | Path, out_dir: str | Path, svg: bool = False,
-              cycles: int | None = None, gif: bool = True, only=None) -> list[Path]:
+def _drawers():
+    from . import figures, stability
+
+    return {"convergence": figures.convergence, "snapshots": figures.snapshots, "plate": figures.plate,
+            "cycle": figures.cycle, "phase_portrait": stability.phase_portrait, "poincare": stability.poincare,
+            "multipliers": stability.multipliers}
+
+
+def draw_all(panels: Panels, out_dir: str | Path, svg: bool = False, only: Iterable[str] | None = None) -> list[Path]:
+    """Draw and save the figures of computed panels (all, or those named in ``only``); returns the files."""
+    import matplotlib
+
+    from . import animation
+
+    wanted = check_names(only) if only is not None else NAMES
+    out = Path(out_dir)
+    written: list[Path] = []
+    draw = _drawers()
+    with matplotlib.rc_context(STYLE):
+        for stem in FIGURES:
+            if stem not in wanted or (stem == "cycle" and panels.orbit is None):
+                continue                            # the designed cycle cannot be simulated: nothing to show
+            written += save(draw[stem](panels), out, stem, svg)
+        if "animation" in wanted and panels.track is not None and panels.track.n_cycles:
+            written.append(animation.animate(panels, out / "cycle.gif"))
+    return written
+
+
+def compute_panels(result: "Result | str | Path", cycles: int | None = None,
+                   only: Iterable[str] | None = None) -> Panels:
+    """Every simulation the figures of a result (or a result file) need, once (see :mod:`.compute`)."""
+    from ..result import Result, load_result
+    from .compute import compute
+
+    if not isinstance(result, Result):
+        result = load_result(result)
+    return compute(result, cycles, check_names(only) if only is not None else None)
+
+
+def write_all(result: "Result | str | Path", out_dir: str | Path, svg: bool = False,
+              cycles: int | None = None, gif: bool = True, only: Iterable[str] | None = None) -> list[Path]:
     """Every figure of a result (or a result file), or those named in ``only``, into ``out_dir``; returns
     the files written.
 
     ``cycles`` is the length of the shared simulations (default: the problem's ``simulation.cycles``); the
     phase portraits use at most 4 cycles per start.
     """
-    if not isinstance(result, Result):
-        result = load_result(result)
     wanted = check_names(only) if only is not None else NAMES if gif else FIGURES
-    out = Path(out_dir)
-    written: list[Path] = []
-    with matplotlib.rc_context(STYLE):
-        data = prepare(result, cycles)
-        for stem in FIGURES:
-            if stem not in wanted or (stem == "cycle" and data.orbit is None):
-                continue                            # the designed cycle cannot be simulated: nothing to show
-            fig = _DRAW[stem](data)
-            written += save(fig, out, stem, svg)
-        source = data.perturbed if data.perturbed is not None else data.initial
-        if "animation" in wanted and any(r.trace is not None for r in source.records):
-            written.append(animation.animate(data, out / "cycle.gif"))
-    return written
+    return draw_all(compute_panels(result, cycles, wanted), out_dir, svg, wanted)
 
 
-def write_simulation(problem: Problem, simulation: Simulation, out_dir: str | Path, svg: bool = False) -> list[Path]:
+def write_simulation(problem: "Problem", simulation: "Simulation", out_dir: str | Path,
+                     svg: bool = False) -> list[Path]:
     """Convergence and plate figures of a traced open-loop simulation (``Simulator.run(..., trace=True)``)."""
-    out = Path(out_dir)
-    written: list[Path] = []
-    with matplotlib.rc_context(STYLE):
-        data = for_simulation(problem, simulation)
-        written += save(figures.convergence(data), out, "convergence", svg)
-        if any(r.trace is not None for r in simulation.records):
-            written += save(figures.plate(data), out, "plate", svg)
-    return written
+    from .compute import for_simulation
+
+    panels = for_simulation(problem, simulation)
+    only = ["convergence"] + (["plate"] if panels.track.n_cycles else [])
+    return draw_all(panels, out_dir, svg, only)
 
 
-__all__ = ["write_all", "write_simulation", "FIGURES", "NAMES", "DPI", "PlotData", "check_names", "prepare",
-           "figures", "stability", "animation"]
+__all__ = ["write_all", "write_simulation", "draw_all", "compute_panels", "check_names", "FIGURES", "NAMES", "DPI",
+           "Panels"]

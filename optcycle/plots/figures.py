@@ -1,8 +1,8 @@
 """Figures in time and over cycles: convergence, snapshots, plate trajectory, one designed cycle.
 
-Each function takes the :class:`~optcycle.plots.common.PlotData` of a result (``data.result``)
-and returns a figure; ``write_all`` saves them. Units on every axis; the article's figure
-numbers in the titles.
+Each function takes the :class:`~optcycle.plots.panels.Panels` of a result (or of a plain
+simulation) and returns a figure; it draws and never simulates. Units on every axis; the article's
+figure numbers in the titles.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 from matplotlib.ticker import MaxNLocator
 
-from ..simulator import Simulation
-from .common import RUN_COLOURS, PlotData, deg, fmt_state, new_figure, plural, shade_phases, stitch, stop_note
+from .common import RUN_COLOURS, deg, fmt_state, new_figure, plural, shade_phases, stop_note
+from .panels import Panels, Run
 
 SIZE_CONVERGENCE = (9.0, 9.0)
 SIZE_SNAPSHOTS = (11.0, 2.6)            # height per row of three panels
@@ -25,22 +25,21 @@ SIZE_PLATE = (10.0, 7.0)
 SIZE_CYCLE = (11.0, 8.0)
 
 
-def _runs(data: PlotData) -> list[tuple[str, Simulation]]:
+def _runs(data: Panels) -> list[tuple[str, Run]]:
     runs = []
     if data.perturbed is not None:
-        d = np.asarray(data.result.verification.perturbation)
+        d = np.asarray(data.perturbation)
         runs.append((f"perturbed start s* + ({math.degrees(d[0]):+g}\u00b0, {math.degrees(d[1]):+g}\u00b0/s, "
                      f"{1e3 * d[2]:+g} mm){stop_note(data.perturbed)}", data.perturbed))
-    ini = data.problem.initial
-    runs.append((f"problem's initial state (\u03b8 = {ini.theta_deg:g}\u00b0, X = {1e3 * ini.X:g} mm)"
+    runs.append((f"problem's initial state (\u03b8 = {data.initial_theta_deg:g}\u00b0, X = {1e3 * data.initial_X:g} mm)"
                  f"{stop_note(data.initial)}", data.initial))
     return runs
 
 
-def convergence(data: PlotData) -> Figure:
+def convergence(data: Panels) -> Figure:
     """theta[k] and X[k] over cycles from the perturbed start and the initial state [Figs. 7, 8]."""
-    has_fp = data.s_star is not None
-    neutral = data.law is None                   # open loop: X is neutral, the distance is over (theta, dtheta)
+    has_fp = data.is_design
+    neutral = data.neutral                       # open loop: X is neutral, the distance is over (theta, dtheta)
     dims = slice(0, 2) if neutral else slice(0, 3)
     fig = new_figure(SIZE_CONVERGENCE)
     axes = fig.subplots(3 if has_fp else 2, 1, sharex=True)
@@ -72,7 +71,7 @@ def convergence(data: PlotData) -> Figure:
         refs.append(axes[1].axhline(1e3 * s[2], color="k", ls="--", lw=1,
                         label=f"X* = {1e3 * s[2]:.3f} mm" + (" (neutral open loop: where the orbit sits)"
                                                              if neutral else " (fixed point)")))
-        rho = data.result.spectral_radius
+        rho = data.rho
         S0 = data.perturbed.states
         e0 = np.linalg.norm(((S0[0] - s) / data.scales)[dims]) if len(S0) else 1.0
         kk = np.arange(data.cycles + 1)
@@ -81,13 +80,13 @@ def convergence(data: PlotData) -> Figure:
         lo = axes[2].get_ylim()[0]
         axes[2].set_ylim(max(lo, 1e-13), None)
         axes[2].text(0.99, 0.04, "a floor is the distance from the design's s* to the simulator's own fixed point\n"
-                     f"(verified fixed-point residual {data.result.verification.fixed_point_residual:.2g})",
+                     f"(verified fixed-point residual {data.fixed_point_residual:.2g})",
                      transform=axes[2].transAxes, ha="right", va="bottom", fontsize=7.5, color="0.3")
-        sc = data.problem.design.scales
+        sc = data.scales
         axes[2].set_ylabel("scaled distance (\u2013)")
         what = "(\u03b8, d\u03b8/dt) (X is neutral open loop)" if neutral else "s"
-        axes[2].set_title(f"distance of {what} to the fixed point, scaled by ({sc.theta_deg:g}\u00b0, "
-                          f"{sc.dtheta_degps:g}\u00b0/s" + ("" if neutral else f", {sc.X * 1e3:g} mm") + ")")
+        axes[2].set_title(f"distance of {what} to the fixed point, scaled by ({math.degrees(sc[0]):g}\u00b0, "
+                          f"{math.degrees(sc[1]):g}\u00b0/s" + ("" if neutral else f", {sc[2] * 1e3:g} mm") + ")")
         for ax, ref in zip(axes, refs):
             ax.legend(handles=[ref], loc="upper right", fontsize=8)
     axes[0].set_ylabel("\u03b8[k] (deg)")
@@ -97,8 +96,7 @@ def convergence(data: PlotData) -> Figure:
     axes[-1].set_xlabel("cycle k")
     axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.legend(handles=handles, loc="outside lower center", fontsize=8.5)
-    fig.suptitle(f"Section states over cycles [cf. Figs. 7, 8]\n{data.problem.name}, {data.sim.cycle.model} model, "
-                 f"{data.loop_name()}")
+    fig.suptitle(f"Section states over cycles [cf. Figs. 7, 8]\n{data.name}, {data.model} model, {data.loop}")
     return fig
 
 
@@ -131,12 +129,11 @@ def snapshots_size(panels: int) -> tuple[float, float]:
     return (SIZE_SNAPSHOTS[0], SIZE_SNAPSHOTS[1] * rows + 0.7)
 
 
-def snapshots(data: PlotData, count: int = 6) -> Figure:
+def snapshots(data: Panels, count: int = 6) -> Figure:
     """Disk and plate just after each landing, one panel per cycle, same world X axis [Fig. 9]."""
-    run = data.perturbed if data.perturbed is not None else data.initial
-    ob = data.problem.object
-    y1, half = data.problem.plate.y1, 2.0 * ob.r
-    S, xs = run.states[:count], data.problem.plate.X0 + run.plate_starts[:count]
+    run = data.main_run
+    y1, half = data.y1, 2.0 * data.r
+    S, xs = run.states[:count], run.plate_x0[:count]
     fig = new_figure(snapshots_size(len(S)))
     cols = min(max(len(S), 1), 3)
     rows = -(-max(len(S), 1) // cols)
@@ -148,9 +145,9 @@ def snapshots(data: PlotData, count: int = 6) -> Figure:
         if data.s_star is not None:
             ax.axvline(data.s_star[2], color="k", ls="--", lw=0.8, zorder=1)
             th = data.s_star[0]
-            ax.plot([s[2], s[2] - ob.r * math.sin(th)], [y1 + ob.r, y1 + ob.r - ob.r * math.cos(th)],
+            ax.plot([s[2], s[2] - data.r * math.sin(th)], [y1 + data.r, y1 + data.r - data.r * math.cos(th)],
                     color="k", ls=":", lw=1.2, zorder=6)
-        draw_disk(ax, s[2], y1 + ob.r, s[0], ob.r, ob.rc)
+        draw_disk(ax, s[2], y1 + data.r, s[0], data.r, data.rc)
         ax.set_title(f"k = {k}{' (perturbed start)' if k == 0 and data.perturbed is not None else ''}:  "
                      f"\u03b8 = {math.degrees(s[0]):.3f}\u00b0,  X = {_mm(s[2])}", fontsize=9.5)
         ax.set_aspect("equal")
@@ -160,17 +157,17 @@ def snapshots(data: PlotData, count: int = 6) -> Figure:
         ax.set_xlabel("world X (m)")
     for ax in axes[::cols]:
         ax.set_ylabel("height (m)")
-    axes[0].set_xlim(xc - 2.2 * ob.r, xc + 2.2 * ob.r)
-    axes[0].set_ylim(y1 - 0.02, y1 + 2 * ob.r + 0.01)
+    axes[0].set_xlim(xc - 2.2 * data.r, xc + 2.2 * data.r)
+    axes[0].set_ylim(y1 - 0.02, y1 + 2 * data.r + 0.01)
     fig.suptitle("Just after each landing [cf. Fig. 9]: disk (red dot = centre of mass, blue line = inclination),\n"
                  "plate (grey bar, \u25b2 = stage position Xs); dashed: X*, dotted: the inclination \u03b8*")
     return fig
 
 
-def plate(data: PlotData, count: int = 8) -> Figure:
+def plate(data: Panels, count: int = 8) -> Figure:
     """Plate trajectory Xs(t), Ys(t) over cycles and its path per cycle settling to one [Fig. 10]."""
-    run = data.perturbed if data.perturbed is not None else data.initial
-    st = stitch(run, data.problem, count)
+    run = data.main_run
+    st = data.track.first(count)
     fig = new_figure(SIZE_PLATE)
     gs = fig.add_gridspec(2, 2, width_ratios=(1.7, 1))
     ax_x, ax_y = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
@@ -182,7 +179,7 @@ def plate(data: PlotData, count: int = 8) -> Figure:
             ax.axvline(t0, color="k", lw=0.6, ls=":")
     ax_x.plot(st.t, 1e3 * st.plate_x, color=RUN_COLOURS[0], label="plate Xs(t)")
     ax_y.plot(st.t, st.plate_y, color=RUN_COLOURS[0], label="plate Ys(t)")
-    ax_y.plot(st.t, st.centre_y - data.problem.object.r, color=RUN_COLOURS[1], lw=1, alpha=0.7,
+    ax_y.plot(st.t, st.centre_y - data.r, color=RUN_COLOURS[1], lw=1, alpha=0.7,
               label="disk's lowest point")
     ax_x.set_ylabel("Xs (mm, world)")
     ax_y.set_ylabel("height (m, world)")
@@ -195,7 +192,7 @@ def plate(data: PlotData, count: int = 8) -> Figure:
     n = max(len(st.spans), 1)
     for k in range(len(st.spans)):
         m = st.k == k
-        ax_p.plot(1e3 * (st.plate_x[m] - st.plate_x[m][0]), 1e3 * (st.plate_y[m] - data.problem.plate.y1),
+        ax_p.plot(1e3 * (st.plate_x[m] - st.plate_x[m][0]), 1e3 * (st.plate_y[m] - data.y1),
                   color=cmap(k / max(n - 1, 1)), lw=2.2 if k == n - 1 else 1.2, label=f"cycle {k + 1}")
     ax_p.set_xlabel("Xs \u2212 Xs(cycle start) (mm)")
     ax_p.set_ylabel("Ys \u2212 y1 (mm)")
@@ -203,17 +200,16 @@ def plate(data: PlotData, count: int = 8) -> Figure:
     ax_p.legend(loc="best", ncols=2)
     label = "perturbed start" if data.perturbed is not None else "problem's initial state"
     fig.suptitle(f"Plate (stage) trajectory over {plural(len(st.spans), 'cycle')} from the {label} [cf. Fig. 10]\n"
-                 f"{data.loop_name()}{stop_note(run)}")
+                 f"{data.loop}{stop_note(run)}")
     return fig
 
 
-def cycle(data: PlotData) -> Figure:
+def cycle(data: Panels) -> Figure:
     """One designed cycle in time: plate, theta, normal force and friction ratio with their limits."""
-    rec = data.orbit
-    tr, p, ob = rec.trace, rec.plate, data.problem.object
-    n_min = data.problem.limits.n_min * ob.m * ob.g
-    t_roll = float(p.segment("roll").T)
-    t_lo, t_hop, t_end = t_roll + rec.t_liftoff, t_roll + float(p.segment("hop").T), float(tr.t[-1])
+    tr = rec = data.orbit
+    n_min = data.n_min * data.m * data.g
+    t_roll = rec.t_roll
+    t_lo, t_hop, t_end = t_roll + rec.t_liftoff, t_roll + rec.t_hop, float(tr.t[-1])
     spans = [(0.0, t_roll, t_lo, t_end)]
     fig = new_figure(SIZE_CYCLE)
     gs = fig.add_gridspec(6, 2, width_ratios=(1.35, 1))
@@ -242,14 +238,14 @@ def cycle(data: PlotData) -> Figure:
     tc, N, f = tr.t[contact], tr.normal[contact], tr.friction[contact]
     a_N.plot(tc, N, color=RUN_COLOURS[0], label="normal force N")
     a_N.axhline(n_min, color="#c2401f", ls="--", lw=1,
-                label=f"n_min = {data.problem.limits.n_min:g} m g = {n_min:.3g} N")
+                label=f"n_min = {data.n_min:g} m g = {n_min:.3g} N")
     a_N.axhline(0, color="k", lw=0.8)
     a_N.set_ylabel("N (N)")
     a_N.set_title(f"contact: normal force (min {rec.min_normal_force:.3g} N)")
     a_N.legend(loc="upper left")
     ok = N >= n_min
     ratio = np.abs(f) / np.where(N > 0, N, np.nan)
-    mu = ob.mu
+    mu = data.mu
     a_f.plot(tc, np.where(ok, ratio, np.nan), color=RUN_COLOURS[0], label="|f|/N where N \u2265 n_min (checked)")
     a_f.plot(tc, np.where(~ok, ratio, np.nan), color="0.45", ls=":", lw=1.8, label="|f|/N where N < n_min (not checked)")
     a_f.axhline(mu, color="#c2401f", ls="--", lw=1, label=f"\u03bc = {mu:g}")
@@ -264,13 +260,11 @@ def cycle(data: PlotData) -> Figure:
     return fig
 
 
-def _liftoff_zoom(ax, data: PlotData, rec, n_min: float) -> None:
+def _liftoff_zoom(ax, data: Panels, rec, n_min: float) -> None:
     """|f|/N in the hop against the time left before lift-off (log scale): where the cone is checked,
     where it is not (N < n_min) and the slip window."""
-    mu = data.problem.object.mu
-    left = np.logspace(-9, math.log10(rec.t_liftoff), 300)
-    t = rec.t_liftoff - left
-    N, f = data.sim.forces("hop", rec.contact_state("hop", t), t, rec.plate.vector())
+    mu = data.mu
+    left, N, f = rec.zoom_left, rec.zoom_normal, rec.zoom_friction
     ratio = np.abs(f) / np.where(N > 0, N, np.nan)
     ok = N >= n_min
     if rec.slip_window_s > 0:
