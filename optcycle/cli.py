@@ -147,6 +147,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     from .optimize.homotopy import DesignError
 
+    only = _figures(args)                       # a bad name is bad input before any design
     pb = _load(args)
     out = Path(args.out) if args.out else Path("results") / pb.name
     say = (lambda msg: sys.stderr.write(f"  {msg}\n")) if _interactive(args) else None
@@ -159,7 +160,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     path = result.save(out / "cycle.json")
     figures = []
     if not args.no_plots:
-        figures = _plots(result, out, args)
+        figures = _plots(result, out, args, only)
     data = result.to_dict()
     data["files"] = [str(path)] + [str(f) for f in figures]
     _emit(args, report.design_summary(result, wall) + f"\n  wrote {path}" +
@@ -182,13 +183,14 @@ def _bound_text(result) -> str:
 def cmd_plot(args: argparse.Namespace) -> int:
     from .result import load_result
 
+    only = _figures(args)
     path = Path(args.result)
     try:
         result = load_result(path)
     except ProblemError as exc:                 # a bad file: one line, exit 2, no figure
         raise CliError(f"plot: {exc}", EXIT_INPUT) from None
     out = Path(args.out) if args.out else path.parent
-    figures = api.plot(result, out, svg=args.svg)
+    figures = api.plot(result, out, figures=only, svg=args.svg)
     _emit(args, "\n".join(f"  wrote {f}" for f in figures), {"result": str(path), "files": [str(f) for f in figures]})
     return EXIT_OK
 
@@ -217,11 +219,23 @@ def cmd_schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _plots(result, out: Path, args: argparse.Namespace) -> list[Path]:
+def _plots(result, out: Path, args: argparse.Namespace, only: list[str] | None = None) -> list[Path]:
     """Figures of a result (the plots package reads the result only)."""
     if _interactive(args):
         sys.stderr.write(f"  writing figures to {out} ...\n")
-    return api.plot(result, out, svg=getattr(args, "svg", False))
+    return api.plot(result, out, figures=only, svg=getattr(args, "svg", False))
+
+
+def _figures(args: argparse.Namespace) -> list[str] | None:
+    """The figures named by ``--figures NAME,...`` (None: all); an unknown name is bad input."""
+    if args.figures is None:
+        return None
+    from .plots import check_names
+
+    try:
+        return list(check_names(n.strip() for n in args.figures.split(",") if n.strip()))
+    except ValueError as exc:
+        raise CliError(f"{args.verb}: --figures: {exc}", EXIT_INPUT) from None
 
 
 def _plate(pb: Problem):
@@ -258,6 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
                "the solver failed; 1 internal error")
     ap.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = ap.add_subparsers(dest="verb", required=True, metavar="VERB")
+    from .plots import NAMES                    # names only: the plots package imports matplotlib when drawing
+    figures_help = "write only these figures (comma-separated): " + ", ".join(NAMES)
 
     def verb(name: str, fn, helptext: str) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=helptext, description=helptext)
@@ -292,11 +308,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<problem name>)")
     d.add_argument("--no-plots", action="store_true", help="write cycle.json only")
     d.add_argument("--svg", action="store_true", help="also write SVG figures")
+    d.add_argument("--figures", default=None, metavar="NAME,...", help=figures_help)
     pl = sub.add_parser("plot", help="regenerate every figure of a result file (cycle.json)",
                         description="regenerate every figure of a result file (cycle.json)")
     pl.add_argument("result", help="a result file written by solve (cycle.json)")
     pl.add_argument("--out", default=None, metavar="DIR", help="figure folder (default: the result file's folder)")
     pl.add_argument("--svg", action="store_true", help="also write SVG figures")
+    pl.add_argument("--figures", default=None, metavar="NAME,...", help=figures_help)
     pl.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     pl.add_argument("--quiet", action="store_true", help="print nothing but errors")
     pl.set_defaults(fn=cmd_plot)

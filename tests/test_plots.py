@@ -19,7 +19,7 @@ import pytest
 from PIL import Image
 
 from optcycle.cli import main
-from optcycle.plots import DPI, FIGURES, write_all, write_simulation
+from optcycle.plots import DPI, FIGURES, NAMES, write_all, write_simulation
 from optcycle.plots import Panels, animation, compute_panels, draw_all, figures, stability
 from optcycle.plots.common import new_figure
 from optcycle.result import load_result
@@ -229,3 +229,34 @@ def test_cli_plot_bad_input_exits_2(tmp_path, capsys, content):
     assert out == "" and err.startswith("optcycle: error: plot:") and err.count("\n") == 1
     assert "Traceback" not in err
     assert not (tmp_path / "figs").exists()
+
+
+def test_cli_plot_writes_only_the_named_figures(tmp_path, capsys):
+    """``--figures cycle,animation``: those files and no others (and only their cycles are simulated)."""
+    assert main(["plot", str(RESULT), "--out", str(tmp_path), "--figures", "cycle, animation", "--json"]) == 0
+    files = json.loads(capsys.readouterr().out)["files"]
+    assert sorted(Path(f).name for f in files) == ["cycle.gif", "cycle.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cycle.gif", "cycle.png"]
+    _png_ok(tmp_path / "cycle.png", SIZES["cycle"])
+
+
+@pytest.mark.parametrize("verb", ["plot", "solve"])
+@pytest.mark.parametrize("value", ["cycle,bogus", "", "Cycle"])
+def test_cli_unknown_figure_name_exits_2_listing_the_names(tmp_path, capsys, verb, value):
+    """One line on stderr naming the bad name and every allowed one; nothing written, nothing designed."""
+    args = [verb] + ([str(RESULT)] if verb == "plot" else []) + ["--figures", value, "--out", str(tmp_path / "o")]
+    t0 = time.perf_counter()
+    assert main(args) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1
+    assert err.startswith(f"optcycle: error: {verb}: --figures: unknown figure ")
+    assert err.rstrip().endswith("choose from " + ", ".join(NAMES))
+    assert not (tmp_path / "o").exists()
+    assert time.perf_counter() - t0 < 2.0                # rejected before any simulation or design
+
+
+def test_cli_solve_writes_only_the_named_figures(tmp_path, capsys):
+    assert main(["solve", "--out", str(tmp_path), "--figures", "multipliers", "--json"]) == 0
+    files = json.loads(capsys.readouterr().out)["files"]
+    assert sorted(Path(f).name for f in files) == ["cycle.json", "multipliers.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cycle.json", "multipliers.png"]

@@ -16,7 +16,8 @@ the NLP), every simulation once (:mod:`.compute`), and draws each figure once fr
 ``write_simulation(problem, simulation, out_dir)`` writes the convergence and plate figures of a
 run of ``optcycle simulate`` (traced). ``draw_all(panels, out_dir)`` draws saved panels
 (``Panels.load``) without simulating: this package's drawing modules import only numpy and
-matplotlib; the simulator is imported by :mod:`.compute` when a result is to be re-simulated.
+matplotlib; the simulator is imported by :mod:`.compute` when a result is to be re-simulated, and
+importing this package imports neither (``NAMES`` and ``check_names`` serve the command line).
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
 
-from .common import DPI, STYLE, save
 from .panels import Panels
 
 if TYPE_CHECKING:
@@ -60,6 +60,7 @@ def draw_all(panels: Panels, out_dir: str | Path, svg: bool = False, only: Itera
     import matplotlib
 
     from . import animation
+    from .common import STYLE, save
 
     wanted = check_names(only) if only is not None else NAMES
     out = Path(out_dir)
@@ -106,6 +107,17 @@ def write_simulation(problem: "Problem", simulation: "Simulation", out_dir: str 
     panels = for_simulation(problem, simulation)
     only = ["convergence"] + (["plate"] if panels.track.n_cycles else [])
     return draw_all(panels, out_dir, svg, only)
+
+
+def __getattr__(name: str):
+    """``DPI`` and the drawing modules on first use (they import matplotlib)."""
+    import importlib
+
+    if name == "DPI":
+        return importlib.import_module(".common", __name__).DPI
+    if name in ("figures", "stability", "animation", "common", "compute"):
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = ["write_all", "write_simulation", "draw_all", "compute_panels", "check_names", "FIGURES", "NAMES", "DPI",
