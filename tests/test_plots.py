@@ -260,3 +260,28 @@ def test_cli_solve_writes_only_the_named_figures(tmp_path, capsys):
     files = json.loads(capsys.readouterr().out)["files"]
     assert sorted(Path(f).name for f in files) == ["cycle.json", "multipliers.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cycle.json", "multipliers.png"]
+
+
+def test_each_figure_is_laid_out_once_and_rendered_once_per_format(panels, tmp_path, monkeypatch):
+    """PNG and SVG come from the same figure: one layout, one raster render, one vector render."""
+    from matplotlib.figure import Figure
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    from optcycle.plots.common import save
+
+    counts = {"layout": 0, "draw": 0}
+    execute, draw = ConstrainedLayoutEngine.execute, Figure.draw
+
+    def counted_execute(self, fig):
+        counts["layout"] += 1
+        return execute(self, fig)
+
+    def counted_draw(self, renderer):
+        counts["draw"] += 1
+        return draw(self, renderer)
+    monkeypatch.setattr(ConstrainedLayoutEngine, "execute", counted_execute)
+    monkeypatch.setattr(Figure, "draw", counted_draw)
+    files = save(stability.poincare(panels), tmp_path, "poincare", svg=True)
+    assert [f.name for f in files] == ["poincare.png", "poincare.svg"]
+    assert counts == {"layout": 1, "draw": 2}
+    _png_ok(files[0], SIZES["poincare"])
