@@ -25,9 +25,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
 
-from .panels import Panels
-
 if TYPE_CHECKING:
+    from .panels import Panels
     from ..problem import Problem
     from ..result import Result
     from ..simulator import Simulation
@@ -55,7 +54,7 @@ def _drawers():
             "multipliers": stability.multipliers}
 
 
-def draw_all(panels: Panels, out_dir: str | Path, svg: bool = False, only: Iterable[str] | None = None) -> list[Path]:
+def draw_all(panels: "Panels", out_dir: str | Path, svg: bool = False, only: Iterable[str] | None = None) -> list[Path]:
     """Draw and save the figures of computed panels (all, or those named in ``only``); returns the files."""
     import matplotlib
 
@@ -77,7 +76,7 @@ def draw_all(panels: Panels, out_dir: str | Path, svg: bool = False, only: Itera
 
 
 def compute_panels(result: "Result | str | Path", cycles: int | None = None,
-                   only: Iterable[str] | None = None) -> Panels:
+                   only: Iterable[str] | None = None) -> "Panels":
     """Every simulation the figures of a result (or a result file) need, once (see :mod:`.compute`)."""
     from ..result import Result, load_result
     from .compute import compute
@@ -110,12 +109,14 @@ def write_simulation(problem: "Problem", simulation: "Simulation", out_dir: str 
 
 
 def __getattr__(name: str):
-    """``DPI`` and the drawing modules on first use (they import matplotlib)."""
+    """``DPI``, ``Panels`` and the modules on first use (the drawing ones import matplotlib)."""
     import importlib
 
     if name == "DPI":
         return importlib.import_module(".common", __name__).DPI
-    if name in ("figures", "stability", "animation", "common", "compute"):
+    if name == "Panels":
+        return importlib.import_module(".panels", __name__).Panels
+    if name in ("figures", "stability", "animation", "common", "compute", "panels"):
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
