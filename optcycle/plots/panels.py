@@ -177,6 +177,8 @@ class Panels:
         arrays: dict[str, np.ndarray] = {}
         meta = _encode(self, arrays, "p")
         path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")        # what np.savez would write
         np.savez(path, __meta__=np.array(json.dumps(meta)), **arrays)
         return path
 
