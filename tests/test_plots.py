@@ -166,6 +166,9 @@ def test_panels_round_trip_and_draw_without_the_simulator(panels, tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          cwd=Path(__file__).resolve().parents[1]).stdout.split(maxsplit=1)
     assert out == [str(len(FIGURES) + 1), "[]\n"]
+    with pytest.raises(ValueError, match="computed for .*not for multipliers"):
+        draw_all(compute_panels(RESULT, only=["cycle"]), tmp_path / "none", only=["cycle", "multipliers"])
+    assert not (tmp_path / "none").exists()
 
 
 def test_hand_tuned_comparison_is_the_articles_unstable_point(panels):

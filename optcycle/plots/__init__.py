@@ -55,13 +55,18 @@ def _drawers():
 
 
 def draw_all(panels: "Panels", out_dir: str | Path, svg: bool = False, only: Iterable[str] | None = None) -> list[Path]:
-    """Draw and save the figures of computed panels (all, or those named in ``only``); returns the files."""
+    """Draw and save the figures of computed panels (those they were computed for, or those named in
+    ``only``); returns the files."""
     import matplotlib
 
     from . import animation
     from .common import STYLE, save
 
-    wanted = check_names(only) if only is not None else NAMES
+    wanted = check_names(only) if only is not None else tuple(panels.figures)
+    missing = [n for n in wanted if n not in panels.figures]
+    if missing:
+        raise ValueError(f"these panels were computed for {', '.join(panels.figures) or 'no figure'}, "
+                         f"not for {', '.join(missing)}")
     out = Path(out_dir)
     written: list[Path] = []
     draw = _drawers()
@@ -103,9 +108,7 @@ def write_simulation(problem: "Problem", simulation: "Simulation", out_dir: str 
     """Convergence and plate figures of a traced open-loop simulation (``Simulator.run(..., trace=True)``)."""
     from .compute import for_simulation
 
-    panels = for_simulation(problem, simulation)
-    only = ["convergence"] + (["plate"] if panels.track.n_cycles else [])
-    return draw_all(panels, out_dir, svg, only)
+    return draw_all(for_simulation(problem, simulation), out_dir, svg)
 
 
 def __getattr__(name: str):

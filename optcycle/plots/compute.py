@@ -271,6 +271,7 @@ def compute(result: Result, cycles: int | None = None, only: Iterable[str] | Non
                            problem)
     if "multipliers" in wanted:
         pan.hand = _hand_tuned(sims)
+    pan.figures = [f for f in NAMES if f in wanted]
     pan.simulated, pan.reused = sims.sim.simulated, sims.sim.reused
     return pan
 
@@ -280,6 +281,7 @@ def for_simulation(problem: Problem, simulation: Simulation) -> Panels:
     pan = _base(problem, problem.model, loop_name(None), True, len(simulation.records))
     pan.initial = _run(simulation, problem)
     pan.track = _track(simulation, problem, PLATE_CYCLES)
+    pan.figures = ["convergence"] + (["plate"] if pan.track.n_cycles else [])
     return pan
 
 

@@ -160,6 +160,7 @@ class Panels:
     portrait_cycles: int = 0
     poincare: list[MapSlice] = field(default_factory=list)
     hand: HandTuned | None = None
+    figures: list[str] = field(default_factory=list)   # the figures these panels were computed for
     simulated: int = 0               # cycles simulated to make these panels (each distinct cycle once)
     reused: int = 0                  # cycles asked for again and served from the first simulation
 
