@@ -103,7 +103,9 @@ def test_shared_simulations_start_where_the_result_says(result, panels):
     """The perturbed run starts at s* + perturbation and converges; the orbit is the fixed point."""
     S = panels.perturbed.states
     np.testing.assert_allclose(S[0], result.s_star() + np.array(result.verification.perturbation))
-    assert np.linalg.norm((S[-1] - result.s_star()) / panels.scales) < 1e-2 * np.linalg.norm((S[0] - result.s_star()) / panels.scales)
+    def dist(s):
+        return np.linalg.norm((s - result.s_star()) / panels.scales)
+    assert dist(S[-1]) < 1e-2 * dist(S[0])
     assert panels.perturbed.n_cycles == 3
     np.testing.assert_array_equal(panels.initial.states[0], result.problem.initial.vector())
     assert panels.initial.n_cycles == 3

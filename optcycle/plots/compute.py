@@ -225,7 +225,8 @@ def loop_name(result: Result | None) -> str:
     law = result.feedback_law()
     if law is None:
         return "open loop"
-    return "event feedback on " + ", ".join(law.parameters) + (" with integral action" if law.integral is not None else "")
+    integral = " with integral action" if law.integral is not None else ""
+    return "event feedback on " + ", ".join(law.parameters) + integral
 
 
 def compute(result: Result, cycles: int | None = None, only: Iterable[str] | None = None) -> Panels:
