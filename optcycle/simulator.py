@@ -389,16 +389,16 @@ class Simulator:
         n_min, mu = self.cycle.n_min, self.mu
         # the phase that ends at lift-off has N > 0 by its guard, and N = 0 at its end by definition
         N_all = np.concatenate([samples[ph.name][2] for ph in CONTACT if ph.end != "t_liftoff"])
-        ratios = []
+        ratios = {}
         for ph in CONTACT:
             if ph.friction:
                 _, _, N, f = samples[ph.name]
                 ok = N >= n_min * (1 - 1e-9)
-                ratios.append(np.abs(f[ok]) / N[ok])
-        ratio = np.concatenate(ratios)
+                ratios[ph.name] = float(np.max(np.abs(f[ok]) / N[ok])) if ok.any() else 0.0
         _, _, N_r, f_r = samples["roll"]
         return {"min_normal_force": float(N_all.min()),
-                "max_friction_ratio": float(ratio.max()) if ratio.size else 0.0,
+                "max_friction_ratio": max(ratios.values(), default=0.0),
+                "hop_friction_ratio": ratios.get("hop", 0.0),
                 "roll_friction_ratio": float(np.max(np.abs(f_r) / np.maximum(N_r, 1e-300))),
                 "slip_window_s": self._slip_window(samples, dense, p, t_lo)}
 

@@ -21,20 +21,20 @@ from .objectives import OBJECTIVES, Lifted
 IPOPT_PRINT_LEVEL = int(os.environ.get("OPTCYCLE_IPOPT_PRINT", "0"))
 """IPOPT's print level (0-12); set OPTCYCLE_IPOPT_PRINT=5 to watch the iterations."""
 SEGMENT_LIMITS = ("roll", "hop", "return")
-PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "speed", "accel", "stroke", "apex", "mu", "w_noise",
+PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "w_noise", "speed", "accel", "stroke", "apex", "mu",
               "sigma_theta", "sigma_dtheta", "sigma_X", "sigma_dt1", "sigma_dt2")
 """The NLP's parameters: target (rad), regularisation weights, the stage's limits (SI), the friction
 coefficient the cone is enforced with (``mu (1 - friction_margin)``), the noise weight, and the sensing
 noise (rad, rad/s, m) and timing jitter (s) of the uncertainty set, 1 sigma."""
 
 
-def parameter_values(problem: Problem, theta: float, weights: tuple[float, float]) -> np.ndarray:
+def parameter_values(problem: Problem, theta: float, weights: tuple[float, float, float]) -> np.ndarray:
+    """The NLP's parameter vector; ``weights`` are (non-normality, gain, noise)."""
     lim, unc = problem.limits, problem.uncertainty
     noise = unc.noise.vector() if unc is not None else (0.0, 0.0, 0.0)
     jitter = (unc.jitter.dt1, unc.jitter.dt2) if unc is not None else (0.0, 0.0)
     return np.array([theta, *weights, lim.speed, lim.accel, lim.stroke, lim.apex,
-                     problem.object.mu * (1 - problem.design.friction_margin), problem.design.noise_weight,
-                     *noise, *jitter], float)
+                     problem.object.mu * (1 - problem.design.friction_margin), *noise, *jitter], float)
 
 
 @dataclass
@@ -183,9 +183,14 @@ def noise_covariance(V: Layout, C: Constraints, Ms: ca.SX, Gs: ca.SX, pre: str =
             L[i, j] = tri[k]
             k += 1
     P = ca.mtimes(L, L.T)
-    R = P - ca.mtimes([Ms, P, Ms.T]) - ca.mtimes(Gs, Gs.T)
+    R = P - ca.mtimes([Ms, P, Ms.T]) - ca.mtimes(Gs, Gs.T) - EPS_Q * ca.DM.eye(n)
     C.eq(f"{pre}covariance", ca.vertcat(*[R[i, j] for i in range(n) for j in range(i + 1)]), "uncertainty.noise")
     return P
+
+
+EPS_Q = 1e-3
+"""A little noise in every scaled state in the covariance equation: every mode is excited, so ``P`` is well
+inside the positive definite cone and the equation well conditioned."""
 
 
 def covariance_start(Ms: np.ndarray, Gs: np.ndarray) -> np.ndarray:
@@ -194,7 +199,9 @@ def covariance_start(Ms: np.ndarray, Gs: np.ndarray) -> np.ndarray:
     from scipy.linalg import solve_discrete_lyapunov
 
     n = Ms.shape[0]
-    Q = Gs @ Gs.T + 1e-12 * np.eye(n)
+    if not (np.all(np.isfinite(Ms)) and np.all(np.isfinite(Gs))):
+        return np.array([1.0 if i == j else 0.0 for i in range(n) for j in range(i + 1)])
+    Q = Gs @ Gs.T + EPS_Q * np.eye(n)
     P = solve_discrete_lyapunov(Ms, Q) if np.max(np.abs(np.linalg.eigvals(Ms))) < 1 else Q
     try:
         L = np.linalg.cholesky(0.5 * (P + P.T))

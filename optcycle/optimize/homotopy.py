@@ -41,7 +41,7 @@ def status_text(status: str) -> str:
     return words.get(status, status.replace("_", " ").lower())
 
 
-def weak(nlp: CycleNLP) -> tuple[float, float]:
+def weak(nlp: CycleNLP) -> tuple[float, float, float]:
     return tuple(w * WEAK for w in nlp.weights)  # type: ignore[return-value]
 
 
@@ -80,12 +80,14 @@ def homotopy(nlp: CycleNLP, start: Start, theta0: float, theta: float,
 
 
 def solve_from(nlp: CycleNLP, start: Start, theta0: float, theta: float,
-               say: Callable[[str], None] = lambda m: None) -> tuple[Solution, str]:
-    """Solve at ``theta`` from one start: directly; else with weak regularisation then a polish; else by
-    the homotopy from the start's own inclination. Raises :class:`DesignError` when all fail."""
-    sol = nlp.solve(start, theta)
-    if sol.success:
-        return sol, start.how
+               say: Callable[[str], None] = lambda m: None, weak_first: bool = False) -> tuple[Solution, str]:
+    """Solve at ``theta`` from one start: directly (unless ``weak_first``); else with weak regularisation
+    then a polish; else by the homotopy from the start's own inclination. Raises :class:`DesignError` when
+    all fail."""
+    if not weak_first:
+        sol = nlp.solve(start, theta)
+        if sol.success:
+            return sol, start.how
     sol = nlp.solve(start, theta, weights=weak(nlp))
     if sol.success:
         return polish(nlp, sol, start.how + " (weak regularisation first)", theta)

@@ -79,11 +79,16 @@ class CycleNLP:
     """The design NLP of one problem, built once, solvable for many targets and starts."""
 
     def __init__(self, problem: Problem, model: str | None = None, open_loop: bool | None = None,
-                 robust: bool | None = None) -> None:
+                 robust: bool | None = None, plate_only: bool = False) -> None:
+        """``plate_only`` is the robust plate stage: no gains in the NLP (each copy's designed map is its
+        open-loop (theta, dtheta) block, the worst of them minimised), but every copy at the target with its
+        own corrected parameters, as the integral action will hold it."""
         self.problem = problem
         self.model = model or problem.model
-        self.open_loop = problem.feedback is None if open_loop is None else open_loop
-        fb = None if self.open_loop else problem.feedback
+        self.plate_only = plate_only
+        self._how_built = {"model": model, "open_loop": open_loop, "robust": robust, "plate_only": plate_only}
+        self.open_loop = (problem.feedback is None if open_loop is None else open_loop) or plate_only
+        fb = problem.feedback if plate_only else (None if self.open_loop else problem.feedback)
         self.fb_params: tuple[str, ...] = () if fb is None else tuple(fb.parameters)
         self.integral = None if fb is None else fb.integral
         self.err_idx = [] if self.integral is None else [STATE_NAMES.index(e) for e in self.integral.errors]
@@ -150,7 +155,7 @@ class CycleNLP:
             P = noise_covariance(V, C, maps[0][1], noise_G)
 
         # objective; the regularisation weights are NLP parameters (a cold solve starts with weaker ones)
-        self.weights = (des.nonnormality, des.gain_weight)
+        self.weights = (des.nonnormality, des.gain_weight, des.noise_weight)
         p = self.cycle.plate(pv)
         effort = p.family.accel2("hop", p) / par["accel"] ** 2
         J = self.objective.cost(gamma, effort, des) + par["w_nonnormal"] * sum(ca.sumsqr(Ms) for _, Ms in maps)
@@ -163,12 +168,19 @@ class CycleNLP:
         par = ca.vertcat(*par.values())
         self._nlp = {"x": V.x, "p": par, "f": J, "g": g}
         self._opts = ipopt_options(problem)
+        if plate_only:
+            # started from a design whose plate sits on its bounds: IPOPT must not push it inside (that would
+            # open the orbit's equations by the push's size)
+            self._opts.update({"ipopt.bound_push": 1e-9, "ipopt.bound_frac": 1e-9})
         self.solver = ca.nlpsol("optcycle", "ipopt", self._nlp, self._opts)
         self._shared: dict[str, ca.Function] = {}          # the warm solver, shared with views
         out0 = outs[0]
         named = {"M": out0["M"], "B": out0["B"][:, :len(self.fb_params)], "Md": maps[0][0], "g": g,
                  "flight_law": ca.vertcat(out0["dt3"], out0["dx3"]), "G": ca.SX(0, 1) if noise_G is None else noise_G,
-                 **{f"Md{j}": Md for j, (Md, _) in enumerate(maps[1:], 1)}}
+                 **{f"Md{j}": Md for j, (Md, _) in enumerate(maps[1:], 1)},
+                 **{f"M{j}": o["M"] for j, o in enumerate(outs[1:], 1)},
+                 **{f"B{j}": o["B"][:, :len(self.fb_params)] for j, o in enumerate(outs[1:], 1)},
+                 "B_jitter": out0["B"][:, len(self.fb_params):]}
         self.outputs = ca.Function("outputs", [V.x, par], list(named.values()), ["x", "par"], list(named))
         self.lbx, self.ubx = self.bounds(problem)
 
@@ -177,7 +189,7 @@ class CycleNLP:
         at the copy's fixed point; with integral action they are free (``K_i z*`` takes any value)."""
         names = self.cycle.family.names
         idx = [names.index(k) for k in self.fb_params]
-        if self.K is None:
+        if not idx or (self.K is None and self.integral is None):
             return pv
         if self.integral is not None:
             q = V.add(f"{pre}q", ca.SX.sym(f"{pre}q", len(idx)), -ca.inf, ca.inf)
@@ -289,25 +301,12 @@ class CycleNLP:
     def lqr_gains(self, M: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """A stabilising start for ``K`` (and ``K_i``): discrete LQR on the scaled (augmented) map, clipped to
         the gain bounds."""
-        from scipy.linalg import solve_discrete_are
+        return lqr_gains(self.problem, self.err_idx, M, B)
 
-        kmax, ne, nfb = self.problem.feedback.max_correction, len(self.err_idx), B.shape[1]
-        A, Bf = M, B
-        if ne:
-            Csel = np.zeros((ne, 3))
-            Csel[np.arange(ne), self.err_idx] = 1.0
-            A = np.block([[M, np.zeros((3, ne))], [Csel, np.eye(ne)]])
-            Bf = np.vstack([B, np.zeros((ne, nfb))])
-        S = self.S
-        As, Bs = np.linalg.solve(S, A @ S), np.linalg.solve(S, Bf) * kmax
-        try:
-            P = solve_discrete_are(As, Bs, np.eye(A.shape[0]), np.eye(nfb))
-            Ks = -np.linalg.solve(np.eye(nfb) + Bs.T @ P @ Bs, Bs.T @ P @ As)
-        except (np.linalg.LinAlgError, ValueError):
-            Ks = np.zeros((nfb, A.shape[0]))
-        Ks = np.clip(Ks, -0.999, 0.999)                      # |K_ij scale_j| <= max_correction
-        Kall = Ks * kmax @ np.linalg.inv(S)
-        return Kall[:, :3], (Kall[:, 3:] if ne else None)
+
+    def rebuilt(self, problem: Problem) -> "CycleNLP":
+        """The same kind of NLP built for another problem (other discretisation, say)."""
+        return CycleNLP(problem, **self._how_built)
 
     def view(self, problem: Problem) -> "CycleNLP":
         """The same NLP for another problem of the same structure: its limits, bounds, gain bound and
@@ -327,9 +326,9 @@ class CycleNLP:
         return self._shared["warm"]
 
     def solve(self, start: Start | np.ndarray, theta: float, lam: tuple[np.ndarray, np.ndarray] | None = None,
-              weights: tuple[float, float] | None = None) -> Solution:
+              weights: tuple[float, float, float] | None = None) -> Solution:
         """Solve at the target inclination ``theta`` (rad) from a start (or a previous solution's ``x`` and,
-        warm, its multipliers ``lam``); ``weights`` (non-normality, gain) default to the problem's."""
+        warm, its multipliers ``lam``); ``weights`` (non-normality, gain, noise) default to the problem's."""
         import time
 
         par = parameter_values(self.problem, theta, weights if weights is not None else self.weights)
@@ -380,6 +379,31 @@ class CycleNLP:
             if worst > tol:
                 out.append(f"{fam.name} (by {worst:.2g})")
         return out
+
+
+def lqr_gains(problem: Problem, err_idx: list[int], M: np.ndarray, B: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Discrete LQR on the scaled (augmented) map, clipped to the gain bounds: a stabilising start."""
+    from scipy.linalg import solve_discrete_are
+
+    kmax, ne, nfb = problem.feedback.max_correction, len(err_idx), B.shape[1]
+    scales = np.array(problem.design.scales.vector())
+    A, Bf = M, B
+    if ne:
+        Csel = np.zeros((ne, 3))
+        Csel[np.arange(ne), err_idx] = 1.0
+        A = np.block([[M, np.zeros((3, ne))], [Csel, np.eye(ne)]])
+        Bf = np.vstack([B, np.zeros((ne, nfb))])
+    S = np.diag(np.concatenate([scales, scales[err_idx]]))
+    As, Bs = np.linalg.solve(S, A @ S), np.linalg.solve(S, Bf) * kmax
+    try:
+        P = solve_discrete_are(As, Bs, np.eye(A.shape[0]), np.eye(nfb))
+        Ks = -np.linalg.solve(np.eye(nfb) + Bs.T @ P @ Bs, Bs.T @ P @ As)
+    except (np.linalg.LinAlgError, ValueError):
+        Ks = np.zeros((nfb, A.shape[0]))
+    Ks = np.clip(Ks, -0.999, 0.999)                      # |K_ij scale_j| <= max_correction
+    Kall = Ks * kmax @ np.linalg.inv(S)
+    return Kall[:, :3], (Kall[:, 3:] if ne else None)
 
 
 __all__ = ["Constraints", "CycleNLP", "Family", "Solution", "Start", "WARM_OPTIONS"]

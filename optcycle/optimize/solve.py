@@ -15,7 +15,7 @@ from ..problem import STATE_NAMES, Problem
 from ..result import BindingOut, FeedbackOut, IntegralOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
 from ..verification import RESIDUAL_TOL, Design, verify
-from . import explain
+from . import explain, robust
 from .homotopy import DesignError, solve_from, status_text
 from .nlp import CycleNLP, Solution
 from .ladder import rungs, start_from
@@ -46,7 +46,9 @@ class Designer:
         Monte-Carlo in the verdict) unless ``nominal`` or the problem declares no set."""
         if not problem.free_parameters():
             raise DesignError("no plate parameter has design bounds: add `bounds:` to the problem file")
-        nlp = CycleNLP(problem, model, open_loop, robust=not nominal)
+        robust = not nominal and problem.uncertainty is not None
+        plate_only = robust and problem.feedback is not None and not open_loop
+        nlp = CycleNLP(problem, model, open_loop, robust=robust, plate_only=plate_only)
         return cls(problem, nlp, Simulator(nlp.cycle), monte_carlo=not nominal)
 
     def variant(self, problem: Problem) -> "Designer":
@@ -92,8 +94,18 @@ class Designer:
         simple.say = self.say
         prev, how = simple.solve(theta)
         start = start_from(self.nlp, simple.nlp, prev, f"{how}; then the problem itself from that design")
-        self._say("then the problem itself, started from it")
-        return solve_from(self.nlp, start, theta, theta, self._say)
+        if self.nlp.plate_only:
+            self._say("then the robust plate, every scenario copy with it")
+            sol, how = solve_from(self.nlp, start, theta, theta, self._say)
+            return sol, how + f"; the robust plate with {len(self.nlp.scenarios)} copies"
+        # the gains and the orbits first, the plate held where the first rung left it; then all of it
+        held = self.problem.with_changes(plate={**self.problem.plate.model_dump(), **prev.plate.floats()}, bounds={})
+        self._say("then the gains and orbits with that plate held, then everything")
+        sol, how = solve_from(self.nlp.view(held), start, theta, theta, self._say, weak_first=True)
+        free = self.nlp.solve(sol.x, theta, lam=(sol.lam_x, sol.lam_g))
+        if free.success:
+            return free, how + "; the gains first with the plate held"
+        return solve_from(self.nlp, start, theta, theta, self._say, weak_first=True)
 
     def design(self, theta_deg: float | None = None, warm: Solution | None = None, verify_cycles: int | None = None,
                progress=None) -> Result:
@@ -114,7 +126,12 @@ class Designer:
         theta = math.radians(theta_deg)
         sol, how = self.solve(theta, warm)
         sol, how = self._refine(sol, how, theta)
-        result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress)
+        gains = None
+        if self.nlp.plate_only:
+            self._say("gains: H2 on the augmented map of every copy")
+            K, Ki, info = robust.gains_for(self.nlp, sol)
+            gains, how = (K, Ki), f"{how}; {robust.gain_text(info)}"
+        result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains)
         if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
             from ..robustness import monte_carlo, verdict
 
@@ -139,7 +156,7 @@ class Designer:
             finer = {"roll": {"nodes": d.roll.nodes, "steps": 2 * d.roll.steps},
                      "hop": {"nodes": d.hop.nodes, "steps": 2 * d.hop.steps}}
             problem = self.problem.with_changes(discretisation=finer)
-            nlp = CycleNLP(problem, self.nlp.cycle.model, self.nlp.open_loop)
+            nlp = self.nlp.rebuilt(problem)
             trial = nlp.solve(sol.x, theta)          # same variables; more force samples, so no multipliers
             if not trial.success:
                 return sol, how
@@ -148,14 +165,22 @@ class Designer:
         return sol, how
 
     # --- result -----------------------------------------------------------------------------
-    def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None) -> Result:
+    def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None,
+               gains: tuple[np.ndarray, np.ndarray | None] | None = None) -> Result:
+        """The result of a solution: verified, with its checks, what binds, its multipliers. ``gains`` (K, K_i)
+        designed after the NLP (the robust plate's) replace the NLP's own."""
         pb, nlp = self.problem, self.nlp
         p = sol.plate
         s = np.asarray(sol.values["s"], float)
-        K, K_i = nlp.gains(sol)
+        K, K_i = nlp.gains(sol) if gains is None else gains
         integral = None if K_i is None else Integral(tuple(nlp.integral.errors), K_i)
         law = FeedbackLaw(nlp.fb_params, K, s, p, integral) if K is not None else None
-        M_claim = sol.M if law is None else sol.M_design
+        if law is None:
+            M_claim = sol.M
+        elif gains is not None:
+            M_claim = robust.closed_map(sol.M, sol.B, K, K_i, nlp.err_idx)
+        else:
+            M_claim = sol.M_design
         ev_all = _sorted(np.linalg.eigvals(M_claim))
         designed = ev_all if law is not None else _sorted(np.linalg.eigvals(sol.M[:2, :2]))
         modes = 2 if law is None else M_claim.shape[0]

@@ -55,14 +55,14 @@ class Once(Simulator):
         self.simulated = 0
         self.reused = 0
 
-    def cycle_map(self, s0, p, trace: bool = False, strict: bool = True) -> CycleRecord:
+    def cycle_map(self, s0, p, trace: bool = False, strict: bool = True, stage: float | None = None) -> CycleRecord:
         plate = self.cycle.plate(p)
-        key = (np.asarray(s0, float).tobytes(), plate.family.name, plate.vector().tobytes(), strict)
+        key = (np.asarray(s0, float).tobytes(), plate.family.name, plate.vector().tobytes(), strict, stage)
         done = self._done.get(key)
         if done is None:
             self.simulated += 1
             try:
-                done = super().cycle_map(s0, plate, trace=True, strict=strict)
+                done = super().cycle_map(s0, plate, trace=True, strict=strict, stage=stage)
             except PhaseError as exc:
                 done = exc
             self._done[key] = done
@@ -108,6 +108,7 @@ class _Sims:
         self.law, self.plate = result.feedback_law(), result.plate_params()
         self.rel = result.s_star_rel()
         self.origin = result.origin
+        self.stage = 0.0 if self.problem.stage.recentre else None   # a single cycle as a run's first one
 
     def run(self, s0_rel, cycles: int) -> Simulation:
         run = self.sim.run(np.asarray(s0_rel, float), self.plate, cycles, feedback=self.law, trace=True)
@@ -116,12 +117,13 @@ class _Sims:
 
     def step(self, s_rel) -> CycleRecord:
         """One cycle of the (closed-loop) map."""
-        return self.sim.cycle_map(s_rel, self.law.plate(s_rel) if self.law is not None else self.plate, trace=True)
+        return self.sim.cycle_map(s_rel, self.law.plate(s_rel) if self.law is not None else self.plate, trace=True,
+                                  stage=self.stage)
 
 
 def _orbit(sims: _Sims) -> Orbit | None:
     try:
-        rec = sims.sim.cycle_map(sims.rel, sims.plate, trace=True)
+        rec = sims.sim.cycle_map(sims.rel, sims.plate, trace=True, stage=sims.stage)
     except PhaseError:
         return None                                 # the designed cycle cannot be simulated: nothing to show
     tr, p = rec.trace, rec.plate
