@@ -45,9 +45,40 @@ target:
   theta_deg: 5.0
   X: 0.0                     # m
 
-feedback:                    # event feedback p_k = p* + K (s_k - s*); `feedback: null` for open loop
-  parameters: [dx1, dx2]
-  max_correction: 0.02       # m per unit scaled state error
+feedback:                    # event feedback p_k = p* + K (m_k - s*) + K_i z_k, z_{k+1} = z_k + e_k (MODEL.md 8)
+  parameters: [dx1, dy2]     # the roll's stroke and the hop's rise: correcting dx2 would push sensing noise
+                             # straight into the hop's friction near lift-off (|f|/N ~ 14 |dx2/dy2|)
+  max_correction: 0.05       # m per unit scaled state error (bounds K and K_i)
+  integral:                  # integral action: zero steady-state error of theta and X under parameter error
+    errors: [theta, X]
+
+stage:                       # the stage that carries the plate
+  closed: true               # net travel zero at the fixed point (alpha free for it)
+  recentre: true             # each return brings the stage back to where it started
+
+uncertainty:                 # what a real machine differs by; the design holds in every corner of it
+  rc: 0.10                   # relative error of rc, uniform within +-10 %
+  I: 0.10                    # relative error of I
+  noise:                     # sensing noise of the section state after each landing, 1 sigma
+    theta_deg: 0.5
+    dtheta_degps: 5.0
+    X: 0.001                 # m
+  jitter:                    # the stage's timing jitter, 1 sigma, s
+    dt1: 0.001
+    dt2: 0.0001
+  monte_carlo:               # the check every solve runs (optcycle robustness runs it on any result)
+    runs: 20
+    cycles: 150
+    transient: 30
+    seed: 0
+  goals:                     # what the Monte-Carlo must show
+    survival: 0.975
+    slip: 0.01
+    theta_err_deg: 0.5
+    X_err: 0.002             # m
+    excursion: 0.15          # m
 
 design:
-  objective: jury            # jury | smoothed | bound
+  objective: jury            # jury | smoothed | bound (the robust plate NLP minimises the worst copy's radius)
+  friction_margin: 0.25      # every copy keeps |f| <= 0.75 mu N: room for the noise's corrections
+  rho_max: 0.8               # the gains keep every copy's closed loop slower than this, not deadbeat

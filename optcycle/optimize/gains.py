@@ -86,27 +86,30 @@ def stats(gp: GainProblem, c: CopyLin, K: np.ndarray, Ki: np.ndarray) -> dict | 
 
 def cost(gp: GainProblem, K: np.ndarray, Ki: np.ndarray, copies: list[CopyLin] | None = None) -> float:
     """Mean over the copies of var(theta), var(X) and the friction ratios' variances over their typical sizes,
-    plus a penalty on every radius above ``rho_max``; an unstable copy costs 1e6."""
+    plus a penalty on every radius above ``rho_max``. Where a copy is unstable the cost is ``1e6 (1 + the worst
+    radius)``: still graded, so a search started from gains that do not stabilise every copy finds some."""
     sz = gp.sizes
     J = 0.0
     copies = gp.copies if copies is None else copies
-    for c in copies:
-        st = stats(gp, c, K, Ki)
-        if "P" not in st:
-            return 1e6 * (1 + st["rho"])
+    all_stats = [stats(gp, c, K, Ki) for c in copies]
+    unstable = [st["rho"] for st in all_stats if "P" not in st]
+    if unstable:
+        return 1e6 * (1 + max(st["rho"] for st in all_stats))
+    for st in all_stats:
         P = st["P"]
         J += P[0, 0] / sz["theta"] ** 2 + P[2, 2] / sz["X"] ** 2 + float(np.sum(st["var_r"])) / sz["ratio"] ** 2
         J += W_RADIUS * max(0.0, st["rho"] - gp.rho_max) ** 2
     return J / len(copies)
 
 
-def design(gp: GainProblem, K0: np.ndarray, Ki0: np.ndarray, max_iter: int = 1500):
-    """Minimise :func:`cost` over the gains (Nelder-Mead, then BFGS), from ``(K0, Ki0)`` and from the nominal
-    copy's own optimum; returns ``(K, K_i, info)``."""
+def design(gp: GainProblem, K0: np.ndarray, Ki0: np.ndarray, max_iter: int = 1500, starts=()):
+    """Minimise :func:`cost` over the gains (Nelder-Mead, then BFGS), from the best of ``(K0, Ki0)`` and the
+    other ``starts`` ((K, K_i) pairs), and from the nominal copy's own optimum; returns ``(K, K_i, info)``."""
     from scipy.optimize import minimize
 
     nfb, ne = gp.copies[0].B.shape[1], len(gp.err_idx)
     scale = np.concatenate([np.tile(gp.kmax / gp.scales, nfb), np.tile(gp.kmax / gp.scales[gp.err_idx], nfb)])
+    extra_starts = [np.concatenate([K.ravel(order="F"), Ki.ravel(order="F")]) / scale for K, Ki in starts]
     bound = 1.0                                          # |gain| <= kmax / scale_j, in units of scale
 
     def unpack(y):
@@ -134,6 +137,7 @@ def design(gp: GainProblem, K0: np.ndarray, Ki0: np.ndarray, max_iter: int = 150
         return best
 
     y0 = np.concatenate([K0.ravel(order="F"), Ki0.ravel(order="F")]) / scale
+    y0 = min([y0] + list(extra_starts), key=lambda y: f(y, gp.copies))
     candidates = [run(y0, gp.copies)]
     if len(gp.copies) > 1:
         nominal = run(y0, gp.copies[:1])

@@ -79,10 +79,11 @@ def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | No
     gp = GainProblem(copies=copies, sigma_noise=np.array(unc.noise.vector()),
                      sigma_jitter=np.array([getattr(unc.jitter, k) for k in jitter]), err_idx=nlp.err_idx,
                      scales=scales, kmax=pb.feedback.max_correction, rho_max=pb.design.rho_max)
-    K0, Ki0 = lqr_gains(pb, nlp.err_idx, copies[0].A, copies[0].B)
-    if Ki0 is None:
-        Ki0 = np.zeros((len(nlp.fb_params), 0))
-    K, Ki, info = design_gains(gp, K0, Ki0)
+    def lqr(c):
+        K, Ki = lqr_gains(pb, nlp.err_idx, c.A, c.B)
+        return K, (np.zeros((len(nlp.fb_params), 0)) if Ki is None else Ki)
+    K0, Ki0 = lqr(copies[0])
+    K, Ki, info = design_gains(gp, K0, Ki0, starts=[lqr(c) for c in copies[1:]])
     return K, (Ki if nlp.err_idx else None), info
 
 

@@ -1,0 +1,185 @@
+"""Cycles that survive a real machine: a closed plate motion, integral action, the uncertainty set, the
+Monte-Carlo judge and its figures (MODEL.md section 8)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import optcycle
+from optcycle.cli import main
+from optcycle.feedback import FeedbackLaw, Integral
+from optcycle.problem import ProblemError
+from optcycle.result import load_result
+from optcycle.robustness import draw, monte_carlo, summarise, verdict
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULT = ROOT / "results" / "paper" / "cycle.json"
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return load_result(RESULT)
+
+
+# --- the stage ------------------------------------------------------------------------------------
+
+def test_the_shipped_design_closes_the_stage(shipped):
+    """Net travel zero at the fixed point (alpha solved for it), and the stage stays near its start over the
+    verification's transient (re-centring)."""
+    v = shipped.verification
+    assert abs(shipped.plate_travel) <= 1e-6 and abs(v.plate_travel) <= 1e-6
+    assert v.stage_excursion <= shipped.problem.limits.stroke
+    p = shipped.plate_params()
+    assert p.alpha != shipped.problem.plate.alpha                 # alpha was free for the closure
+
+
+def test_recentring_keeps_the_stage_home(shipped):
+    from optcycle.cycle import Cycle
+    from optcycle.simulator import Simulator
+
+    sim = Simulator(Cycle(shipped.problem, shipped.model))
+    law = shipped.feedback_law()
+    s0 = shipped.s_star_rel() + [math.radians(2), 0.0, 0.002]
+    home = sim.run(s0, law.p_star, 20, feedback=law, recentre=True)
+    walks = sim.run(s0, law.p_star, 20, feedback=law, recentre=False)
+    assert np.all(np.abs(home.plate_starts) < 1e-12)              # back where it started after every cycle
+    assert np.max(np.abs(walks.plate_starts)) > 1e-4              # without it the corrections make it walk
+    assert home.excursion < 0.05
+
+
+# --- integral action ------------------------------------------------------------------------------
+
+def test_integral_law_accumulates_the_measured_errors(shipped):
+    """p_k = p* + K (m_k - s*) + K_i z_k with z_{k+1} = z_k + e_k, e the theta and X errors."""
+    law = shipped.feedback_law()
+    assert law.integral is not None and law.integral.errors == ("theta", "X")
+    ctl = law.controller()
+    m1 = law.s_star + np.array([0.01, 0.1, 0.002])
+    m2 = law.s_star + np.array([-0.004, 0.0, 0.001])
+    p1 = ctl.plate(m1)
+    np.testing.assert_allclose(ctl.z, [0.01, 0.002])
+    p2 = ctl.plate(m2)
+    np.testing.assert_allclose(ctl.z, [0.006, 0.003])
+    expect = law.K @ (m2 - law.s_star) + law.integral.K_i @ np.array([0.01, 0.002])
+    got = np.array([p2[k] - law.p_star[k] for k in law.parameters])
+    np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-15)
+    assert p1 != p2
+
+
+def test_the_result_file_states_the_law(shipped):
+    fb = shipped.to_dict()["feedback"]
+    assert set(fb) == {"parameters", "state", "K", "integral"}
+    assert fb["integral"]["errors"] == ["theta", "X"]
+    assert np.array(fb["integral"]["K_i"]).shape == (len(fb["parameters"]), 2)
+    assert np.array(shipped.monodromy).shape == (5, 5)             # the augmented map (s, z)
+
+
+def test_the_augmented_map_is_verified(shipped):
+    """The simulator's finite differences of the closed loop on (s, z) agree with the designed map."""
+    v = shipped.verification
+    assert v.passed, v.failures
+    assert v.monodromy_agreement < 1e-5
+    assert len(v.fd_multipliers) == 5 and max(abs(z.value()) for z in v.fd_multipliers) < 1
+
+
+# --- the uncertainty set --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("changes, pattern", [
+    ({"mu": [0.9, 0.7]}, r"uncertainty\.mu.*need 0 < min <= max"),
+    ({"monte_carlo": {"runs": 5, "cycles": 10, "transient": 10}}, r"transient = 10 must be smaller than cycles = 10"),
+    ({"rc": 1.5}, r"uncertainty\.rc = 1\.5"),
+    ({"noise": {"theta_deg": -1.0}}, r"uncertainty\.noise\.theta_deg = -1\.0"),
+    ({"models": ["flexible"]}, r"uncertainty\.models"),
+])
+def test_bad_uncertainty_sets_are_one_line(changes, pattern, paper_dict):
+    paper_dict["uncertainty"] = {**paper_dict.get("uncertainty", {}), **changes}
+    with pytest.raises(ProblemError, match=pattern):
+        optcycle.load_problem(paper_dict)
+
+
+def test_draws_stay_inside_the_set(paper_problem):
+    pb = optcycle.load_problem()
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        d = draw(pb, "paper", rng)
+        assert abs(d.rel["rc"]) <= pb.uncertainty.rc and abs(d.rel["I"]) <= pb.uncertainty.I
+        assert d.obj.rc == pytest.approx(pb.object.rc * (1 + d.rel["rc"]))
+        assert d.obj.I == pytest.approx(pb.object.inertia * (1 + d.rel["I"]))
+
+
+# --- the Monte-Carlo ------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def small_mc(shipped):
+    return monte_carlo(shipped, runs=4, cycles=25, transient=10)
+
+
+def test_monte_carlo_is_reproducible_and_order_free(shipped, small_mc):
+    """Runs are seeded by (seed, run): the same figures whatever order (or worker) runs them."""
+    again = monte_carlo(shipped, runs=4, cycles=25, transient=10,
+                        mapper=lambda fn, tasks: [fn(*t) for t in tasks[::-1]][::-1])
+    assert again["models"] == small_mc["models"]
+    other = monte_carlo(shipped, runs=4, cycles=25, transient=10, seed=7)
+    assert other["models"]["paper"]["theta_err_median_deg"] != small_mc["models"]["paper"]["theta_err_median_deg"]
+
+
+def test_summary_counts_what_happened():
+    runs = [{"survived": True, "stopped": None, "cycles": 10, "theta_err": [0.1] * 10, "X_err": [0.001] * 10,
+             "slips": [False] * 9 + [True], "limits": [False] * 10, "excursion": 0.02},
+            {"survived": False, "stopped": "cycle 4: collision: the disk lands at theta = 91 deg", "cycles": 3,
+             "theta_err": [0.2] * 3, "X_err": [0.002] * 3, "slips": [True] * 3, "limits": [True, False, False],
+             "excursion": 0.05}]
+    s = summarise(runs, cycles=10, transient=2)
+    assert s["survival"] == 0.5
+    assert s["slip_share"] == pytest.approx(4 / 13)
+    assert s["limit_share"] == pytest.approx(1 / 13)
+    assert s["stage_excursion"] == 0.05
+    assert s["mean_cycles_to_failure"] == pytest.approx((10 + 4) / 2)
+    assert s["failures"] == {"collision": 1}
+    assert s["theta_err_median_deg"] == pytest.approx(math.degrees(0.1))
+
+
+def test_the_verdict_names_the_missed_goals(shipped, small_mc):
+    bad = json.loads(json.dumps(small_mc))
+    bad["models"]["paper"].update(survival=0.5, slip_share=0.2)
+    rob = verdict(shipped.problem, bad)
+    assert not rob.passed
+    assert any("runs surviving every cycle 50 %" in f for f in rob.failures)
+    assert any("cycles that slip 20 %" in f for f in rob.failures)
+
+
+def test_the_shipped_design_meets_its_goals(shipped):
+    """The committed design's own Monte-Carlo (20 runs x 150 cycles, rc and I within 10 %, noise, jitter)."""
+    rob = shipped.robustness
+    assert rob is not None and rob.runs == 20 and rob.cycles == 150
+    st = rob.models["paper"]
+    assert rob.passed, rob.failures
+    assert st.survival >= 0.975 and st.slip_share <= 0.01
+    assert st.theta_err_median_deg <= 0.5 and st.X_err_median <= 0.002 and st.stage_excursion <= 0.15
+
+
+def test_robustness_verb_writes_its_files(tmp_path, capsys):
+    out = tmp_path / "rob"
+    code = main(["robustness", str(RESULT), "--runs", "2", "--cycles", "12", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code in (0, 3)
+    assert "Monte-Carlo" in text and "survive" in text
+    data = json.loads((out / "robustness.json").read_text())
+    assert data["runs"] == 2 and data["cycles"] == 12 and "paper" in data["models"]
+    for name in ("robustness.png", "basin.png"):
+        with Image.open(out / name) as im:
+            assert im.size[0] >= 600 and len(im.convert("RGB").getcolors(1 << 20)) > 50
+
+
+def test_robustness_of_a_problem_without_a_set_is_an_error(tmp_path, capsys):
+    r = load_result(ROOT / "results" / "paper_open_loop" / "cycle.json")
+    assert r.problem.uncertainty is None
+    assert main(["robustness", str(ROOT / "results" / "paper_open_loop" / "cycle.json"), "--no-plots",
+                 "--out", str(tmp_path)]) == 2
+    assert "declares no uncertainty set" in capsys.readouterr().err
