@@ -48,12 +48,18 @@ class Designer:
         return Designer(problem, self.nlp.view(problem), self.sim, self.say)
 
     # --- solve ------------------------------------------------------------------------------
-    def solve(self, theta: float, warm: Solution | None = None) -> tuple[Solution, str]:
-        """Solve at the target inclination ``theta`` (rad); returns the solution and how it was started."""
+    def solve(self, theta: float, warm: Solution | None = None, fallback: bool = True) -> tuple[Solution, str]:
+        """Solve at the target inclination ``theta`` (rad); returns the solution and how it was started.
+
+        With ``warm`` and ``fallback=False`` a failed warm start is the answer (a :class:`DesignError`
+        carrying IPOPT's last point), not followed by cold starts: a continuation wants to know that the
+        neighbour's branch ends, and does not pay for a multistart at every point beyond it."""
         if warm is not None:
             sol = self.nlp.solve(warm.x, theta, lam=(warm.lam_x, warm.lam_g))
             if sol.success:
                 return sol, "warm start"
+            if not fallback:
+                raise DesignError(f"the warm-started solve failed: {status_text(sol.status)}", 0.0, sol, None)
         failures: list[DesignError] = []
         base = self.nlp.cycle.plate(self.problem.plate.values())
         for k, (start, theta0) in enumerate(multistart(self.sim, self.nlp.tr, self.problem, base, theta,
@@ -76,8 +82,10 @@ class Designer:
         return self.design_with_solution(theta_deg, warm, verify_cycles, progress)[0]
 
     def design_with_solution(self, theta_deg: float | None = None, warm: Solution | None = None,
-                             verify_cycles: int | None = None, progress=None) -> tuple[Result, Solution]:
-        """:meth:`design`, also returning the NLP's solution (a warm start for a nearby target)."""
+                             verify_cycles: int | None = None, progress=None,
+                             fallback: bool = True) -> tuple[Result, Solution]:
+        """:meth:`design`, also returning the NLP's solution (a warm start for a nearby target);
+        ``fallback`` as in :meth:`solve`."""
         pb = self.problem
         theta_deg = pb.target.theta_deg if theta_deg is None else float(theta_deg)
         th_max = pb.limits.max_landing_deg
@@ -87,7 +95,7 @@ class Designer:
                 f"admitted up to |theta| = {th_max:g} deg (limits.max_landing_deg; the collision map needs |theta| < "
                 f"90 deg); nearest admissible target: theta = {math.copysign(th_max, theta_deg):g} deg")
         theta = math.radians(theta_deg)
-        sol, how = self.solve(theta, warm)
+        sol, how = self.solve(theta, warm, fallback)
         sol, how = self._refine(sol, how, theta)
         return self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress), sol
 
