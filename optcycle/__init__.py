@@ -7,15 +7,17 @@ The public API (degrees where a name says ``_deg``, SI otherwise)::
     problem = optcycle.load_problem()                 # the shipped paper problem (or a path, or a dict)
     result = optcycle.design(problem, theta_deg=10)   # a verified cycle (optcycle.Result)
     optcycle.plot(result, "out/")                     # the figures
+    rmap = optcycle.range_map(problem, "-60:60:1", "accel=100,200,400", workers=2, out="range/")
 """
 
 from __future__ import annotations
 
 __version__ = "0.2.0"
 
-_API = ("analyze", "design", "load_problem", "plot", "simulate", "verify", "with_target")
+_API = ("analyze", "design", "load_problem", "load_range", "plot", "range_map", "simulate", "verify", "with_target")
 _TYPES = {"Problem": "problem", "ProblemError": "problem", "Result": "result", "ResultError": "result",
-          "load_result": "result", "DesignError": "optimize.homotopy"}
+          "load_result": "result", "DesignError": "optimize.homotopy", "RangeMap": "ranges",
+          "RangeError": "ranges"}
 
 
 def __getattr__(name: str):

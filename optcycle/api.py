@@ -112,4 +112,30 @@ def plot(result: Result | str | Path, out_dir: str | Path | None = None, figures
     return write_all(_result(result), out_dir, svg=svg, only=figures)
 
 
-__all__ = ["analyze", "design", "load_problem", "plot", "simulate", "verify", "with_target"]
+def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, theta="-60:60:1", limit=None, *,
+              workers: int = 1, scheduler: str | None = None, out: str | Path | None = None, figures: bool = True,
+              on_point: Callable[[dict], None] | None = None):
+    """The controllable range: a cycle designed and verified at every target inclination of ``theta``
+    (``"START:STOP:STEP"`` in deg, stop included, or ``(start, stop, step)``) for every value of one hardware
+    limit (``limit="accel=100,200,400"``: ``accel`` m/s^2, ``speed`` m/s, ``stroke`` m, ``apex`` m; None: the
+    problem's own limits), by continuation with the boundaries bisected to 0.25 deg.
+
+    Runs on ``workers`` local Dask processes (0: here, without Dask) or on the Dask scheduler at ``scheduler``.
+    With ``out``, writes ``range.json``, ``range.csv``, every designed point's ``cycle.json`` under
+    ``points/`` and the figures. Returns the :class:`~optcycle.ranges.RangeMap`. Scripts that use local
+    workers need the usual ``if __name__ == "__main__":`` guard (workers start by spawning)."""
+    from .continuation import range_map as _range_map
+
+    return _range_map(_problem(problem), theta, limit, workers=workers, scheduler=scheduler, out=out,
+                      figures=figures, on_point=on_point)
+
+
+def load_range(path: str | Path):
+    """Read and validate a ``range.json`` (or the folder holding it); one line on any problem."""
+    from .ranges import load_range as _load_range
+
+    return _load_range(path)
+
+
+__all__ = ["analyze", "design", "load_problem", "load_range", "plot", "range_map", "simulate", "verify",
+           "with_target"]

@@ -170,6 +170,61 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return EXIT_OK if result.verification.passed else EXIT_UNVERIFIED
 
 
+def cmd_range(args: argparse.Namespace) -> int:
+    from .continuation import parse_limit, parse_theta, range_map
+    from .parallel import TaskError
+
+    pb = api.load_problem(args.problem)
+    grid = parse_theta(args.theta)
+    sweep = parse_limit(args.limit)
+    if args.workers is not None and args.scheduler is not None:
+        raise ProblemError("--workers and --scheduler: give one (--scheduler uses the cluster's own workers)")
+    args.workers = 1 if args.workers is None else args.workers
+    if args.workers < 0:
+        raise ProblemError(f"--workers = {args.workers}: must be >= 1 (or 0: in this process, no Dask)")
+    out = Path(args.out) if args.out else Path("results") / pb.name / "range"
+    loud = _interactive(args)
+    where = (f"the Dask scheduler at {args.scheduler}" if args.scheduler else
+             "this process" if args.workers == 0 else f"{args.workers} local worker process(es), one thread each")
+    limits = (f"{sweep.key} = {', '.join(f'{v:g}' for v in sweep.values)} {sweep.unit}" if sweep else
+              "the problem's own limits")
+    n_grid = len(grid.values()) * (len(sweep.values) if sweep else 1)
+    if loud:
+        sys.stderr.write(f"  {n_grid} targets, continuation chains on {where} ...\n")
+    count = [0]
+
+    def on_point(ev: dict) -> None:
+        count[0] += 1
+        lim = f" at {sweep.name} = {ev['value']:g}" if sweep else ""
+        sys.stderr.write(f"\r  designed {count[0]} points ({n_grid} grid targets + boundary bisection): theta "
+                         f"{ev['theta_deg']:+.2f} deg{lim}: {ev['status']}\033[K")
+        sys.stderr.flush()
+
+    try:
+        rmap = range_map(pb, grid, sweep, workers=args.workers, scheduler=args.scheduler, out=out,
+                         figures=not args.no_plots, on_point=on_point if loud else None)
+    except TaskError as exc:
+        raise CliError(f"range: {exc}", EXIT_INTERNAL) from None
+    if loud:
+        sys.stderr.write("\n")
+    files = ["range.json", "range.csv"] + ([] if args.no_plots else ["range.png", "range_map.png"])
+    n_cycles = sum(p.cycle is not None for p in rmap.points)
+    head = (f"optcycle range: {pb.name} (model {pb.model}, "
+            f"{'open loop' if pb.feedback is None else 'event feedback on ' + ', '.join(pb.feedback.parameters)}),"
+            f" targets {grid.text()}, {limits}; chains from {rmap.seed_deg:g} deg on {where}")
+    text = "\n".join([head, report.range_table(rmap), report.range_summary(rmap),
+                      f"  wrote {', '.join(str(out / f) for f in files)} and {n_cycles} points' cycle.json under "
+                      f"{out / 'points'} ({rmap.run.wall_s:.1f} s)"])
+    data = rmap.to_dict()
+    data["files"] = [str(out / f) for f in files]
+    _emit(args, text, data)
+    errors = [p for p in rmap.points if p.status == "error"]
+    if errors:
+        raise CliError(f"range: {len(errors)} point(s) met an internal error (first at theta = "
+                       f"{errors[0].theta_deg:g} deg: {errors[0].reason}); the map is written", EXIT_INTERNAL)
+    return EXIT_OK
+
+
 def _bound_text(result) -> str:
     if result.feedback is not None:
         return ""
@@ -292,6 +347,20 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<problem name>)")
     d.add_argument("--no-plots", action="store_true", help="write cycle.json only")
     d.add_argument("--svg", action="store_true", help="also write SVG figures")
+    r = verb("range", cmd_range, "map the controllable range: design and verify a cycle at every target inclination "
+             "(and every value of one hardware limit) by continuation, boundaries by bisection, every failure with "
+             "its reason; on Dask")
+    r.add_argument("--theta", required=True, metavar="START:STOP:STEP",
+                   help="target inclinations, deg, stop included (e.g. -60:60:1)")
+    r.add_argument("--limit", default=None, metavar="NAME=V1,V2,...",
+                   help="sweep one limit of the problem's `limits`: accel (m/s^2), speed (m/s), stroke (m) or "
+                        "apex (m), e.g. accel=100,200,400")
+    r.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local Dask worker processes, one thread each (default 1; 0: in this process, no Dask)")
+    r.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use the existing Dask scheduler at ADDRESS (e.g. tcp://host:8786) instead of local workers")
+    r.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<problem name>/range)")
+    r.add_argument("--no-plots", action="store_true", help="write no figures")
     pl = sub.add_parser("plot", help="regenerate every figure of a result file (cycle.json)",
                         description="regenerate every figure of a result file (cycle.json)")
     pl.add_argument("result", help="a result file written by solve (cycle.json)")

@@ -138,3 +138,56 @@ def verification_rows(v, mu: float) -> str:
 
 __all__ = ["check_rows", "complex_str", "design_summary", "events_line", "matrix_rows", "multiplier_rows",
            "plate_line", "side_by_side", "state_line", "table", "verification_rows"]
+
+
+# --- range maps ----------------------------------------------------------------------------------------
+
+RANGE_CODES = {"verification_failed": "V", "limit_active": "L", "no_cycle": "N", "unreachable": "U", "error": "E"}
+RANGE_LEGEND = ("cells: the verified design's spectral radius; (V) designed, verification failed (its radius); "
+                "(L) limit active; (N) no cycle; (U) unreachable; (E) internal error; * a limit at its bound. "
+                "Reasons in range.csv")
+
+
+def range_table(rmap) -> str:
+    """One row per target inclination, one column per limit value: the radius or the failure's code."""
+    values = rmap.limit_values()
+    cells: dict[tuple, str] = {}
+    for p in rmap.points:
+        if p.verified:
+            c = f"{p.spectral_radius:.4f}" + ("*" if p.binding else "")
+        else:
+            c = (f"{p.spectral_radius:.4f} " if p.spectral_radius is not None else "") + f"({RANGE_CODES[p.status]})"
+        cells[(p.limit_value, p.theta_deg)] = c + (" b" if p.kind == "bisection" else "")
+    thetas = sorted({p.theta_deg for p in rmap.points})
+    unit = f" {rmap.limit.unit}" if rmap.limit else ""
+    header = ["theta deg"] + [f"{rmap.limit.name}={v:g}{unit}" if rmap.limit else "radius" for v in values]
+    rows = [[f"{t:+.2f}"] + [cells.get((v, t), "") for v in values] for t in thetas]
+    return table(rows, header) + "\n  " + RANGE_LEGEND + ("; b: a bisection point" if any(
+        p.kind == "bisection" for p in rmap.points) else "")
+
+
+def boundary_text(b, side: str) -> str:
+    if b is None:
+        return ""
+    if b.failed_deg is None:
+        return f"{side}: the grid's end"
+    return f"{side} {b.failed_deg:+g} deg (bracket {b.bracket_deg:g} deg): {b.reason}"
+
+
+def range_summary(rmap) -> str:
+    """The reachable interval per limit value, each boundary with its bracket and the reason beyond it."""
+    lines = [f"  reachable inclinations (verified designs; boundaries by bisection to {rmap.resolution_deg:g} deg, "
+             f"chains from {rmap.seed_deg:g} deg)"]
+    for r in rmap.reach:
+        label = rmap.label(r.limit_value)
+        counts = ", ".join(f"{n} {s.replace('_', ' ')}" for s, n in r.counts.items())
+        if r.interval is None:
+            lines.append(f"    {label}: none around the seed {rmap.seed_deg:g} deg ({counts})")
+            continue
+        lo, hi = r.interval
+        others = [iv for iv in r.intervals if iv != list(r.interval)]
+        lines.append(f"    {label}: {lo:+g} to {hi:+g} deg ({counts})"
+                     + (f"; also verified: {', '.join(f'{a:+g} to {b:+g}' for a, b in others)} deg" if others else ""))
+        for b, side in ((r.lower, "below"), (r.upper, "above")):
+            lines.append(f"      {boundary_text(b, side)}")
+    return "\n".join(lines)
