@@ -123,19 +123,44 @@ def classify(problem: Problem, theta_deg: float, *, result: Result | None = None
     sol = getattr(error, "solution", None)
     ipopt = f"IPOPT: {status_text(sol.status)}" if sol is not None else str(error)
     viol = _violations(nlp, sol.g) if sol is not None and nlp is not None else []
-    limits = [(f, w) for f, w in viol if f.key.startswith("limits.") and f.key[7:] in LIMIT_UNITS]
-    if limits:
-        fam, _ = limits[0]
-        name = fam.key[7:]
-        seg, _, q = fam.name.partition("_")
+    others = ", ".join(f.name for f, _ in viol[:3]) + (f" and {len(viol) - 3} more" if len(viol) > 3 else "")
+    limit = next(((f.key[7:], f.name, "violated") for f, _ in viol
+                  if f.key.startswith("limits.") and f.key[7:] in LIMIT_UNITS), None)
+    if limit is None and sol is not None:
+        limit = _at_bound(problem, sol, nlp)
+    if limit is not None:
+        name, fam, how = limit
+        seg, _, q = fam.partition("_")
         peak = ""
         if sol.plate is not None and seg in ("roll", "hop") and q in ("speed", "accel", "stroke"):
             from .plates import peaks
-            peak = f"; the {seg}'s peak {q} there is {peaks(sol.plate.segment(seg))[q]:.4g} {LIMIT_UNITS[name]}"
-        return "limit_active", (f"limit active: {fam.key} = {getattr(lim, name):g} {LIMIT_UNITS[name]} ({fam.name} "
-                                f"violated at IPOPT's last point{peak}; {ipopt})")
-    names = ", ".join(f.name for f, _ in viol[:3]) + (f" and {len(viol) - 3} more" if len(viol) > 3 else "")
-    return "no_cycle", f"no cycle: {error}" + (f"; IPOPT's last point violates {names}" if names else "")
+            peak = f", the {seg}'s peak {q} {peaks(sol.plate.segment(seg))[q]:.4g} {LIMIT_UNITS[name]}"
+        rest = f", while it violates {others}" if how == "at its bound" and others else ""
+        return "limit_active", (f"limit active: limits.{name} = {getattr(lim, name):g} {LIMIT_UNITS[name]} {how} at "
+                                f"IPOPT's last point ({fam}{peak}){rest}; {ipopt}")
+    return "no_cycle", f"no cycle: {error}" + (f"; IPOPT's last point violates {others}" if others else "")
+
+
+AT_BOUND = 1e-3
+"""A hardware limit is at its bound when the plate's peak is within this fraction of it."""
+
+
+def _at_bound(problem: Problem, sol, nlp) -> tuple[str, str, str] | None:
+    """A stage limit that IPOPT's last point presses against (the roll's and hop's closed-form peaks; the
+    flight apex from its constraint rows, in metres)."""
+    from .plates import peaks
+
+    lim = problem.limits
+    if sol.plate is not None:
+        for seg in ("hop", "roll"):
+            pk = peaks(sol.plate.segment(seg))
+            for q in ("accel", "speed", "stroke"):
+                if pk[q] >= (1 - AT_BOUND) * getattr(lim, q):
+                    return q, f"{seg}_{q}", "at its bound"
+    for fam in nlp.families if nlp is not None else ():
+        if fam.key == "limits.apex" and float(np.max(sol.g[fam.start:fam.stop] - nlp.ubg[fam.start:fam.stop])) > -1e-6:
+            return "apex", fam.name, "at its bound"
+    return None
 
 
 def attempt(designer, theta_deg: float, warm: Attempt | None, kind: str = "grid") -> Attempt:
@@ -195,6 +220,38 @@ def _bisect(designer, a: Attempt, b: Attempt, emit: Callable[[Attempt], None]) -
     return out
 
 
+LIMIT_STEP = 1.25
+"""Largest ratio between successive limit values when a seed is continued in the limit."""
+
+
+def _seed(designer, problem: Problem, limit: str | None, value: float | None, theta_deg: float) -> Attempt:
+    """The chain's first design: cold at this limit value; if that fails (a weak stage, far from the problem's
+    own plate motion), cold at the problem's own limits and then warm-started steps in the limit's value
+    (ratios up to :data:`LIMIT_STEP`, halved in log on failure) to this one."""
+    seed = attempt(designer, theta_deg, None)
+    own = getattr(problem.limits, limit) if limit is not None else None
+    if seed.solved or limit is None or value == own or seed.status == "unreachable":
+        return seed
+    home = attempt(_designer(problem, None, None), theta_deg, None)
+    if not home.solved:
+        return seed
+    sol, cur, theta = home.solution, own, math.radians(theta_deg)
+    ratio = LIMIT_STEP
+    while cur != value:
+        nxt = value if abs(math.log(value / cur)) <= math.log(ratio) else cur * ratio ** math.copysign(1, value - cur)
+        trial = designer.variant(problem_at(problem, limit, nxt)).nlp.solve(sol.x, theta, lam=(sol.lam_x, sol.lam_g))
+        if trial.success:
+            sol, cur = trial, nxt
+        else:
+            ratio = math.sqrt(ratio)
+            if ratio < 1.01:
+                return seed
+    warm = Attempt(theta_deg, "grid", "verified", "", solution=sol)
+    a = attempt(designer, theta_deg, warm)
+    a.start = f"cold at the problem's {limit} = {own:g} {LIMIT_UNITS[limit]}, continued in {limit} to {value:g}"
+    return a if a.solved else seed
+
+
 def run_chain(task: Mapping[str, Any]) -> dict[str, Any]:
     """One continuation chain (plain data in and out, so it runs on any Dask worker).
 
@@ -212,7 +269,7 @@ def run_chain(task: Mapping[str, Any]) -> dict[str, Any]:
     def emit(a: Attempt) -> None:
         parallel.emit({"chain": chain, "theta_deg": a.theta_deg, "value": value, "status": a.status})
 
-    seed = attempt(designer, float(task["seed_deg"]), None)
+    seed = _seed(designer, problem, limit, value, float(task["seed_deg"]))
     if task["record_seed"]:
         emit(seed)
         points.append(seed)
@@ -224,8 +281,8 @@ def run_chain(task: Mapping[str, Any]) -> dict[str, Any]:
         if warm is None:
             status, reason = ("unreachable", classify(designer.problem, theta)[1]) \
                 if classify(designer.problem, theta)[0] == "unreachable" else \
-                ("no_cycle", f"no cycle: the chain has no solved design to start from (its seed at "
-                             f"{seed.theta_deg:g} deg: {seed.reason})")
+                ("no_cycle", f"no cycle: not attempted, the chain has no solved design to start from (its seed "
+                             f"at {seed.theta_deg:g} deg failed: {seed.status.replace('_', ' ')})")
             cur = Attempt(theta, "grid", status, reason)
         else:
             cur = attempt(designer, theta, warm)
