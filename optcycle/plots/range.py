@@ -77,58 +77,64 @@ def radius_figure(rmap: RangeMap):
     ax_s.set_ylim(-0.6, len(values) - 0.4)
     ax_s.set_xlabel("target inclination \u03b8* (deg)")
     ax_s.grid(False)
-    ax_s.legend(loc="upper center", bbox_to_anchor=(0.5, -0.9 / (0.5 + 0.35 * len(values))), ncol=len(seen),
-                fontsize=7.5, frameon=False)
+    ax_s.legend(loc="center left", bbox_to_anchor=(1.005, 0.5), fontsize=7.5, frameon=False, numpoints=1)
     ax_s.set_title("status of every point (grey: boundary bracket)", fontsize=8.5)
     return fig
 
 
 def map_figure(rmap: RangeMap):
     """Target inclination against the limit value, coloured by the radius, with the reachable interval."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
     values = rmap.limit_values()
-    fig = new_figure((max(5.0, 2.2 + 1.3 * len(values)), 6.2))
+    fig = new_figure((max(5.6, 2.6 + 1.3 * len(values)), 6.4))
     ax = fig.subplots()
-    rho = [p.spectral_radius for p in rmap.points if p.verified]
-    norm = LogNorm(vmin=min(rho), vmax=max(max(rho), min(rho) * 1.01)) if rho else None
+    ver = sorted((p for p in rmap.points if p.verified), key=lambda p: p.kind == "bisection")
+    rho = [p.spectral_radius for p in ver]
     x_of = {v: k for k, v in enumerate(values)}
     step = rmap.theta.step
-    ver = [p for p in rmap.points if p.verified]
-    sc = None
     if ver:
-        sc = ax.scatter([x_of[p.limit_value] for p in ver], [p.theta_deg for p in ver],
-                        c=[p.spectral_radius for p in ver], cmap="viridis", norm=norm, marker="s",
-                        s=max(4.0, min(60.0, 900.0 / max(1.0, (rmap.theta.stop - rmap.theta.start) / step))),
-                        linewidths=0, zorder=2)
+        norm = LogNorm(vmin=min(rho), vmax=max(max(rho), min(rho) * 1.01))
+        cmap = matplotlib.colormaps["viridis"]
+        cells = [Rectangle((x_of[p.limit_value] - 0.3, p.theta_deg - 0.5 * h), 0.6, h)
+                 for p in ver for h in [step if p.kind == "grid" else rmap.resolution_deg]]
+        ax.add_collection(PatchCollection(cells, facecolors=[cmap(norm(r)) for r in rho], edgecolors="none",
+                                          zorder=2))
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, label="spectral radius (verified points)")
     for status in ("verification_failed", "limit_active", "no_cycle", "unreachable", "error"):
         pts = [p for p in rmap.points if p.status == status]
         if pts:
             m, c = MARKS[status]
-            ax.plot([x_of[p.limit_value] + 0.18 for p in pts], [p.theta_deg for p in pts], m, color=c, ms=4,
+            ax.plot([x_of[p.limit_value] for p in pts], [p.theta_deg for p in pts], m, color=c, ms=3.5,
                     ls="none", label=LABELS[status], zorder=3)
-    for lo_hi, name in ((0, "lower"), (1, "upper")):
-        xs, ys = [], []
-        for v, r in zip(values, rmap.reach):
-            b = getattr(r, name)
-            if r.interval is not None:
-                xs.append(x_of[v])
-                ys.append(r.interval[lo_hi])
-                if b is not None and b.failed_deg is not None:
-                    ax.plot([x_of[v] - 0.32, x_of[v] + 0.32], [0.5 * (b.verified_deg + b.failed_deg)] * 2, color="k",
-                            lw=1.6, zorder=4)
-        if xs:
-            ax.plot(xs, ys, "-", color="k", lw=0.9, alpha=0.6, zorder=4,
-                    label="boundary of the reachable interval" if lo_hi == 0 else None)
+    labelled = set()
+    for v, r in zip(values, rmap.reach):
+        if r.interval is None:
+            continue
+        for b in (r.lower, r.upper):
+            x = x_of[v]
+            if b.failed_deg is not None:
+                y, kw, lab = 0.5 * (b.verified_deg + b.failed_deg), {"color": "k", "lw": 2.0}, \
+                    f"boundary (mid-bracket, {rmap.resolution_deg:g} deg)"
+            else:
+                y, kw, lab = b.verified_deg, {"color": "0.35", "lw": 1.0, "ls": "--"}, "grid's end (no boundary inside)"
+            ax.plot([x - 0.38, x + 0.38], [y, y], zorder=4, label=None if lab in labelled else lab, **kw)
+            labelled.add(lab)
+    for side in (0, 1):
+        pts = [(x_of[v], r.interval[side]) for v, r in zip(values, rmap.reach) if r.interval is not None]
+        if len(pts) > 1:
+            ax.plot(*zip(*pts), "-", color="k", lw=0.7, alpha=0.5, zorder=4)
     ax.axhline(rmap.seed_deg, color="0.5", lw=0.7, ls=":", label=f"seed target {rmap.seed_deg:g} deg")
     ax.set_xticks(range(len(values)), [f"{v:g}" if v is not None else "problem's" for v in values])
     ax.set_xlim(-0.6, len(values) - 0.4)
     ax.set_xlabel(f"{rmap.limit.key} ({rmap.limit.unit})" if rmap.limit else "limits: the problem's own")
     ax.set_ylabel("target inclination \u03b8* (deg)")
     ax.set_ylim(rmap.theta.start - step, rmap.theta.stop + step)
-    ax.set_title(f"{rmap.name}: reachable inclinations (boundary to {rmap.resolution_deg:g} deg)")
+    ax.set_title(f"{rmap.name}: reachable target inclinations")
     ax.grid(True, axis="y")
-    if sc is not None:
-        fig.colorbar(sc, ax=ax, label="spectral radius (verified points)")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, fontsize=7.5, frameon=False)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2, fontsize=7.5, frameon=False)
     return fig
 
 
