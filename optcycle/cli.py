@@ -254,7 +254,7 @@ def cmd_gallery(args: argparse.Namespace) -> int:
 
     say = (lambda msg: None) if args.quiet or args.json else print
     try:
-        results = gallery.build(args.out, say, args.names or None)
+        results = gallery.build(args.out, say, args.names or None, ranges=not args.no_range, workers=args.workers)
     except DesignError as exc:
         raise CliError(f"gallery: {exc}", EXIT_NO_CYCLE) from None
     if args.json:
@@ -265,6 +265,8 @@ def cmd_gallery(args: argparse.Namespace) -> int:
 def cmd_schema(args: argparse.Namespace) -> int:
     from .result import json_schema, write_json_atomic
 
+    if getattr(args, "range", False):
+        from .ranges import json_schema
     if args.out:
         write_json_atomic(args.out, json_schema())
     else:
@@ -336,6 +338,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("names", nargs="*", metavar="NAME", help="only these shipped problems (the others' committed "
                    "results stay and are listed)")
     g.add_argument("--out", default="results", metavar="DIR", help="gallery folder (default results)")
+    g.add_argument("--no-range", action="store_true", help="keep the committed controllable-range maps "
+                   "(results/paper/range/, about 10 minutes on 2 cores)")
+    g.add_argument("--workers", type=int, default=2, metavar="N",
+                   help="local Dask worker processes for the range maps (default 2)")
     g.add_argument("--json", action="store_true")
     g.add_argument("--quiet", action="store_true")
     g.set_defaults(fn=cmd_gallery)
@@ -372,6 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
     sc = sub.add_parser("schema", help="print the JSON Schema of cycle.json (docs/cycle.schema.json)",
                         description="print the JSON Schema of cycle.json, generated from the result model")
     sc.add_argument("--out", default=None, metavar="FILE", help="write it to FILE instead")
+    sc.add_argument("--range", action="store_true", help="the schema of range.json (docs/range.schema.json) instead")
     sc.set_defaults(fn=cmd_schema, json=True)
     return ap
 
