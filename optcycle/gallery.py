@@ -31,10 +31,36 @@ def design(problem: Problem) -> Result:
     return _design(problem)
 
 
+RANGES = {"paper": (("range", "-60:60:1", "accel=100,200,400"), ("range_weak_stage", "-30:30:1", "accel=60,70,80"))}
+"""Controllable-range maps of the gallery: problem name -> (folder, ``--theta``, ``--limit``) each, into
+``<name>/<folder>/``: the issue's map, and weaker stages where the reachable range ends inside the grid."""
+
+
+def build_range(name: str, out: str | Path = "results", say: Callable[[str], None] = print, workers: int = 2,
+                which: int = 0):
+    """One of the gallery's range maps of a shipped problem into ``out/<name>/<folder>/`` (replacing the old)."""
+    import shutil
+
+    from .continuation import range_map
+
+    sub, theta, limit = RANGES[name][which]
+    path = next(p for p in shipped_problems() if load_problem(p).name == name)
+    folder = Path(out) / name / sub
+    say(f"mapping the controllable range of {name}: --theta {theta} --limit {limit} on {workers} worker(s) ...")
+    if (folder / "points").is_dir():
+        shutil.rmtree(folder / "points")         # points of an older grid must not linger
+    rmap = range_map(load_problem(path), theta, limit, workers=workers, out=folder)
+    say("  " + ", ".join(f"{rmap.label(r.limit_value)}: "
+                         + (f"{r.interval[0]:+g} to {r.interval[1]:+g} deg" if r.interval else "none")
+                         for r in rmap.reach) + f" ({rmap.run.wall_s:.0f} s)")
+    return rmap
+
+
 def build(out: str | Path = "results", say: Callable[[str], None] = print,
-          only: list[str] | None = None) -> list[Result]:
-    """Design every shipped problem (or those named in ``only``) into ``out/<name>/`` (result, figures) and
-    write ``out/README.md`` (from the committed results of the others)."""
+          only: list[str] | None = None, ranges: bool = True, workers: int = 2) -> list[Result]:
+    """Design every shipped problem (or those named in ``only``) into ``out/<name>/`` (result, figures), map
+    the controllable range of those in :data:`RANGES` (unless ``ranges`` is false; on ``workers`` local
+    processes) and write ``out/README.md`` (from the committed results of the others)."""
     from .plots import write_all
     from .result import load_result
 
@@ -57,7 +83,10 @@ def build(out: str | Path = "results", say: Callable[[str], None] = print,
         say(f"  spectral radius {r.spectral_radius:.6g}, verification {'passed' if r.verification.passed else 'FAILED'}, "
             f"{len(files)} figures")
         results.append(r)
-    (out / "README.md").write_text(readme(results))
+        if ranges:
+            for k in range(len(RANGES.get(pb.name, ()))):
+                build_range(pb.name, out, say, workers, k)
+    (out / "README.md").write_text(readme(results, out))
     return results
 
 
@@ -107,7 +136,34 @@ FIGURE_LINES = {
 }
 
 
-def readme(results: list[Result]) -> str:
+def range_section(name: str, out: str | Path = "results") -> list[str]:
+    """The README lines of a problem's committed range maps (none if it has none)."""
+    from .ranges import RangeError, load_range
+
+    lines: list[str] = []
+    for sub, theta, limit in RANGES.get(name, ()):
+        try:
+            rmap = load_range(Path(out) / name / sub / "range.json")
+        except RangeError:
+            continue
+        lines += [f"### {name}: the controllable range, `--theta {theta} --limit {limit}`", "",
+                  f"`optcycle range problems/{name}.yaml --theta {theta} --limit {limit}` (`results/{name}/{sub}/`: "
+                  "`range.json`, `range.csv`, every designed point's `cycle.json` under `points/`). Reachable "
+                  f"(verified) target inclinations around the seed {rmap.seed_deg:g} deg, each boundary bracketed to "
+                  f"{rmap.resolution_deg:g} deg:", ""]
+        for r in rmap.reach:
+            counts = ", ".join(f"{n} {s.replace('_', ' ')}" for s, n in r.counts.items())
+            span = f"{r.interval[0]:+g} to {r.interval[1]:+g} deg" if r.interval else "none around the seed"
+            ends = [f"{side} {b.failed_deg:+g} deg: {b.status.replace('_', ' ')}" for b, side in
+                    ((r.lower, "below"), (r.upper, "above")) if b is not None and b.failed_deg is not None]
+            lines.append(f"- {rmap.label(r.limit_value)}: **{span}** ({counts})"
+                         + (f"; first failures {', '.join(ends)}" if ends else "; the whole grid"))
+        lines += ["", f"  ![range.png]({name}/{sub}/range.png)", "", f"  ![range_map.png]({name}/{sub}/range_map.png)",
+                  ""]
+    return lines
+
+
+def readme(results: list[Result], out: str | Path = "results") -> str:
     lines = ["# Results gallery", "",
              "Every shipped problem (`problems/*.yaml`) designed, verified by the independent simulator and plotted.",
              "Regenerate all of it with one command from the repository root:", "", "```bash", "optcycle gallery",
@@ -131,4 +187,5 @@ def readme(results: list[Result]) -> str:
                   ""]
         for fig, text in FIGURE_LINES.items():
             lines += [f"- `{fig}`: {text}", "", f"  ![{fig}]({r.name}/{fig})", ""]
+        lines += range_section(r.name, out)
     return "\n".join(lines)
