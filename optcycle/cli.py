@@ -383,9 +383,25 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _negative_values(argv: Sequence[str]) -> list[str]:
+    """``--theta -60:60:1`` as ``--theta=-60:60:1``: argparse would take a value starting with '-' (that is not
+    a plain number) for an option."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in ("--theta", "--x") and i + 1 < len(argv) and argv[i + 1][:1] == "-" and \
+                argv[i + 1][1:2].isdigit() or (argv[i] in ("--theta", "--x") and i + 1 < len(argv)
+                                               and argv[i + 1][:2] == "-."):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
-    args = ap.parse_args(argv)
+    args = ap.parse_args(_negative_values(list(sys.argv[1:] if argv is None else argv)))
     try:
         return args.fn(args)
     except ProblemError as exc:
