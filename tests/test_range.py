@@ -1,0 +1,354 @@
+"""The controllable range (issue 8): ``optcycle range`` / ``optcycle.range_map``, ``range.json``, the Dask
+executor, the committed paper map.
+
+Sized for CI on 2 cores: the committed map is checked from its files (three of its points re-verified by
+the simulator), and the parallel runs use a small map (two limit values, two targets each: two chains).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import optcycle
+from optcycle import parallel
+from optcycle.cli import main
+from optcycle.continuation import (attempt, classify, parse_limit, parse_theta, point_dir, problem_at, seed_of,
+                                   structure_key)
+from optcycle.ranges import (RESOLUTION_DEG, STATUSES, RangeError, RangeMap, RangePoint, load_range, reach_of)
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_MAP = ROOT / "results" / "paper" / "range"
+SMALL = {"theta": "5:6:1", "limit": "accel=200,400"}
+"""The small map of the parallel tests: per limit value one chain (the seed 5 deg, then 6 deg)."""
+
+
+def _run(capsys, argv):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# --- input ---------------------------------------------------------------------------------------------
+
+def test_theta_grid_includes_stop():
+    assert len(parse_theta("-60:60:1").values()) == 121
+    assert parse_theta("0:1:0.3").values() == [0.0, 0.3, 0.6, 0.9]
+    assert parse_theta("5:5:1").values() == [5.0]
+    assert seed_of(parse_theta("-60:60:1").values(), 5.0) == 5.0
+    assert seed_of([0.0, 2.0, 4.0], 3.0) == 2.0          # a tie goes to the smaller target
+
+
+@pytest.mark.parametrize("text, words", [
+    ("3:5", "expected START:STOP:STEP"), ("a:b:c", "expected START:STOP:STEP"), ("0:10:0", "must be positive"),
+    ("10:0:1", "is below START"), ("-95:0:1", "(-90, 90)"), ("0:nan:1", "finite")])
+def test_bad_theta_is_one_line(capsys, text, words):
+    code, out, err = _run(capsys, ["range", "--theta", text, "--workers", "0"])
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and words in err and "--theta" in err
+
+
+@pytest.mark.parametrize("text, words", [
+    ("jerk=3", "unknown limit 'jerk'; sweepable: accel (m/s^2)"), ("accel", "expected NAME=V1,V2"),
+    ("accel=1,x", "must be numbers in m/s^2"), ("accel=-1", "positive"), ("accel=1,1", "appears twice")])
+def test_bad_limit_is_one_line(capsys, text, words):
+    code, out, err = _run(capsys, ["range", "--theta", "0:1:1", "--limit", text, "--workers", "0"])
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and words in err
+
+
+def test_workers_and_scheduler_together_is_bad_input(capsys):
+    code, _, err = _run(capsys, ["range", "--theta", "0:1:1", "--workers", "2", "--scheduler", "tcp://x:1"])
+    assert code == 2 and "give one" in err and err.count("\n") == 1
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_dead_scheduler_is_one_line_and_exit_2(capsys):
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    t0 = time.perf_counter()
+    code, out, err = _run(capsys, ["range", "--theta", "0:1:1", "--scheduler", address])
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and address in err and "no Dask scheduler answers" in err
+    assert time.perf_counter() - t0 < parallel.SCHEDULER_TIMEOUT_S + 5
+
+
+def test_structure_key_ignores_what_a_variant_changes(paper_problem):
+    swept = problem_at(paper_problem, "accel", 123.0)
+    assert swept.limits.accel == 123.0
+    assert structure_key(swept) == structure_key(optcycle.with_target(paper_problem, 20.0))
+    assert structure_key(swept) == structure_key(paper_problem)
+    other = paper_problem.with_changes(discretisation={"roll": {"nodes": 2, "steps": 8},
+                                                       "hop": {"nodes": 1, "steps": 4}})
+    assert structure_key(other) != structure_key(paper_problem)
+
+
+def test_point_dirs_are_stable():
+    lim = parse_limit("accel=100,400")
+    assert point_dir(lim, 100.0, 5.25) == "points/accel_100/theta_+5.25"
+    assert point_dir(None, None, -60.0) == "points/theta_-60.00"
+
+
+# --- the reachable set -------------------------------------------------------------------------------
+
+def _pt(theta, status, rho=0.1):
+    designed = status in ("verified", "verification_failed")
+    return RangePoint(theta_deg=theta, limit_value=1.0, kind="grid", chain=0, status=status,
+                      reason="" if status == "verified" else f"{status} here",
+                      spectral_radius=rho if designed else None,
+                      cycle=f"points/theta_{theta:+.2f}/cycle.json" if designed else None)
+
+
+def test_reach_is_the_verified_stretch_around_the_seed():
+    pts = [_pt(-3, "no_cycle"), _pt(-2, "verified"), _pt(-1.75, "verification_failed"), _pt(-1, "verified"),
+           _pt(0, "verified"), _pt(1, "verified"), _pt(1.25, "limit_active"), _pt(2, "verified")]
+    r = reach_of(pts, 1.0, 0.0)
+    assert r.interval == [-1.0, 1.0]
+    assert r.lower.failed_deg == -1.75 and r.lower.status == "verification_failed"
+    assert r.upper.failed_deg == 1.25 and r.upper.bracket_deg == 0.25 and r.upper.reason == "limit_active here"
+    assert r.intervals == [[-2.0, -2.0], [-1.0, 1.0], [2.0, 2.0]]
+    assert r.counts == {"verified": 5, "verification_failed": 1, "limit_active": 1, "no_cycle": 1}
+    assert reach_of(pts, 1.0, -3.0).interval is None
+    whole = reach_of([_pt(0, "verified"), _pt(1, "verified")], 1.0, 0.0)
+    assert whole.lower.failed_deg is None and whole.upper.failed_deg is None
+
+
+# --- the committed paper map -----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def paper_map() -> RangeMap:
+    assert (PAPER_MAP / "range.json").is_file(), "results/paper/range/range.json missing: run `optcycle gallery`"
+    return load_range(PAPER_MAP / "range.json")
+
+
+def test_paper_map_is_complete_and_every_failure_has_a_reason(paper_map):
+    assert paper_map.name == "paper" and paper_map.limit.name == "accel"
+    assert paper_map.limit.values == [100.0, 200.0, 400.0]
+    assert (paper_map.theta.start, paper_map.theta.stop, paper_map.theta.step) == (-60.0, 60.0, 1.0)
+    assert paper_map.problem == optcycle.load_problem()        # the shipped problem, unchanged
+    for v in paper_map.limit.values:
+        grid = [p for p in paper_map.points_at(v) if p.kind == "grid"]
+        assert [p.theta_deg for p in grid] == [float(t) for t in range(-60, 61)]
+    for p in paper_map.points:
+        assert p.status in STATUSES and p.status != "error"
+        assert (p.status == "verified") == (p.reason == "")
+        if p.cycle is not None:
+            assert (PAPER_MAP / p.cycle).is_file(), p.cycle
+    listed = {p.cycle for p in paper_map.points if p.cycle}
+    on_disk = {str(f.relative_to(PAPER_MAP)) for f in (PAPER_MAP / "points").rglob("cycle.json")}
+    assert listed == on_disk                                   # no stale point files
+    rows = (PAPER_MAP / "range.csv").read_text().splitlines()
+    assert len(rows) == 1 + len(paper_map.points) and rows[0].startswith("limit,limit_value,theta_deg")
+
+
+def test_paper_map_boundaries_are_bracketed_to_a_quarter_degree(paper_map):
+    for r in paper_map.reach:
+        assert r.interval is not None, f"no verified interval at accel = {r.limit_value}"
+        assert r.interval[0] <= paper_map.seed_deg <= r.interval[1]
+        for b in (r.lower, r.upper):
+            if b.failed_deg is not None:
+                assert b.bracket_deg <= RESOLUTION_DEG + 1e-9, (r.limit_value, b)
+                assert b.reason
+            else:
+                assert b.verified_deg in (paper_map.theta.start, paper_map.theta.stop)
+
+
+def _picks(paper_map):
+    """Three points the test picks: the seed at the smallest limit, the upper boundary's last verified point
+    at the largest, and the verified point farthest from the seed at the middle one."""
+    lo, mid, hi = paper_map.limit.values
+    seed = next(p for p in paper_map.points_at(lo) if p.theta_deg == paper_map.seed_deg)
+    edge = paper_map.reach[2].upper.verified_deg
+    boundary = next(p for p in paper_map.points_at(hi) if p.theta_deg == edge)
+    far = max((p for p in paper_map.points_at(mid) if p.verified), key=lambda p: abs(p.theta_deg - paper_map.seed_deg))
+    return [seed, boundary, far]
+
+
+@pytest.mark.slow
+def test_three_points_reverified_from_their_files(paper_map):
+    for p in _picks(paper_map):
+        path = PAPER_MAP / p.cycle
+        stored = optcycle.load_result(path)
+        assert math.isclose(stored.spectral_radius, p.spectral_radius, rel_tol=0, abs_tol=1e-12)
+        assert stored.problem.limits.accel == p.limit_value
+        assert math.isclose(math.degrees(stored.target["theta"]), p.theta_deg, abs_tol=1e-9)
+        again = optcycle.verify(path)
+        assert again.passed, (p.theta_deg, p.limit_value, again.failures)
+        assert again.fixed_point_residual < 1e-8 and again.monodromy_agreement < 1e-5
+
+
+def test_range_file_errors_are_one_line(tmp_path, paper_map):
+    good = paper_map.to_dict()
+
+    def bad(mutate, words):
+        d = copy.deepcopy(good)
+        mutate(d)
+        f = tmp_path / "range.json"
+        f.write_text(json.dumps(d))
+        with pytest.raises(RangeError) as exc:
+            load_range(f)
+        msg = str(exc.value)
+        assert "\n" not in msg and words in msg, msg
+
+    bad(lambda d: d.update(version=0), "version = 0")
+    bad(lambda d: d["points"].pop(3), "the map is incomplete")
+    bad(lambda d: d["points"][0].update(cycle="../x/cycle.json"), "relative path")
+    bad(lambda d: d["points"][0].update(status="maybe"), "points.0.status")
+    bad(lambda d: d["points"][0].update(spectral_radius="0.1"), "points.0.spectral_radius")
+    ver = next(i for i, p in enumerate(good["points"]) if p["status"] == "verified")
+    bad(lambda d: d["points"][ver].update(reason="because"), "no failure reason")
+    bad(lambda d: d["limit"].update(values=[400.0, 100.0]), "increasing")
+    bad(lambda d: d.update(extra=1), "unknown key 'extra'")
+    (tmp_path / "empty.json").write_text("")
+    with pytest.raises(RangeError, match="empty file"):
+        load_range(tmp_path / "empty.json")
+
+
+# --- failures and their reasons ----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def designer(paper_problem):
+    from optcycle.optimize.solve import Designer
+    return Designer.build(paper_problem)
+
+
+def test_failure_reasons(designer, paper_problem):
+    """Beyond the landing limit: unreachable, not attempted. A stage too weak to toss the disk: a warm start
+    from a verified design fails and the reason names the limit, its key and value."""
+    d = designer.variant(paper_problem)
+    far = attempt(d, 85.0, None)
+    assert far.status == "unreachable" and "limits.max_landing_deg = 80 deg" in far.reason and not far.solved
+    seed = attempt(d, 5.0, None)
+    assert seed.verified and seed.solved and seed.result.problem.limits.accel == 400.0
+    weak = designer.variant(problem_at(paper_problem, "accel", 5.0))
+    a = attempt(weak, 5.0, seed)
+    assert a.status == "limit_active" and not a.solved, a.reason
+    assert a.reason.startswith("limit active: limits.accel = 5 m/s^2 (") and "IPOPT" in a.reason
+    assert "\n" not in a.reason
+    # a designed point that the simulator rejects keeps its design and says why
+    r = seed.result
+    failed = r.model_copy(update={"verification": r.verification.model_copy(
+        update={"passed": False, "failures": ["fixed-point residual 1e-06 > 1e-08", "another"]})})
+    assert classify(paper_problem, 5.0, result=failed) == (
+        "verification_failed", "verification failed: fixed-point residual 1e-06 > 1e-08 (and 1 more)")
+
+
+# --- parallel = serial -----------------------------------------------------------------------------------
+
+def _signature(rmap: RangeMap):
+    return [(p.limit_value, p.theta_deg, p.kind, p.status, p.spectral_radius) for p in rmap.points]
+
+
+def _same(a: RangeMap, b: RangeMap):
+    sa, sb = _signature(a), _signature(b)
+    assert [s[:4] for s in sa] == [s[:4] for s in sb]
+    for x, y in zip(sa, sb):
+        assert (x[4] is None) == (y[4] is None)
+        if x[4] is not None:
+            assert abs(x[4] - y[4]) <= 1e-8, (x, y)
+
+
+@pytest.fixture(scope="module")
+def one_worker(tmp_path_factory):
+    """The small map through the command line on one local worker process."""
+    out = tmp_path_factory.mktemp("range1")
+    code = main(["range", "--theta", SMALL["theta"], "--limit", SMALL["limit"], "--workers", "1", "--out", str(out),
+                 "--quiet"])
+    assert code == 0
+    return out, load_range(out / "range.json")
+
+
+@pytest.mark.slow
+def test_small_map_on_one_worker_writes_everything(one_worker):
+    out, rmap = one_worker
+    assert rmap.run.workers == 1 and rmap.run.chains == 2
+    assert [(p.limit_value, p.theta_deg) for p in rmap.points] == [(200.0, 5.0), (200.0, 6.0), (400.0, 5.0),
+                                                                   (400.0, 6.0)]
+    assert all(p.verified for p in rmap.points), [p.reason for p in rmap.points]
+    for f in ("range.json", "range.csv", "range.png", "range_map.png"):
+        assert (out / f).is_file()
+    for p in rmap.points:
+        r = optcycle.load_result(out / p.cycle)
+        assert r.problem.limits.accel == p.limit_value and r.verification.passed
+        peaks = [c.value for c in r.verification.checks if c.key == "limits.accel"]
+        assert p.peak_accel == max(peaks) <= p.limit_value * (1 + 1e-6)
+    assert rmap.points[0].start == "cold" and rmap.points[1].start == "warm from theta = 5 deg"
+
+
+@pytest.mark.slow
+def test_small_map_reproduces_the_committed_one(one_worker, paper_map):
+    """The small map's chains are the first steps of the committed map's upward chains: the same designs."""
+    for p in one_worker[1].points:
+        q = next(q for q in paper_map.points_at(p.limit_value) if q.theta_deg == p.theta_deg)
+        assert q.status == p.status and abs(q.spectral_radius - p.spectral_radius) <= 1e-8, (p, q)
+
+
+@pytest.mark.slow
+def test_two_local_workers_equal_one(one_worker, tmp_path):
+    rmap = optcycle.range_map(None, SMALL["theta"], SMALL["limit"], workers=2, out=tmp_path, figures=False)
+    _same(one_worker[1], rmap)
+
+
+@pytest.fixture()
+def external_cluster():
+    """``dask scheduler`` and two ``dask worker --nthreads 1`` on localhost, torn down afterwards."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT)] + [p for p in
+                                                                      [os.environ.get("PYTHONPATH")] if p])}
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs = [subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        from distributed import Client
+
+        client = None
+        for _ in range(60):
+            try:
+                client = Client(address, timeout=1)
+                break
+            except OSError:
+                time.sleep(0.5)
+        assert client is not None, "the test's dask scheduler did not start"
+        for _ in range(2):
+            procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                                           "--nthreads", "1", "--no-dashboard"], env=env,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        client.wait_for_workers(2, timeout=60)
+        client.close()
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+@pytest.mark.slow
+def test_external_cluster_equals_one_worker(one_worker, external_cluster, tmp_path):
+    rmap = optcycle.range_map(None, SMALL["theta"], SMALL["limit"], scheduler=external_cluster, out=tmp_path,
+                              figures=False)
+    assert rmap.run.scheduler == external_cluster
+    _same(one_worker[1], rmap)
+
+
+def test_shipped_schema_is_what_the_model_generates():
+    """docs/range.schema.json is what RangeMap generates (regenerate: `optcycle schema --range --out ...`)."""
+    from optcycle.ranges import json_schema
+    assert json.loads((ROOT / "docs" / "range.schema.json").read_text()) == json_schema()
