@@ -236,7 +236,8 @@ def test_failure_reasons(designer, paper_problem):
     weak = designer.variant(problem_at(paper_problem, "accel", 5.0))
     a = attempt(weak, 5.0, seed)
     assert a.status == "limit_active" and not a.solved, a.reason
-    assert a.reason.startswith("limit active: limits.accel = 5 m/s^2 (") and "IPOPT" in a.reason
+    assert a.reason.startswith("limit active: limits.accel = 5 m/s^2 violated at IPOPT's last point (hop_accel, the "
+                               "hop's peak accel ") and "IPOPT" in a.reason
     assert "\n" not in a.reason
     # a designed point that the simulator rejects keeps its design and says why
     r = seed.result
@@ -352,3 +353,60 @@ def test_shipped_schema_is_what_the_model_generates():
     """docs/range.schema.json is what RangeMap generates (regenerate: `optcycle schema --range --out ...`)."""
     from optcycle.ranges import json_schema
     assert json.loads((ROOT / "docs" / "range.schema.json").read_text()) == json_schema()
+
+
+# --- boundaries and seeds, live ------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_boundary_is_bisected_and_the_failure_named(tmp_path):
+    """A stage of 60 m/s^2 holds 6 deg but not 7: the chain bisects to 6.75 (verified) | 7 (limit active)."""
+    rmap = optcycle.range_map(None, "6:7:1", "accel=60", workers=0, out=tmp_path, figures=False)
+    got = [(p.theta_deg, p.kind, p.status) for p in rmap.points]
+    assert got == [(6.0, "grid", "verified"), (6.5, "bisection", "verified"), (6.75, "bisection", "verified"),
+                   (7.0, "grid", "limit_active")], [p.reason for p in rmap.points]
+    up = rmap.reach[0].upper
+    assert (up.verified_deg, up.failed_deg, up.bracket_deg) == (6.75, 7.0, 0.25)
+    assert up.reason.startswith("limit active: limits.accel = 60 m/s^2 at its bound at IPOPT's last point")
+    for p in rmap.points[:3]:
+        assert optcycle.load_result(tmp_path / p.cycle).verification.passed
+
+
+@pytest.mark.slow
+def test_a_seed_that_fails_cold_is_continued_in_the_limit(monkeypatch, paper_problem):
+    """When the cold design at a limit value fails, the seed comes from the problem's own limits by warm steps
+    in the limit's value."""
+    from optcycle import continuation
+    from optcycle.continuation import Attempt
+
+    real, calls = continuation.attempt, []
+
+    def flaky(designer, theta_deg, warm, kind="grid"):
+        calls.append((designer.problem.limits.accel, warm is None))
+        if len(calls) == 1:
+            return Attempt(theta_deg, kind, "no_cycle", "no cycle: (the test's)")
+        return real(designer, theta_deg, warm, kind)
+
+    monkeypatch.setattr(continuation, "attempt", flaky)
+    d = continuation._designer(paper_problem, "accel", 200.0)
+    seed = continuation._seed(d, paper_problem, "accel", 200.0, 5.0)
+    assert calls == [(200.0, True), (400.0, True), (200.0, False)]
+    assert seed.verified and seed.result.problem.limits.accel == 200.0
+    assert seed.start == "cold at the problem's accel = 400 m/s^2, continued in accel to 200"
+
+
+def test_weak_stage_map_grows_with_the_acceleration():
+    """The committed weak-stage map: the reachable interval ends inside the grid at 60 and 70 m/s^2, where the
+    acceleration limit is active, and grows with the limit."""
+    rmap = load_range(ROOT / "results" / "paper" / "range_weak_stage")
+    assert rmap.limit.values == [60.0, 70.0, 80.0]
+    widths = []
+    for r in rmap.reach:
+        lo, hi = r.interval
+        widths.append(hi - lo)
+        for b in (r.lower, r.upper):
+            if b.failed_deg is not None:
+                assert b.bracket_deg <= RESOLUTION_DEG + 1e-9
+                assert b.status == "limit_active" and b.reason.startswith(f"limit active: limits.accel = "
+                                                                          f"{r.limit_value:g} m/s^2")
+    assert rmap.reach[0].lower.failed_deg is not None and rmap.reach[1].upper.failed_deg is not None
+    assert widths[0] < widths[1] < widths[2]
