@@ -453,7 +453,7 @@ def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, t
     values = list(sweep.values) if sweep else [None]
     rmap = RangeMap(name=pb.name, problem=pb, theta=grid, limit=sweep, seed_deg=seed, points=points,
                     reach=[reach_of(points, v, seed) for v in values],
-                    run=RunInfo(workers=workers, scheduler=scheduler, chains=len(tasks), wall_s=round(wall, 3),
+                    run=RunInfo(workers=None if scheduler else workers, scheduler=scheduler, chains=len(tasks), wall_s=round(wall, 3),
                                 optcycle=__version__))
     if out is not None:
         write(rmap, results, out, figures)
@@ -462,10 +462,15 @@ def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, t
 
 def write(rmap: RangeMap, results: Mapping[int, Result], out: str | Path, figures: bool = True) -> list[Path]:
     """Write the map into ``out``: each designed point's cycle.json, range.json (read back and validated),
-    range.csv and the figures. Returns the files written (points' cycle.json not listed)."""
+    range.csv and the figures. Returns the files written (points' cycle.json not listed). The ``points/``
+    folder of an older map in ``out`` (one with a ``range.json``) is replaced."""
     from .ranges import load_range
 
+    import shutil
+
     out = Path(out)
+    if (out / "range.json").is_file() and (out / "points").is_dir():
+        shutil.rmtree(out / "points")                    # an older map's points must not linger beside this one
     for i, r in results.items():
         r.save(out / rmap.points[i].cycle)
     files = [rmap.save(out / "range.json"), rmap.save_csv(out / "range.csv")]

@@ -180,7 +180,8 @@ class Reach(Strict):
 class RunInfo(Strict):
     """How the map was made (not part of its content: a parallel run equals the serial one)."""
 
-    workers: int = Field(ge=0, description="local worker processes (0: in the calling process)")
+    workers: int | None = Field(ge=0, description="local worker processes (0: in the calling process; null: the "
+                                                  "external scheduler's workers)")
     scheduler: str | None = None
     chains: int = Field(ge=1)
     wall_s: float = Field(ge=0)
