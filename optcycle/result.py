@@ -120,6 +120,9 @@ class Verification(Strict):
     failures: list[str] = []
     warnings: list[str] = []
     checks: list[CheckOut] = []
+    initial_run: StrictBool = True                   # the run from the problem's initial state was simulated
+    #                                                  (its outcome, a warning at most, is in warnings; a range
+    #                                                  map skips it: it decides nothing)
 
 
 class Result(Strict):

@@ -67,7 +67,11 @@ def distances(run: Simulation, d: Design, scales: np.ndarray) -> np.ndarray:
     return np.array([np.linalg.norm(((x - d.x_star) / scales)[:n]) for x in S])
 
 
-def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progress=None) -> Verification:
+def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progress=None,
+           initial_run: bool = True) -> Verification:
+    """The verdict. ``initial_run=False`` skips the run from the problem file's initial state: it decides
+    nothing (its outcome is a warning, for the convergence figure) and a range map's targets are mostly far
+    from that state; the result records that it was skipped."""
     failures: list[str] = []
     scales = scales_of(problem, d)
     n = d.designed_modes
@@ -115,7 +119,8 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
         k, c = transient[0]
         warnings.append(f"perturbed start, {len({k for k, _ in transient})} cycle(s) violate a check, first "
                         f"cycle {k}: {c.text()}")
-    warnings += _initial_run(problem, sim, d, cycles, scales)
+    if initial_run:
+        warnings += _initial_run(problem, sim, d, cycles, scales)
     q = rec.quantities
     return Verification(
         passed=not failures, fixed_point_residual=residual, fd_multipliers=complex_list(multipliers(M_fd)),
@@ -124,6 +129,7 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
         min_normal_force=q["min_normal_force"], max_friction_ratio=q["max_friction_ratio"],
         slip_window_s=q["slip_window_s"], min_clearance=q["min_clearance"], apex=q["apex"],
         liftoff_gap_accel=q["liftoff_gap_accel"], drift=float(rec.s1[2] - d.s_star[2]), failures=failures,
+        initial_run=initial_run,
         warnings=warnings, checks=[CheckOut(name=c.name, what=c.what, value=c.value, sense=c.sense, limit=c.limit,
                                             unit=c.unit, key=c.key, ok=c.ok, binding=c.binding()) for c in checks])
 

@@ -83,9 +83,9 @@ class Designer:
 
     def design_with_solution(self, theta_deg: float | None = None, warm: Solution | None = None,
                              verify_cycles: int | None = None, progress=None,
-                             fallback: bool = True) -> tuple[Result, Solution]:
+                             fallback: bool = True, initial_run: bool = True) -> tuple[Result, Solution]:
         """:meth:`design`, also returning the NLP's solution (a warm start for a nearby target);
-        ``fallback`` as in :meth:`solve`."""
+        ``fallback`` as in :meth:`solve`, ``initial_run`` as in :func:`~optcycle.verification.verify`."""
         pb = self.problem
         theta_deg = pb.target.theta_deg if theta_deg is None else float(theta_deg)
         th_max = pb.limits.max_landing_deg
@@ -97,7 +97,7 @@ class Designer:
         theta = math.radians(theta_deg)
         sol, how = self.solve(theta, warm, fallback)
         sol, how = self._refine(sol, how, theta)
-        return self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress), sol
+        return self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, initial_run), sol
 
     def _refine(self, sol: Solution, how: str, theta: float) -> tuple[Solution, str]:
         """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less
@@ -125,7 +125,8 @@ class Designer:
         return sol, how
 
     # --- result -----------------------------------------------------------------------------
-    def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None) -> Result:
+    def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None,
+               initial_run: bool = True) -> Result:
         pb, nlp = self.problem, self.nlp
         p = sol.plate
         s = np.asarray(sol.values["s"], float)
@@ -134,7 +135,8 @@ class Designer:
         M_claim = sol.M if law is None else sol.M + sol.B @ K
         ev_all = _sorted(np.linalg.eigvals(M_claim))
         designed = ev_all if law is not None else _sorted(np.linalg.eigvals(sol.M[:2, :2]))
-        ver = verify(pb, self.sim, Design(p, s, law, M_claim, 3 if law is not None else 2), cycles, progress)
+        ver = verify(pb, self.sim, Design(p, s, law, M_claim, 3 if law is not None else 2), cycles, progress,
+                     initial_run)
         det = float(np.linalg.det(sol.M[:2, :2]))
         bound = {"sqrt_abs_det": math.sqrt(abs(det))}
         if nlp.cycle.model == "paper":
