@@ -41,6 +41,11 @@ from .result import Result
 
 SWEEPABLE = tuple(LIMIT_UNITS)
 """Limits a map may sweep: NLP parameters, so one built NLP serves every value."""
+INITIAL_RUN = False
+"""Map points skip the verification's run from the problem file's initial state: it decides nothing (a
+warning for the convergence figure), the map's targets are mostly far from that state, and it is 30 of the
+verification's 68 simulated cycles. ``verification.initial_run`` in each cycle.json says so;
+``optcycle.verify(path)`` runs it."""
 MAX_POINTS = 20000
 """Largest map (grid targets times limit values): a guard against a typo in the step."""
 
@@ -174,7 +179,7 @@ def attempt(designer, theta_deg: float, warm: Attempt | None, kind: str = "grid"
     how = "cold" if warm is None else f"warm from theta = {warm.theta_deg:g} deg"
     try:
         result, sol = designer.design_with_solution(theta_deg, warm=None if warm is None else warm.solution,
-                                                    fallback=warm is None)
+                                                    fallback=warm is None, initial_run=INITIAL_RUN)
     except DesignError as exc:
         status, reason = classify(pb, theta_deg, error=exc, nlp=designer.nlp)
         it = exc.solution.iterations if exc.solution is not None else None
@@ -259,7 +264,7 @@ def run_chain(task: Mapping[str, Any]) -> dict[str, Any]:
     ``seed_deg``, ``thetas`` (the targets in chain order, outwards), ``record_seed``, ``chain`` (index).
     Returns ``points``: dicts of :class:`RangePoint` fields without ``cycle``, each with ``result`` (the
     point's ``cycle.json`` content, or None), and timings."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     problem = load_problem(dict(task["problem"]))
     limit, value, chain = task["limit"], task["value"], int(task["chain"])
     designer = _designer(problem, limit, value)
@@ -302,7 +307,7 @@ def run_chain(task: Mapping[str, Any]) -> dict[str, Any]:
         done.append(cur)
         prev = cur
     return {"chain": chain, "build_s": t_build, "wall_s": time.perf_counter() - t0,
-            "points": [_point_dict(a, value, chain) for a in points]}
+            "cpu_s": time.process_time() - c0, "points": [_point_dict(a, value, chain) for a in points]}
 
 
 def _point_dict(a: Attempt, value: float | None, chain: int) -> dict[str, Any]:
@@ -453,8 +458,9 @@ def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, t
     values = list(sweep.values) if sweep else [None]
     rmap = RangeMap(name=pb.name, problem=pb, theta=grid, limit=sweep, seed_deg=seed, points=points,
                     reach=[reach_of(points, v, seed) for v in values],
-                    run=RunInfo(workers=None if scheduler else workers, scheduler=scheduler, chains=len(tasks), wall_s=round(wall, 3),
-                                optcycle=__version__))
+                    run=RunInfo(workers=None if scheduler else workers, scheduler=scheduler, chains=len(tasks),
+                                wall_s=round(wall, 3), chain_wall_s=[round(o["wall_s"], 3) for o in outs],
+                                chain_cpu_s=[round(o["cpu_s"], 3) for o in outs], optcycle=__version__))
     if out is not None:
         write(rmap, results, out, figures)
     return rmap

@@ -184,7 +184,10 @@ class RunInfo(Strict):
                                                   "external scheduler's workers)")
     scheduler: str | None = None
     chains: int = Field(ge=1)
-    wall_s: float = Field(ge=0)
+    wall_s: float = Field(ge=0, description="the whole map, s (cluster start and results included)")
+    chain_wall_s: list[float] = Field(default_factory=list, description="each chain's time on its worker, s")
+    chain_cpu_s: list[float] = Field(default_factory=list, description="each chain's CPU time on its worker, s "
+                                     "(the busiest chain bounds a parallel map)")
     optcycle: str
 
 
