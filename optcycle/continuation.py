@@ -27,7 +27,7 @@ import json
 import math
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -284,10 +284,11 @@ def run_chain(task: Mapping[str, Any]) -> dict[str, Any]:
         solved = [a for a in done if a.solved]
         warm = min(solved, key=lambda a: abs(a.theta_deg - theta)) if solved else None
         if warm is None:
-            status, reason = ("unreachable", classify(designer.problem, theta)[1]) \
-                if classify(designer.problem, theta)[0] == "unreachable" else \
-                ("no_cycle", f"no cycle: not attempted, the chain has no solved design to start from (its seed "
-                             f"at {seed.theta_deg:g} deg failed: {seed.status.replace('_', ' ')})")
+            status, reason = classify(designer.problem, theta)
+            if status != "unreachable":
+                status, reason = "no_cycle", (f"no cycle: not attempted, the chain has no solved design to start "
+                                              f"from (its seed at {seed.theta_deg:g} deg failed: "
+                                              f"{seed.status.replace('_', ' ')})")
             cur = Attempt(theta, "grid", status, reason)
         else:
             cur = attempt(designer, theta, warm)
