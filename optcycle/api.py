@@ -114,7 +114,7 @@ def plot(result: Result | str | Path, out_dir: str | Path | None = None, figures
 
 def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, theta="-60:60:1", limit=None, *,
               workers: int = 1, scheduler: str | None = None, out: str | Path | None = None, figures: bool = True,
-              on_point: Callable[[dict], None] | None = None):
+              on_point: Callable[[dict], None] | None = None, on_chain: Callable[[int, int], None] | None = None):
     """The controllable range: a cycle designed and verified at every target inclination of ``theta``
     (``"START:STOP:STEP"`` in deg, stop included, or ``(start, stop, step)``) for every value of one hardware
     limit (``limit="accel=100,200,400"``: ``accel`` m/s^2, ``speed`` m/s, ``stroke`` m, ``apex`` m; None: the
@@ -127,7 +127,7 @@ def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, t
     from .continuation import range_map as _range_map
 
     return _range_map(_problem(problem), theta, limit, workers=workers, scheduler=scheduler, out=out,
-                      figures=figures, on_point=on_point)
+                      figures=figures, on_point=on_point, on_chain=on_chain)
 
 
 def load_range(path: str | Path):

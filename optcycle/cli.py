@@ -171,7 +171,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 
 def cmd_range(args: argparse.Namespace) -> int:
-    from .continuation import parse_limit, parse_theta, range_map
+    from .continuation import parse_limit, parse_theta
     from .parallel import TaskError
 
     pb = api.load_problem(args.problem)
@@ -191,18 +191,22 @@ def cmd_range(args: argparse.Namespace) -> int:
     n_grid = len(grid.values()) * (len(sweep.values) if sweep else 1)
     if loud:
         sys.stderr.write(f"  {n_grid} targets, continuation chains on {where} ...\n")
-    count = [0]
+    count, chains = [0], ["0/?"]
 
     def on_point(ev: dict) -> None:
         count[0] += 1
         lim = f" at {sweep.name} = {ev['value']:g}" if sweep else ""
-        sys.stderr.write(f"\r  designed {count[0]} points ({n_grid} grid targets + boundary bisection): theta "
-                         f"{ev['theta_deg']:+.2f} deg{lim}: {ev['status']}\033[K")
+        sys.stderr.write(f"\r  chains done {chains[0]}; designed {count[0]} points ({n_grid} grid targets + "
+                         f"boundary bisection), last theta {ev['theta_deg']:+.2f} deg{lim}: {ev['status']}\033[K")
         sys.stderr.flush()
 
+    def on_chain(done: int, total: int) -> None:
+        chains[0] = f"{done}/{total}"
+
     try:
-        rmap = range_map(pb, grid, sweep, workers=args.workers, scheduler=args.scheduler, out=out,
-                         figures=not args.no_plots, on_point=on_point if loud else None)
+        rmap = api.range_map(pb, grid, sweep, workers=args.workers, scheduler=args.scheduler, out=out,
+                         figures=not args.no_plots, on_point=on_point if loud else None,
+                         on_chain=on_chain if loud else None)
     except TaskError as exc:
         raise CliError(f"range: {exc}", EXIT_INTERNAL) from None
     if loud:
