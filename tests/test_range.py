@@ -187,6 +187,7 @@ def test_three_points_reverified_from_their_files(paper_map):
         assert math.isclose(math.degrees(stored.target["theta"]), p.theta_deg, abs_tol=1e-9)
         again = optcycle.verify(path)
         assert again.passed, (p.theta_deg, p.limit_value, again.failures)
+        assert stored.verification.initial_run is False and again.initial_run is True   # a map skips it
         assert again.fixed_point_residual < 1e-8 and again.monodromy_agreement < 1e-5
 
 
