@@ -18,11 +18,16 @@ from .schema import KeyPathError, Problem, ProblemError
 
 
 def problems_dir() -> Path:
-    """The shipped problem files: installed as ``optcycle.problems``, or ``problems/`` of a source tree."""
+    """The shipped problem files: ``problems/`` of the source tree this package is imported from, else the
+    installed ``optcycle.problems``. The source tree comes first: an editable install of another checkout
+    (``optcycle.problems`` mapped to its folder) must not hand this tree another tree's problem files."""
+    tree = Path(__file__).resolve().parents[2] / "problems"
+    if (tree / "paper.yaml").is_file() and (tree.parent / "optcycle" / "__init__.py").is_file():
+        return tree
     try:
         return Path(str(resources.files("optcycle.problems")))
     except ModuleNotFoundError:
-        return Path(__file__).resolve().parents[2] / "problems"
+        return tree
 
 
 def default_problem_path() -> Path:
