@@ -171,6 +171,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 
 def cmd_range(args: argparse.Namespace) -> int:
+    from . import continuation
     from .continuation import parse_limit, parse_theta
     from .parallel import TaskError
 
@@ -191,7 +192,7 @@ def cmd_range(args: argparse.Namespace) -> int:
     n_grid = len(grid.values()) * (len(sweep.values) if sweep else 1)
     if loud:
         sys.stderr.write(f"  {n_grid} targets, continuation chains on {where} ...\n")
-    count, chains = [0], ["0/?"]
+    count, chains = [0], [f"0/{len(continuation.chains(pb, grid, sweep))}"]
 
     def on_point(ev: dict) -> None:
         count[0] += 1
