@@ -218,6 +218,66 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     return EXIT_OK if rob.passed else EXIT_UNVERIFIED
 
 
+def cmd_range(args: argparse.Namespace) -> int:
+    from . import continuation
+    from .continuation import parse_limit, parse_theta
+    from .parallel import TaskError
+
+    pb = api.load_problem(args.problem)
+    grid = parse_theta(args.theta)
+    sweep = parse_limit(args.limit)
+    if args.workers is not None and args.scheduler is not None:
+        raise ProblemError("--workers and --scheduler: give one (--scheduler uses the cluster's own workers)")
+    args.workers = 1 if args.workers is None else args.workers
+    if args.workers < 0:
+        raise ProblemError(f"--workers = {args.workers}: must be >= 1 (or 0: in this process, no Dask)")
+    out = Path(args.out) if args.out else Path("results") / pb.name / "range"
+    loud = _interactive(args)
+    where = (f"the Dask scheduler at {args.scheduler}" if args.scheduler else
+             "this process" if args.workers == 0 else f"{args.workers} local worker process(es), one thread each")
+    limits = (f"{sweep.key} = {', '.join(f'{v:g}' for v in sweep.values)} {sweep.unit}" if sweep else
+              "the problem's own limits")
+    n_grid = len(grid.values()) * (len(sweep.values) if sweep else 1)
+    if loud:
+        sys.stderr.write(f"  {n_grid} targets, continuation chains on {where} ...\n")
+    count, chains = [0], [f"0/{len(continuation.chains(pb, grid, sweep))}"]
+
+    def on_point(ev: dict) -> None:
+        count[0] += 1
+        lim = f" at {sweep.name} = {ev['value']:g}" if sweep else ""
+        sys.stderr.write(f"\r  chains done {chains[0]}; designed {count[0]} points ({n_grid} grid targets + "
+                         f"boundary bisection), last theta {ev['theta_deg']:+.2f} deg{lim}: {ev['status']}\033[K")
+        sys.stderr.flush()
+
+    def on_chain(done: int, total: int) -> None:
+        chains[0] = f"{done}/{total}"
+
+    try:
+        rmap = api.range_map(pb, grid, sweep, workers=args.workers, scheduler=args.scheduler, out=out,
+                         figures=not args.no_plots, on_point=on_point if loud else None,
+                         on_chain=on_chain if loud else None, nominal=args.nominal)
+    except TaskError as exc:
+        raise CliError(f"range: {exc}", EXIT_INTERNAL) from None
+    if loud:
+        sys.stderr.write("\n")
+    files = ["range.json", "range.csv"] + ([] if args.no_plots else ["range.png", "range_map.png"])
+    n_cycles = sum(p.cycle is not None for p in rmap.points)
+    head = (f"optcycle range: {pb.name} (model {pb.model}, "
+            f"{'open loop' if pb.feedback is None else 'event feedback on ' + ', '.join(pb.feedback.parameters)}),"
+            f" targets {grid.text()}, {limits}; chains from {rmap.seed_deg:g} deg on {where}")
+    text = "\n".join([head, report.range_table(rmap), report.range_summary(rmap),
+                      f"  wrote {', '.join(str(out / f) for f in files)} and {n_cycles} points' cycle.json under "
+                      f"{out / 'points'} ({rmap.run.wall_s:.1f} s)"])
+    data = rmap.to_dict()
+    data["files"] = [str(out / f) for f in files]
+    _emit(args, text, data)
+    errors = [p for p in rmap.points if p.status == "error"]
+    if errors:
+        raise CliError(f"range: {len(errors)} point(s) met an internal error (first at theta = "
+                       f"{errors[0].theta_deg:g} deg: {errors[0].reason}); the map is written", EXIT_INTERNAL)
+    return EXIT_OK
+
+
 def _bound_text(result) -> str:
     if result.feedback is not None:
         return ""
@@ -248,7 +308,7 @@ def cmd_gallery(args: argparse.Namespace) -> int:
 
     say = (lambda msg: None) if args.quiet or args.json else print
     try:
-        results = gallery.build(args.out, say, args.names or None)
+        results = gallery.build(args.out, say, args.names or None, ranges=not args.no_range, workers=args.workers)
     except DesignError as exc:
         raise CliError(f"gallery: {exc}", EXIT_NO_CYCLE) from None
     if args.json:
@@ -259,6 +319,8 @@ def cmd_gallery(args: argparse.Namespace) -> int:
 def cmd_schema(args: argparse.Namespace) -> int:
     from .result import json_schema, write_json_atomic
 
+    if getattr(args, "range", False):
+        from .ranges import json_schema
     if args.out:
         write_json_atomic(args.out, json_schema())
     else:
@@ -344,6 +406,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("names", nargs="*", metavar="NAME", help="only these shipped problems (the others' committed "
                    "results stay and are listed)")
     g.add_argument("--out", default="results", metavar="DIR", help="gallery folder (default results)")
+    g.add_argument("--no-range", action="store_true", help="keep the committed controllable-range maps "
+                   "(results/paper/range/, about 10 minutes on 2 cores)")
+    g.add_argument("--workers", type=int, default=2, metavar="N",
+                   help="local Dask worker processes for the range maps (default 2)")
     g.add_argument("--json", action="store_true")
     g.add_argument("--quiet", action="store_true")
     g.set_defaults(fn=cmd_gallery)
@@ -358,6 +424,22 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--no-plots", action="store_true", help="write cycle.json only")
     d.add_argument("--svg", action="store_true", help="also write SVG figures")
     d.add_argument("--figures", default=None, metavar="NAME,...", help=figures_help)
+    r = verb("range", cmd_range, "map the controllable range: design and verify a cycle at every target inclination "
+             "(and every value of one hardware limit) by continuation, boundaries by bisection, every failure with "
+             "its reason; on Dask")
+    r.add_argument("--theta", required=True, metavar="START:STOP:STEP",
+                   help="target inclinations, deg, stop included (e.g. -60:60:1)")
+    r.add_argument("--limit", default=None, metavar="NAME=V1,V2,...",
+                   help="sweep one limit of the problem's `limits`: accel (m/s^2), speed (m/s), stroke (m) or "
+                        "apex (m), e.g. accel=100,200,400")
+    r.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local Dask worker processes, one thread each (default 1; 0: in this process, no Dask)")
+    r.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use the existing Dask scheduler at ADDRESS (e.g. tcp://host:8786) instead of local workers")
+    r.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<problem name>/range)")
+    r.add_argument("--no-plots", action="store_true", help="write no figures")
+    r.add_argument("--nominal", action="store_true", help="nominal designs (no scenario copies, no Monte-Carlo) "
+                   "for a problem with an uncertainty set, whose points are otherwise robust designs")
     pl = sub.add_parser("plot", help="regenerate every figure of a result file (cycle.json)",
                         description="regenerate every figure of a result file (cycle.json)")
     pl.add_argument("result", help="a result file written by solve (cycle.json)")
@@ -384,8 +466,25 @@ def build_parser() -> argparse.ArgumentParser:
     sc = sub.add_parser("schema", help="print the JSON Schema of cycle.json (docs/cycle.schema.json)",
                         description="print the JSON Schema of cycle.json, generated from the result model")
     sc.add_argument("--out", default=None, metavar="FILE", help="write it to FILE instead")
+    sc.add_argument("--range", action="store_true", help="the schema of range.json (docs/range.schema.json) instead")
     sc.set_defaults(fn=cmd_schema, json=True)
     return ap
+
+
+def _negative_values(argv: Sequence[str]) -> list[str]:
+    """``--theta -60:60:1`` as ``--theta=-60:60:1``: argparse would take a value starting with '-' (that is not
+    a plain number) for an option."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in ("--theta", "--x") and i + 1 < len(argv) and argv[i + 1][:1] == "-" and \
+                argv[i + 1][1:2].isdigit() or (argv[i] in ("--theta", "--x") and i + 1 < len(argv)
+                                               and argv[i + 1][:2] == "-."):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
 
 
 def _fail(args: argparse.Namespace, message: str, code: int) -> int:
@@ -431,7 +530,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import threading
 
     ap = build_parser()
-    args = ap.parse_args(argv)
+    args = ap.parse_args(_negative_values(list(sys.argv[1:] if argv is None else argv)))
     box: dict[str, Any] = {}
 
     def work() -> None:

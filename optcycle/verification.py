@@ -67,7 +67,11 @@ def distances(run: Simulation, d: Design, scales: np.ndarray) -> np.ndarray:
     return np.array([np.linalg.norm(((x - d.x_star) / scales)[:n]) for x in S])
 
 
-def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progress=None) -> Verification:
+def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progress=None,
+           initial_run: bool = True) -> Verification:
+    """The verdict. ``initial_run=False`` skips the run from the problem file's initial state: it decides
+    nothing (its outcome is a warning, for the convergence figure) and a range map's targets are mostly far
+    from that state; the result records that it was skipped."""
     failures: list[str] = []
     scales = scales_of(problem, d)
     n = d.designed_modes
@@ -119,8 +123,8 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
         k, c = transient[0]
         warnings.append(f"perturbed start, {len({k for k, _ in transient})} cycle(s) violate a check, first "
                         f"cycle {k}: {c.text()}")
-    initial = _initial_run(problem, sim, d, cycles, scales)
-    if not initial.converged:
+    initial = _initial_run(problem, sim, d, cycles, scales) if initial_run else None
+    if initial is not None and not initial.converged:
         where = (f"it ends at theta {math.degrees(initial.final_state[0]):.3g} deg, X {1e3 * initial.final_state[2]:.4g} mm"
                  if initial.final_state else "no cycle completed")
         warnings.append(f"the run from the problem's initial state does not settle on the cycle within {initial.cycles} "

@@ -57,12 +57,18 @@ class Designer:
         return Designer(problem, self.nlp.view(problem), self.sim, self.say, self.monte_carlo, self.mapper)
 
     # --- solve ------------------------------------------------------------------------------
-    def solve(self, theta: float, warm: Solution | None = None) -> tuple[Solution, str]:
-        """Solve at the target inclination ``theta`` (rad); returns the solution and how it was started."""
+    def solve(self, theta: float, warm: Solution | None = None, fallback: bool = True) -> tuple[Solution, str]:
+        """Solve at the target inclination ``theta`` (rad); returns the solution and how it was started.
+
+        With ``warm`` and ``fallback=False`` a failed warm start is the answer (a :class:`DesignError`
+        carrying IPOPT's last point), not followed by cold starts: a continuation wants to know that the
+        neighbour's branch ends, and does not pay for a multistart at every point beyond it."""
         if warm is not None:
             sol = self.nlp.solve(warm.x, theta, lam=(warm.lam_x, warm.lam_g))
             if sol.success:
                 return sol, "warm start"
+            if not fallback:
+                raise DesignError(f"the warm-started solve failed: {status_text(sol.status)}", 0.0, sol, None)
         failures: list[DesignError] = []
         for rung, open_loop in rungs(self.problem):
             try:
@@ -113,8 +119,10 @@ class Designer:
         return self.design_with_solution(theta_deg, warm, verify_cycles, progress)[0]
 
     def design_with_solution(self, theta_deg: float | None = None, warm: Solution | None = None,
-                             verify_cycles: int | None = None, progress=None) -> tuple[Result, Solution]:
-        """:meth:`design`, also returning the NLP's solution (a warm start for a nearby target)."""
+                             verify_cycles: int | None = None, progress=None,
+                             fallback: bool = True, initial_run: bool = True) -> tuple[Result, Solution]:
+        """:meth:`design`, also returning the NLP's solution (a warm start for a nearby target);
+        ``fallback`` as in :meth:`solve`, ``initial_run`` as in :func:`~optcycle.verification.verify`."""
         pb = self.problem
         theta_deg = pb.target.theta_deg if theta_deg is None else float(theta_deg)
         th_max = pb.limits.max_landing_deg
@@ -124,14 +132,15 @@ class Designer:
                 f"admitted up to |theta| = {th_max:g} deg (limits.max_landing_deg; the collision map needs |theta| < "
                 f"90 deg); nearest admissible target: theta = {math.copysign(th_max, theta_deg):g} deg")
         theta = math.radians(theta_deg)
-        sol, how = self.solve(theta, warm)
+        sol, how = self.solve(theta, warm, fallback)
         sol, how = self._refine(sol, how, theta)
         gains = None
         if self.nlp.plate_only:
             self._say("gains: H2 on the augmented map of every copy")
             K, Ki, info = robust.gains_for(self.nlp, sol)
             gains, how = (K, Ki), f"{how}; {robust.gain_text(info)}"
-        result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains)
+        result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
+                             initial_run)
         if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
             from ..robustness import monte_carlo, verdict
 
@@ -166,7 +175,7 @@ class Designer:
 
     # --- result -----------------------------------------------------------------------------
     def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None,
-               gains: tuple[np.ndarray, np.ndarray | None] | None = None) -> Result:
+               gains: tuple[np.ndarray, np.ndarray | None] | None = None, initial_run: bool = True) -> Result:
         """The result of a solution: verified, with its checks, what binds, its multipliers. ``gains`` (K, K_i)
         designed after the NLP (the robust plate's) replace the NLP's own."""
         pb, nlp = self.problem, self.nlp
@@ -184,7 +193,7 @@ class Designer:
         ev_all = _sorted(np.linalg.eigvals(M_claim))
         designed = ev_all if law is not None else _sorted(np.linalg.eigvals(sol.M[:2, :2]))
         modes = 2 if law is None else M_claim.shape[0]
-        ver = verify(pb, self.sim, Design(p, s, law, M_claim, modes), cycles, progress)
+        ver = verify(pb, self.sim, Design(p, s, law, M_claim, modes), cycles, progress, initial_run)
         det = float(np.linalg.det(sol.M[:2, :2]))
         bound = {"sqrt_abs_det": math.sqrt(abs(det))}
         if nlp.cycle.model == "paper":
