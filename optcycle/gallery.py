@@ -31,9 +31,12 @@ def design(problem: Problem) -> Result:
     return _design(problem)
 
 
-RANGES = {"paper": (("range", "-60:60:1", "accel=100,200,400"), ("range_weak_stage", "-30:30:1", "accel=60,70,80"))}
-"""Controllable-range maps of the gallery: problem name -> (folder, ``--theta``, ``--limit``) each, into
-``<name>/<folder>/``: the issue's map, and weaker stages where the reachable range ends inside the grid."""
+RANGES = {"paper": (("range", "-60:60:1", "accel=100,200,400", True),
+                   ("range_weak_stage", "-30:30:1", "accel=60,70,80", True),
+                   ("range_robust", "-10:20:5", None, False))}
+"""Controllable-range maps of the gallery: problem name -> (folder, ``--theta``, ``--limit``, nominal) each,
+into ``<name>/<folder>/``: the issue's map and weaker stages where the reachable range ends inside the grid
+(nominal designs: a robust point with its Monte-Carlo costs a minute), and a coarse map of robust points."""
 
 
 def build_range(name: str, out: str | Path = "results", say: Callable[[str], None] = print, workers: int = 2,
@@ -43,13 +46,14 @@ def build_range(name: str, out: str | Path = "results", say: Callable[[str], Non
 
     from .continuation import range_map
 
-    sub, theta, limit = RANGES[name][which]
+    sub, theta, limit, nominal = RANGES[name][which]
     path = next(p for p in shipped_problems() if load_problem(p).name == name)
     folder = Path(out) / name / sub
-    say(f"mapping the controllable range of {name}: --theta {theta} --limit {limit} on {workers} worker(s) ...")
+    say(f"mapping the controllable range of {name}: --theta {theta} --limit {limit}{' --nominal' if nominal else ''} "
+        f"on {workers} worker(s) ...")
     if (folder / "points").is_dir():
         shutil.rmtree(folder / "points")         # points of an older grid must not linger
-    rmap = range_map(load_problem(path), theta, limit, workers=workers, out=folder)
+    rmap = range_map(load_problem(path), theta, limit, workers=workers, out=folder, nominal=nominal)
     say("  " + ", ".join(f"{rmap.label(r.limit_value)}: "
                          + (f"{r.interval[0]:+g} to {r.interval[1]:+g} deg" if r.interval else "none")
                          for r in rmap.reach) + f" ({rmap.run.wall_s:.0f} s)")
@@ -141,13 +145,16 @@ def range_section(name: str, out: str | Path = "results") -> list[str]:
     from .ranges import RangeError, load_range
 
     lines: list[str] = []
-    for sub, theta, limit in RANGES.get(name, ()):
+    for sub, theta, limit, nominal in RANGES.get(name, ()):
         try:
             rmap = load_range(Path(out) / name / sub / "range.json")
         except RangeError:
             continue
-        lines += [f"### {name}: the controllable range, `--theta {theta} --limit {limit}`", "",
-                  f"`optcycle range problems/{name}.yaml --theta {theta} --limit {limit}` (`results/{name}/{sub}/`: "
+        opts = f"--theta {theta}" + (f" --limit {limit}" if limit else "") + (" --nominal" if nominal else "")
+        kind = ("nominal designs" if nominal else "robust designs, each with its Monte-Carlo (survival and slipping "
+                "cycles in `range.csv`)")
+        lines += [f"### {name}: the controllable range, `{opts}`", "",
+                  f"`optcycle range problems/{name}.yaml {opts}` ({kind}; `results/{name}/{sub}/`: "
                   "`range.json`, `range.csv`, every designed point's `cycle.json` under `points/`). Reachable "
                   f"(verified) target inclinations around the seed {rmap.seed_deg:g} deg, each boundary bracketed to "
                   f"{rmap.resolution_deg:g} deg:", ""]

@@ -86,7 +86,10 @@ class Transcription:
     times, lifted sensitivities). ``M = dP/ds`` and ``B = dP/dp`` for the plate parameters named in
     ``directions``."""
 
-    def __init__(self, cycle: Cycle, grid: dict[str, PhaseGrid], directions: tuple[str, ...] = ()) -> None:
+    def __init__(self, cycle: Cycle, grid: dict[str, PhaseGrid], directions: tuple[str, ...] = (),
+                 sensitivities: bool = True) -> None:
+        """``sensitivities=False``: the cycle alone (no monodromy; ``M``, ``B`` empty), for a copy whose
+        stability is not designed (a one-cycle transient)."""
         self.cycle, self.grid, self.directions = cycle, grid, tuple(directions)
         fam = cycle.family
         s, pv = ca.SX.sym("s", 3), ca.SX.sym("p", len(fam.names))
@@ -144,7 +147,10 @@ class Transcription:
                    gap_accel=cycle.liftoff_gap_accel(y_lo, t_lo, p), **ev)
 
         # --- sensitivities -----------------------------------------------------------------------------
-        M, B, dtau, sens, sens_gaps, sens_rhs = self._sensitivities(node_maps, ca.vertcat(*guards), s_next, ev)
+        if sensitivities:
+            M, B, dtau, sens, sens_gaps, sens_rhs = self._sensitivities(node_maps, ca.vertcat(*guards), s_next, ev)
+        else:
+            M, B, dtau, sens, sens_gaps, sens_rhs = ca.SX(3, 3), ca.SX(3, len(directions)), ca.SX(3, 3), [], [], []
         for i, phi in enumerate(sens):
             L.add(f"sens{i + 1}", phi)
         out.update(gaps=ca.vertcat(*gaps, *guards, *sens_gaps), M=M, B=B, dtau=dtau)

@@ -158,10 +158,20 @@ def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+LONG_WINDOW = 20
+"""A run above the noise floor for at least this many cycles is judged on its second half: a slow,
+non-normal loop (a robust design's, on purpose) first grows before it decays at its asymptotic rate."""
+
+
 def _window(errs: np.ndarray) -> np.ndarray:
-    """Cycles that measure a rate: after the first (transients), above the simulator's noise floor."""
+    """Cycles that measure a rate: after the first (transients), above the simulator's noise floor; of a long
+    such run, its second half."""
     k = np.arange(errs.size)
-    return (errs > NOISE_FLOOR) & (k >= 1) & np.isfinite(errs)
+    w = (errs > NOISE_FLOOR) & (k >= 1) & np.isfinite(errs)
+    idx = np.nonzero(w)[0]
+    if idx.size >= LONG_WINDOW:
+        w &= k >= idx[idx.size // 2]
+    return w
 
 
 def _rate(errs: np.ndarray, window: np.ndarray) -> float:

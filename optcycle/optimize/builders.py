@@ -21,20 +21,16 @@ from .objectives import OBJECTIVES, Lifted
 IPOPT_PRINT_LEVEL = int(os.environ.get("OPTCYCLE_IPOPT_PRINT", "0"))
 """IPOPT's print level (0-12); set OPTCYCLE_IPOPT_PRINT=5 to watch the iterations."""
 SEGMENT_LIMITS = ("roll", "hop", "return")
-PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "w_noise", "speed", "accel", "stroke", "apex", "mu",
-              "sigma_theta", "sigma_dtheta", "sigma_X", "sigma_dt1", "sigma_dt2")
-"""The NLP's parameters: target (rad), regularisation weights, the stage's limits (SI), the friction
-coefficient the cone is enforced with (``mu (1 - friction_margin)``), the noise weight, and the sensing
-noise (rad, rad/s, m) and timing jitter (s) of the uncertainty set, 1 sigma."""
+PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "speed", "accel", "stroke", "apex", "mu")
+"""The NLP's parameters: target (rad), regularisation weights, the stage's limits (SI) and the friction
+coefficient the cone is enforced with (``mu (1 - friction_margin)``)."""
 
 
-def parameter_values(problem: Problem, theta: float, weights: tuple[float, float, float]) -> np.ndarray:
-    """The NLP's parameter vector; ``weights`` are (non-normality, gain, noise)."""
-    lim, unc = problem.limits, problem.uncertainty
-    noise = unc.noise.vector() if unc is not None else (0.0, 0.0, 0.0)
-    jitter = (unc.jitter.dt1, unc.jitter.dt2) if unc is not None else (0.0, 0.0)
+def parameter_values(problem: Problem, theta: float, weights: tuple[float, float]) -> np.ndarray:
+    """The NLP's parameter vector; ``weights`` are (non-normality, gain)."""
+    lim = problem.limits
     return np.array([theta, *weights, lim.speed, lim.accel, lim.stroke, lim.apex,
-                     problem.object.mu * (1 - problem.design.friction_margin), *noise, *jitter], float)
+                     problem.object.mu * (1 - problem.design.friction_margin)], float)
 
 
 @dataclass
@@ -163,51 +159,6 @@ def stability(V: Layout, C: Constraints, Ms: ca.SX, gamma: ca.SX, problem: Probl
     for i, (e, lo, hi) in enumerate(lifted.inequalities):
         C.ineq(f"{prefix}stability_ineq{i}", e, lo, hi, "design.objective")
     return lifted
-
-
-def noise_covariance(V: Layout, C: Constraints, Ms: ca.SX, Gs: ca.SX, pre: str = "") -> ca.SX:
-    """The steady-state covariance ``P`` of the scaled (augmented) state driven by white noise through
-    ``Gs`` (already scaled by its 1 sigma): ``P = Ms P Ms^T + Gs Gs^T``. ``P = L L^T`` with ``L`` lower
-    triangular and lifted, so ``P`` is positive semidefinite by construction (an unstable map has no such
-    solution, so the cost cannot reward instability). Minimising a trace of ``P`` is an H2 cost: it filters
-    the noise instead of chasing a deadbeat radius, and it grows without bound as the map approaches
-    instability."""
-    n = Ms.shape[0]
-    tri = ca.SX.sym(f"{pre}cov", n * (n + 1) // 2)
-    lb = [1e-8 if i == j else -ca.inf for i in range(n) for j in range(i + 1)]
-    V.add(f"{pre}cov", tri, lb, ca.inf, 0.0)
-    L = ca.SX(n, n)
-    k = 0
-    for i in range(n):
-        for j in range(i + 1):
-            L[i, j] = tri[k]
-            k += 1
-    P = ca.mtimes(L, L.T)
-    R = P - ca.mtimes([Ms, P, Ms.T]) - ca.mtimes(Gs, Gs.T) - EPS_Q * ca.DM.eye(n)
-    C.eq(f"{pre}covariance", ca.vertcat(*[R[i, j] for i in range(n) for j in range(i + 1)]), "uncertainty.noise")
-    return P
-
-
-EPS_Q = 1e-3
-"""A little noise in every scaled state in the covariance equation: every mode is excited, so ``P`` is well
-inside the positive definite cone and the equation well conditioned."""
-
-
-def covariance_start(Ms: np.ndarray, Gs: np.ndarray) -> np.ndarray:
-    """The lifted covariance's start: the Lyapunov solution of a stable map (the noise's own covariance
-    otherwise)."""
-    from scipy.linalg import solve_discrete_lyapunov
-
-    n = Ms.shape[0]
-    if not (np.all(np.isfinite(Ms)) and np.all(np.isfinite(Gs))):
-        return np.array([1.0 if i == j else 0.0 for i in range(n) for j in range(i + 1)])
-    Q = Gs @ Gs.T + EPS_Q * np.eye(n)
-    P = solve_discrete_lyapunov(Ms, Q) if np.max(np.abs(np.linalg.eigvals(Ms))) < 1 else Q
-    try:
-        L = np.linalg.cholesky(0.5 * (P + P.T))
-    except np.linalg.LinAlgError:
-        L = np.diag(np.sqrt(np.maximum(np.diag(P), 1e-12)))
-    return np.array([L[i, j] for i in range(n) for j in range(i + 1)])
 
 
 def ipopt_options(problem: Problem) -> dict[str, Any]:

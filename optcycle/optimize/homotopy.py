@@ -41,7 +41,7 @@ def status_text(status: str) -> str:
     return words.get(status, status.replace("_", " ").lower())
 
 
-def weak(nlp: CycleNLP) -> tuple[float, float, float]:
+def weak(nlp: CycleNLP) -> tuple[float, float]:
     return tuple(w * WEAK for w in nlp.weights)  # type: ignore[return-value]
 
 

@@ -1,5 +1,5 @@
 """Continuation in the design's structure: a robust design is hard for IPOPT from a cold start (an
-unstable hand-tuned plate, five integrator and state modes, scenario copies, a noise covariance), and easy
+unstable hand-tuned plate, five integrator and state modes, scenario copies), and easy
 from a nearby verified design. The ladder solves simpler problems first, each started from the previous
 one's solution:
 
@@ -30,7 +30,9 @@ def rungs(problem: Problem) -> list[tuple[Problem, bool]]:
     fb = problem.feedback
     if problem.uncertainty is None and (fb is None or fb.integral is None):
         return []
-    design = {**problem.design.model_dump(), "objective": "jury", "noise_weight": 0.0}
+    if problem.uncertainty is not None and problem.feedback is None:
+        return []
+    design = {**problem.design.model_dump(), "objective": "jury", "defect_weight": 0.0}
     simple = problem.with_changes(uncertainty=None, design=design, feedback=None)
     return [(simple, True)]
 
@@ -49,8 +51,15 @@ def start_from(nlp: CycleNLP, prev: CycleNLP, sol: Solution, how: str) -> Start:
     copies = []
     for j in range(1, len(nlp.scenarios)):
         copies.append(_copy_orbit(nlp, j, plate, s, K))
+    defects = []
+    for j, tr in enumerate(nlp.trs_defect, 1):            # each scenario's first cycle from s* with p*
+        try:
+            defects.append(tr.initial_w(Simulator(nlp.cycles[j]).cycle_map(s, plate, strict=False)))
+        except PhaseError as exc:
+            raise StartError(f"scenario {nlp.scenarios[j].name}: its first cycle from s* cannot be simulated: "
+                             f"{exc}") from None
     w = nlp.tr.initial_w(rec)
-    return Start(plate, s, w, K=K, K_i=None, how=how, copies=copies)
+    return Start(plate, s, w, K=K, K_i=None, how=how, copies=copies, defects=defects)
 
 
 def _copy_orbit(nlp: CycleNLP, j: int, plate, s: np.ndarray, K: np.ndarray | None):

@@ -31,11 +31,13 @@ from ..layout import Layout
 from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
 from ..transcription import Transcription, grids
-from .builders import (PARAMETERS, WARM_OPTIONS, Constraints, Family, closed_loop, covariance_start, cycle_variables,
-                       dynamics, gain_variables, ipopt_options, limits, noise_covariance, parameter_values,
-                       plate_variables, stability, validity)
+from .builders import (PARAMETERS, WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, dynamics,
+                       gain_variables, ipopt_options, limits, parameter_values, plate_variables, stability, validity)
 from .objectives import OBJECTIVES
 from .scenarios import Scenario, scenarios
+
+DEFECT_SCALE = (math.radians(1.0), math.radians(10.0))
+"""The first-cycle defect of a scenario is measured in degrees and ten degrees per second."""
 
 
 @dataclass
@@ -50,6 +52,7 @@ class Start:
     how: str = ""
     K_i: np.ndarray | None = None
     copies: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = field(default_factory=list)
+    defects: list[np.ndarray] = field(default_factory=list)    # each scenario's first cycle from s* with p*
 
 
 @dataclass
@@ -96,13 +99,12 @@ class CycleNLP:
         robust = problem.uncertainty is not None if robust is None else robust
         self.scenarios: list[Scenario] = scenarios(problem, self.model, robust)
         grid = grids(problem.discretisation)
-        unc = problem.uncertainty
-        self.noise = (not self.open_loop and unc is not None and problem.design.noise_weight > 0)
-        names = problem.plate_family.names
-        self.jitter = tuple(k for k in ("dt1", "dt2") if self.noise and getattr(unc.jitter, k) > 0 and k in names)
         self.cycles = [Cycle(problem, sc.model, sc.obj) for sc in self.scenarios]
-        self.trs = [Transcription(c, grid, self.fb_params + (self.jitter if j == 0 else ()))
-                    for j, c in enumerate(self.cycles)]
+        self.trs = [Transcription(c, grid, self.fb_params) for c in self.cycles]
+        # a robust plate also keeps each scenario's first cycle from s* with p* close to s* (the defect): the
+        # integral action starts from z = 0, so a large first step is a transient that can drop the disk
+        self.defect_weight = des_defect = problem.design.defect_weight if plate_only and len(self.scenarios) > 1 else 0.0
+        self.trs_defect = [Transcription(c, grid, sensitivities=False) for c in self.cycles[1:]] if des_defect else []
         self.cycle, self.tr = self.cycles[0], self.trs[0]
         des = problem.design
         scales = np.array(des.scales.vector())
@@ -150,17 +152,19 @@ class CycleNLP:
             self.lifted.append(stability(V, C, Ms, gamma, problem, pre))
             maps.append((Md, Ms))
             outs.append(out)
-        noise_G = self._noise_input(outs[0], par) if self.noise else None
-        if noise_G is not None:
-            P = noise_covariance(V, C, maps[0][1], noise_G)
+        defects = []
+        for j, tr in enumerate(self.trs_defect, 1):
+            out_d = tr.function().call({"s": s, "p": pv, "w": cycle_variables(V, tr, f"df{j}.cycle")})
+            C.eq(f"df{j}.shooting", out_d["gaps"])
+            defects.append((out_d["s_next"][:2] - s[:2]) / np.array(DEFECT_SCALE))
 
         # objective; the regularisation weights are NLP parameters (a cold solve starts with weaker ones)
-        self.weights = (des.nonnormality, des.gain_weight, des.noise_weight)
+        self.weights = (des.nonnormality, des.gain_weight)
         p = self.cycle.plate(pv)
         effort = p.family.accel2("hop", p) / par["accel"] ** 2
         J = self.objective.cost(gamma, effort, des) + par["w_nonnormal"] * sum(ca.sumsqr(Ms) for _, Ms in maps)
-        if noise_G is not None:
-            J = J + par["w_noise"] * (P[0, 0] + P[2, 2])             # variance of theta and X, scaled
+        if defects:
+            J = J + self.defect_weight * sum(ca.sumsqr(d) for d in defects) / len(defects)
         if self.K is not None:
             gains = self.K if self.K_i is None else ca.horzcat(self.K, self.K_i)
             J = J + par["w_gain"] * ca.sumsqr(ca.mtimes(gains, self.S) / problem.feedback.max_correction)
@@ -176,11 +180,10 @@ class CycleNLP:
         self._shared: dict[str, ca.Function] = {}          # the warm solver, shared with views
         out0 = outs[0]
         named = {"M": out0["M"], "B": out0["B"][:, :len(self.fb_params)], "Md": maps[0][0], "g": g,
-                 "flight_law": ca.vertcat(out0["dt3"], out0["dx3"]), "G": ca.SX(0, 1) if noise_G is None else noise_G,
+                 "flight_law": ca.vertcat(out0["dt3"], out0["dx3"]),
                  **{f"Md{j}": Md for j, (Md, _) in enumerate(maps[1:], 1)},
                  **{f"M{j}": o["M"] for j, o in enumerate(outs[1:], 1)},
-                 **{f"B{j}": o["B"][:, :len(self.fb_params)] for j, o in enumerate(outs[1:], 1)},
-                 "B_jitter": out0["B"][:, len(self.fb_params):]}
+                 **{f"B{j}": o["B"][:, :len(self.fb_params)] for j, o in enumerate(outs[1:], 1)}}
         self.outputs = ca.Function("outputs", [V.x, par], list(named.values()), ["x", "par"], list(named))
         self.lbx, self.ubx = self.bounds(problem)
 
@@ -206,25 +209,6 @@ class CycleNLP:
         if self.open_loop:
             return out["M"][:2, :2]
         return closed_loop(out["M"], out["B"][:, :len(self.fb_params)], self.K, self.K_i, self.err_idx)
-
-    def _noise_input(self, out: dict[str, ca.SX], par: dict[str, ca.SX]) -> ca.SX:
-        """How 1 sigma of sensing noise (and timing jitter) enters the scaled augmented state per cycle: the
-        controller acts on the measured state, ``p = p* + K (s + n - s*) + K_i z``, ``z+ = z + C (s + n - s*)``;
-        the stage runs ``dt1, dt2`` off by the jitter."""
-        nfb, ne = len(self.fb_params), len(self.err_idx)
-        B = out["B"]
-        Bf = B[:, :nfb]
-        sig = ca.diag(ca.vertcat(par["sigma_theta"], par["sigma_dtheta"], par["sigma_X"]))
-        Gn = ca.mtimes(Bf, self.K)
-        if ne:
-            Csel = np.zeros((ne, 3))
-            Csel[np.arange(ne), self.err_idx] = 1.0
-            Gn = ca.vertcat(Gn, ca.DM(Csel))
-        cols = [ca.mtimes(Gn, sig)]
-        for i, name in enumerate(self.jitter):
-            col = B[:, nfb + i] * par[f"sigma_{name}"]
-            cols.append(ca.vertcat(col, ca.SX(ne, 1)) if ne else col)
-        return ca.mtimes(np.linalg.inv(self.S), ca.horzcat(*cols))
 
     # ----------------------------------------------------------------------------------------
     def initial_vector(self, start: Start) -> np.ndarray:
@@ -256,8 +240,9 @@ class CycleNLP:
         for lifted, Ms in zip(self.lifted, Ms_all):
             for (name, *_), x0 in zip(lifted.variables, self.objective.start(Ms, gamma0, des)):
                 values[name] = x0
-        if self.noise:
-            values["cov"] = covariance_start(Ms_all[0], np.asarray(ev["G"]))
+        for j, w_d in enumerate(start.defects, 1):
+            if j <= len(self.trs_defect):
+                values.update(self._cycle_blocks(self.trs_defect[j - 1], f"df{j}.cycle", w_d))
         return self.vars.pack(values)
 
     def _maps(self, ev: dict) -> list[np.ndarray]:
@@ -326,9 +311,9 @@ class CycleNLP:
         return self._shared["warm"]
 
     def solve(self, start: Start | np.ndarray, theta: float, lam: tuple[np.ndarray, np.ndarray] | None = None,
-              weights: tuple[float, float, float] | None = None) -> Solution:
+              weights: tuple[float, float] | None = None) -> Solution:
         """Solve at the target inclination ``theta`` (rad) from a start (or a previous solution's ``x`` and,
-        warm, its multipliers ``lam``); ``weights`` (non-normality, gain, noise) default to the problem's."""
+        warm, its multipliers ``lam``); ``weights`` (non-normality, gain) default to the problem's."""
         import time
 
         par = parameter_values(self.problem, theta, weights if weights is not None else self.weights)

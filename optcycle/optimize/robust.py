@@ -106,7 +106,8 @@ def law_of(nlp: CycleNLP, sol: Solution, K: np.ndarray, Ki: np.ndarray | None) -
 def gain_text(info: dict) -> str:
     worst = max(info["radii"]) if info["radii"] else math.nan
     sd = max(info["sd_theta_deg"]) if info["sd_theta_deg"] else math.nan
-    return (f"gains by H2 on {len(info['radii'])} copies ({info['status'].replace('_', ' ').lower()}, "
+    n = len(info["radii"])
+    return (f"gains by H2 on {n} cop{'ies' if n > 1 else 'y'} ({info['status'].replace('_', ' ').lower()}, "
             f"worst closed-loop radius {worst:.3g}, predicted sd(theta) up to {sd:.3g} deg)")
 
 

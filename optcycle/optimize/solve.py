@@ -42,12 +42,14 @@ class Designer:
     @classmethod
     def build(cls, problem: Problem, model: str | None = None, open_loop: bool | None = None,
               nominal: bool = False) -> "Designer":
-        """The designer of a problem: robust (a copy of the cycle per scenario of its uncertainty set, and the
-        Monte-Carlo in the verdict) unless ``nominal`` or the problem declares no set."""
+        """The designer of a problem. With an uncertainty set and feedback: the plate NLP, then the gains by H2
+        against the set's noise (:mod:`.robust`), robust (a copy of the cycle per scenario, and the Monte-Carlo
+        in the verdict) unless ``nominal`` (the nominal copy alone, no Monte-Carlo). Otherwise one NLP with
+        the gain inside."""
         if not problem.free_parameters():
             raise DesignError("no plate parameter has design bounds: add `bounds:` to the problem file")
         robust = not nominal and problem.uncertainty is not None
-        plate_only = robust and problem.feedback is not None and not open_loop
+        plate_only = problem.uncertainty is not None and problem.feedback is not None and not open_loop
         nlp = CycleNLP(problem, model, open_loop, robust=robust, plate_only=plate_only)
         return cls(problem, nlp, Simulator(nlp.cycle), monte_carlo=not nominal)
 
@@ -101,9 +103,11 @@ class Designer:
         prev, how = simple.solve(theta)
         start = start_from(self.nlp, simple.nlp, prev, f"{how}; then the problem itself from that design")
         if self.nlp.plate_only:
-            self._say("then the robust plate, every scenario copy with it")
+            n = len(self.nlp.scenarios)
+            self._say("then the robust plate, every scenario copy with it" if n > 1 else "then the plate NLP")
             sol, how = solve_from(self.nlp, start, theta, theta, self._say)
-            return sol, how + f"; the robust plate with {len(self.nlp.scenarios)} copies"
+            return sol, how + (f"; the robust plate with {n} copies (the nominal and {n - 1} scenarios)" if n > 1
+                               else "; the plate NLP (nominal copy)")
         # the gains and the orbits first, the plate held where the first rung left it; then all of it
         held = self.problem.with_changes(plate={**self.problem.plate.model_dump(), **prev.plate.floats()}, bounds={})
         self._say("then the gains and orbits with that plate held, then everything")

@@ -272,10 +272,11 @@ class DesignSpec(Frozen):
     nonnormality: StrictFloat = Field(default=1e-2, ge=0, description="weight of |M|_F^2 in scaled coordinates")
     gain_weight: StrictFloat = Field(default=1e-3, ge=0, description="weight of the scaled gain |K S|^2")
     accel_weight: StrictFloat = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
-    noise_weight: StrictFloat = Field(
-        default=0.0, ge=0, description="weight of the H2 cost: the steady-state variance of theta and X (scaled) "
-                                       "that the uncertainty set's sensing noise and timing jitter cause through the "
-                                       "closed loop (0: not in the NLP)")
+    defect_weight: StrictFloat = Field(
+        default=0.0, ge=0, description="robust designs: weight of each scenario's first-cycle defect from the nominal "
+                                       "fixed point with the nominal plate (per 1 deg and 10 deg/s): the integral "
+                                       "action starts from zero, so a large first step is a transient that can drop "
+                                       "the disk")
     max_iter: StrictInt = Field(default=300, gt=0)
     tol: StrictFloat = Field(default=1e-10, gt=0)
     multistarts: StrictInt = Field(
