@@ -9,7 +9,9 @@
 3. where a map point's time goes (one warm point: IPOPT vs the verification's simulations).
 
 Goals (issue 8): the map on 2 workers at least 10x faster than the processes; 2 workers at least 1.7x faster
-than 1. The numbers are reported as measured, goals met or not.
+than 1. The numbers are reported as measured, goals met or not. Both sides design nominal cycles
+(``range --nominal``, ``solve --nominal``): the shipped problem declares an uncertainty set, and a robust point
+with its Monte-Carlo measures the robust pipeline, not the map.
 
     python bench/bench_range.py                 # full run, about 15 minutes on 2 idle cores
     python bench/bench_range.py --quick         # -10:10:1 and 3 processes: a smoke run of a few minutes
@@ -40,7 +42,7 @@ def time_map(problem: str | None, theta: str, workers: int) -> dict:
 
     with tempfile.TemporaryDirectory() as tmp, Others() as others:
         t0 = time.perf_counter()
-        rmap = optcycle.range_map(problem, theta, None, workers=workers, out=tmp, figures=False)
+        rmap = optcycle.range_map(problem, theta, None, workers=workers, out=tmp, figures=False, nominal=True)
         wall = time.perf_counter() - t0
     grid = [p for p in rmap.points if p.kind == "grid"]
     return {"workers": workers, "wall_s": wall, "points": len(rmap.points), "grid_points": len(grid),
@@ -56,7 +58,7 @@ def time_processes(problem: str | None, targets: list[float]) -> list[dict]:
     for th in targets:
         with tempfile.TemporaryDirectory() as tmp, Others() as others:
             cmd = [sys.executable, "-m", "optcycle", "solve"] + ([problem] if problem else []) + \
-                  ["--theta", f"{th:g}", "--no-plots", "--quiet", "--out", tmp]
+                  ["--theta", f"{th:g}", "--nominal", "--no-plots", "--quiet", "--out", tmp]
             t0 = time.perf_counter()
             proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
             wall = time.perf_counter() - t0
@@ -77,7 +79,7 @@ def point_breakdown(problem: str | None) -> dict:
 
     pb = optcycle.load_problem(problem)
     t0 = time.perf_counter()
-    d = Designer.build(pb)
+    d = Designer.build(pb, nominal=True)
     build = time.perf_counter() - t0
     _, sol = d.design_with_solution(pb.target.theta_deg)
     theta = pb.target.theta_deg + 1.0

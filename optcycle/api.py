@@ -61,16 +61,17 @@ def design(problem: Problem | str | Path | Mapping[str, Any] | None = None, thet
 
 
 def robustness(result: Result | str | Path, runs: int | None = None, cycles: int | None = None,
-               seed: int | None = None, *, mapper=None, progress=None):
+               seed: int | None = None, *, models: Sequence[str] | None = None, mapper=None, progress=None):
     """The Monte-Carlo of a result against the uncertainty set of its problem (a nominal design too).
 
+    ``models`` (default: the set's) runs the machines of other models, e.g. a ``paper`` design on ``rigid``.
     Returns ``(Robustness, samples)``: the typed figures and goals, and every run's cycles (plain data)."""
     from .robustness import monte_carlo, verdict
 
     r = _result(result)
     if r.problem.uncertainty is None:
         raise ProblemError("robustness: the result's problem declares no uncertainty set (add `uncertainty:`)")
-    mc = monte_carlo(r, runs, cycles, seed, mapper=mapper, progress=progress)
+    mc = monte_carlo(r, runs, cycles, seed, models=models, mapper=mapper, progress=progress)
     return verdict(r.problem, mc), mc
 
 

@@ -239,7 +239,7 @@ def _seed(designer, problem: Problem, limit: str | None, value: float | None, th
     own = getattr(problem.limits, limit) if limit is not None else None
     if seed.solved or limit is None or value == own or seed.status == "unreachable":
         return seed
-    home = attempt(_designer(problem, None, None), theta_deg, None)
+    home = attempt(_designer(problem, None, None, nominal=not designer.monte_carlo), theta_deg, None)
     if not home.solved:
         return seed
     sol, cur, theta = home.solution, own, math.radians(theta_deg)

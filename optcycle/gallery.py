@@ -84,6 +84,8 @@ def build(out: str | Path = "results", say: Callable[[str], None] = print,
         r = design(pb)
         r.save(out / pb.name / "cycle.json")
         files = write_all(r, out / pb.name)
+        if pb.uncertainty is not None:
+            files += robustness_figures(r, out / pb.name)
         say(f"  spectral radius {r.spectral_radius:.6g}, verification {'passed' if r.verification.passed else 'FAILED'}, "
             f"{len(files)} figures")
         results.append(r)
@@ -92,6 +94,18 @@ def build(out: str | Path = "results", say: Callable[[str], None] = print,
                 build_range(pb.name, out, say, workers, k)
     (out / "README.md").write_text(readme(results, out))
     return results
+
+
+def robustness_figures(result: Result, folder: Path) -> list[Path]:
+    """``robustness.png`` and ``basin.png`` of a robust result: its own Monte-Carlo (the problem's set, seed and
+    size: the figures of ``cycle.json``'s ``robustness`` block) and the basin grid of ``optcycle robustness``."""
+    from . import api
+    from .plots.robustness import write
+    from .robustness import basin
+
+    _, mc = api.robustness(result)
+    offsets, rates = np.linspace(-6.0, 6.0, 9), np.linspace(-60.0, 60.0, 9)
+    return write(result, mc, (basin(result, offsets, rates, cycles=12), offsets, rates, 12), folder)
 
 
 def differences(committed: Result, fresh: Result, rtol: float = 1e-5) -> list[str]:
@@ -170,6 +184,26 @@ def range_section(name: str, out: str | Path = "results") -> list[str]:
     return lines
 
 
+def robustness_section(r: Result, out: str | Path = "results") -> list[str]:
+    """The README lines of a robust result: its Monte-Carlo table and figures (none without a set)."""
+    from .report import robustness_summary
+
+    if r.robustness is None:
+        return []
+    unc = r.problem.uncertainty
+    lines = [f"Against its uncertainty set (`rc` within {100 * unc.rc:g} %, `I` within {100 * unc.I:g} %, "
+             f"noise {unc.noise.theta_deg:g} deg, {unc.noise.dtheta_degps:g} deg/s, {1e3 * unc.noise.X:g} mm, "
+             f"jitter {1e3 * unc.jitter.dt1:g} ms on dt1, {1e3 * unc.jitter.dt2:g} ms on dt2; models "
+             f"{', '.join(unc.models) or r.model}):", "", "```", robustness_summary(r, r.robustness).strip("\n"), "```", ""]
+    for fig, text in (("robustness.png", "theta[k] and X[k] of every Monte-Carlo run (median and bands) and "
+                                         "the share of runs still up against the cycle count."),
+                      ("basin.png", "starting (theta, dtheta) offsets from the fixed point, nominal model, coloured "
+                                    "by what 12 cycles do: converge, slip or fall.")):
+        if (Path(out) / r.name / fig).is_file():
+            lines += [f"- `{fig}`: {text}", "", f"  ![{fig}]({r.name}/{fig})", ""]
+    return lines
+
+
 def readme(results: list[Result], out: str | Path = "results") -> str:
     lines = ["# Results gallery", "",
              "Every shipped problem (`problems/*.yaml`) designed, verified by the independent simulator and plotted.",
@@ -194,5 +228,6 @@ def readme(results: list[Result], out: str | Path = "results") -> str:
                   ""]
         for fig, text in FIGURE_LINES.items():
             lines += [f"- `{fig}`: {text}", "", f"  ![{fig}]({r.name}/{fig})", ""]
+        lines += robustness_section(r, out)
         lines += range_section(r.name, out)
     return "\n".join(lines)

@@ -94,8 +94,13 @@ def design_summary(r, wall_s: float | None = None) -> str:
         lines.append(f"  stage        net travel {r.plate_travel * 1e3:+.4g} mm per cycle at the fixed point")
     if fb is not None:
         rows = [[name] + [f"{k:+.4e}" for k in row] for name, row in zip(fb.parameters, fb.K)]
-        lines += ["  gain K       p_k = p* + K (s_k - s*)",
-                  table(rows, ["", "theta (/rad)", "dtheta (/(rad/s))", "X (/m)"], "    ")]
+        law = "p_k = p* + K (m_k - s*)" + (" + K_i z_k,  z_0 = 0,  z_{k+1} = z_k + e_k" if fb.integral else "")
+        lines += [f"  gain K       {law}", table(rows, ["", "theta (/rad)", "dtheta (/(rad/s))", "X (/m)"], "    ")]
+        if fb.integral:
+            units = {"theta": "theta (/rad)", "dtheta": "dtheta (/(rad/s))", "X": "X (/m)"}
+            rows = [[name] + [f"{k:+.4e}" for k in row] for name, row in zip(fb.parameters, fb.integral.K_i)]
+            lines += [f"  gain K_i     integral action on the errors e of {', '.join(fb.integral.errors)}",
+                      table(rows, [""] + [units[e] for e in fb.integral.errors], "    ")]
     rows = [[complex_str(z), f"{abs(z):.6f}"] for z in r.multiplier_array()]
     lines += ["  multipliers", table(rows, ["z", "|z|"], "    ")]
     bound = ""

@@ -26,9 +26,24 @@ section, theta* = 0.296 deg, dtheta* = 3.488 rad/s.
 """
 
 
+def classic(problem):
+    """The problem as the nominal design NLP takes it alone: no uncertainty set, proportional feedback on
+    (dx1, dx2), the default design settings (the NLP's own behaviour, without the robust pipeline)."""
+    from optcycle.problem import DesignSpec, SimulationSpec
+
+    fb = None if problem.feedback is None else {"parameters": ["dx1", "dx2"], "max_correction": 0.02}
+    return problem.with_changes(uncertainty=None, feedback=fb, design=DesignSpec().model_dump(),
+                                simulation=SimulationSpec().model_dump())
+
+
 @pytest.fixture(scope="session")
 def paper_problem():
     return load_problem()
+
+
+@pytest.fixture(scope="session")
+def paper_classic(paper_problem):
+    return classic(paper_problem)
 
 
 @pytest.fixture(scope="session")

@@ -16,14 +16,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def at_zero():
-    return optcycle.design(None, theta_deg=5.0, X=0.0)
+def problem(paper_classic):
+    return paper_classic
+
+
+@pytest.fixture(scope="module")
+def at_zero(problem):
+    return optcycle.design(problem, theta_deg=5.0, X=0.0)
 
 
 @pytest.mark.parametrize("X", [1e6, -5.0])
-def test_any_target_position_gives_the_same_design_shifted(at_zero, X):
+def test_any_target_position_gives_the_same_design_shifted(problem, at_zero, X):
     """Translation invariance, kept exact in the numbers: the internals work relative to the target."""
-    r = optcycle.design(None, theta_deg=5.0, X=X)
+    r = optcycle.design(problem, theta_deg=5.0, X=X)
     assert r.verification.passed, r.verification.failures
     assert r.fixed_point["X"] == X and r.target["X"] == X
     np.testing.assert_allclose(r.plate_params().vector(), at_zero.plate_params().vector(), rtol=1e-12, atol=1e-15)
@@ -51,7 +56,7 @@ def test_load_problem_from_a_mapping():
 
 
 def test_verify_a_result_from_its_file():
-    v = optcycle.verify(ROOT / "results" / "paper" / "cycle.json", cycles=5)
+    v = optcycle.verify(ROOT / "results" / "paper" / "cycle.json")   # the problem's 100 cycles
     assert v.passed, v.failures
     assert v.fixed_point_residual < 1e-8
 

@@ -12,12 +12,14 @@ from optcycle.feedback import FeedbackLaw
 from optcycle.problem import load_problem
 from optcycle.simulator import PhaseError
 
+from conftest import classic
+
 TARGETS = [5.0, 10.0, 20.0]
 
 
 @pytest.fixture(scope="module")
 def paper():
-    return load_problem()
+    return classic(load_problem())
 
 
 @pytest.fixture(scope="module")
@@ -153,7 +155,7 @@ def test_unreachable_target_is_a_design_error(feedback_designer):
 
 @pytest.mark.slow
 def test_rigid_feedback_design_is_verified():
-    pb = load_problem("problems/rigid.yaml")
+    pb = classic(load_problem("problems/rigid.yaml"))
     r = Designer.build(pb).design()
     assert r.model == "rigid"
     assert r.spectral_radius < 0.5
@@ -164,7 +166,7 @@ def test_rigid_feedback_design_is_verified():
 @pytest.mark.slow
 def test_rigid_open_loop_reports_the_determinant_bound():
     """MODEL.md section 5: open loop, rigid, rho >= sqrt|det A|; a stable cycle may not exist."""
-    pb = load_problem("problems/rigid.yaml")
+    pb = classic(load_problem("problems/rigid.yaml"))
     r = Designer.build(pb, open_loop=True).design()
     M = np.array(r.monodromy)
     bound = math.sqrt(abs(np.linalg.det(M[:2, :2])))
@@ -198,3 +200,36 @@ def test_verification_checks_the_plate_limits(paper, feedback_designs, feedback_
     assert not v.passed
     assert any("plate hop peak speed" in f and "(limits.speed)" in f for f in v.failures), v.failures
     assert any("plate return stroke" in f and "(limits.stroke)" in f for f in v.failures), v.failures
+
+
+@pytest.mark.slow
+def test_a_target_the_direct_solve_misses_is_reached_through_the_homotopy(paper):
+    """With IPOPT held to 100 iterations, the solve at 35 deg straight from the 4.9 deg orbit fails; the
+    homotopy in theta (warm-started steps) reaches 35 deg, and the simulator finds the same cycle: its fixed
+    point and its multipliers (the +2 deg perturbed start itself is outside the basin this far up)."""
+    from optcycle.optimize.homotopy import homotopy
+    from optcycle.optimize.starts import orbit_start
+
+    pb = paper.with_changes(design={**paper.design.model_dump(), "max_iter": 100, "multistarts": 1})
+    des = Designer.build(pb)
+    theta = math.radians(35.0)
+    start, theta0 = orbit_start(des.sim, des.nlp.tr, theta, des.nlp.cycle.plate(pb.plate.values()), "the plate")
+    assert abs(math.degrees(theta0) - 4.89) < 0.01
+    assert not des.nlp.solve(start, theta).success
+    steps = []
+    sol, how = homotopy(des.nlp, start, theta0, theta, steps.append)
+    assert sol.success and "homotopy in theta from 4.89 deg" in how and len(steps) >= 5
+    assert sol.values["s"][0] == pytest.approx(theta, abs=1e-9)
+    v = des.result(sol, how, 35.0, 30).verification
+    assert v.fixed_point_residual < 1e-8 and v.monodromy_agreement < 1e-5, v.failures
+
+
+@pytest.mark.slow
+def test_refinement_doubles_the_steps_until_the_simulator_agrees(paper):
+    """At 40 deg the NLP's 4-step Runge-Kutta leaves a fixed-point residual above 1e-9 in the simulator: the
+    design is re-solved with 8 steps and then agrees to well within the verification's 1e-8."""
+    des = Designer.build(paper)
+    r = des.design(40.0)
+    assert "refined to 8/8 steps" in r.solver["start"]
+    assert des.problem.discretisation.roll.steps == 8 and des.problem.discretisation.hop.steps == 8
+    assert r.verification.passed and r.verification.fixed_point_residual < 1e-9

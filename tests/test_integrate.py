@@ -195,7 +195,8 @@ def _assert_same_cycle(a, b, state=1e-10, event=1e-11, rel=1e-9) -> None:
     assert abs(b.dt3 - a.dt3) < event and abs(b.dx3 - a.dx3) < state
     assert a.quantities.keys() == b.quantities.keys()
     for k, v in a.quantities.items():
-        assert abs(b.quantities[k] - v) <= rel * abs(v) + 1e-15, (k, v, b.quantities[k])
+        # relative, with an absolute floor for quantities that are round-off (a lift-off gap of 1e-14 m/s^2)
+        assert abs(b.quantities[k] - v) <= rel * abs(v) + 1e-12, (k, v, b.quantities[k])
     assert a.violations == b.violations
 
 

@@ -100,12 +100,20 @@ def panels(result):
 
 
 def test_shared_simulations_start_where_the_result_says(result, panels):
-    """The perturbed run starts at s* + perturbation and converges; the orbit is the fixed point."""
+    """The perturbed run starts at s* + perturbation and follows the designed (augmented) map's prediction
+    M^k (delta, z = 0): a slow robust loop does not converge in 3 cycles, but it goes where the linearisation
+    says, to within the nonlinearity of a 2 deg start."""
     S = panels.perturbed.states
-    np.testing.assert_allclose(S[0], result.s_star() + np.array(result.verification.perturbation))
-    def dist(s):
-        return np.linalg.norm((s - result.s_star()) / panels.scales)
-    assert dist(S[-1]) < 1e-2 * dist(S[0])
+    delta = np.array(result.verification.perturbation)
+    np.testing.assert_allclose(S[0], result.s_star() + delta)
+    M = np.array(result.monodromy)
+    d0 = np.r_[delta, np.zeros(len(M) - 3)]
+
+    def size(v):
+        return np.linalg.norm(v / panels.scales)
+    for k in range(1, 4):
+        predicted = (np.linalg.matrix_power(M, k) @ d0)[:3]
+        assert size(S[k] - result.s_star() - predicted) < 0.25 * size(delta), k
     assert panels.perturbed.n_cycles == 3
     np.testing.assert_array_equal(panels.initial.states[0], result.problem.initial.vector())
     assert panels.initial.n_cycles == 3
@@ -261,7 +269,7 @@ def test_cli_unknown_figure_name_exits_2_listing_the_names(tmp_path, capsys, ver
 
 
 def test_cli_solve_writes_only_the_named_figures(tmp_path, capsys):
-    assert main(["solve", "--out", str(tmp_path), "--figures", "multipliers", "--json"]) == 0
+    assert main(["solve", "--nominal", "--out", str(tmp_path), "--figures", "multipliers", "--json"]) == 0
     files = json.loads(capsys.readouterr().out)["files"]
     assert sorted(Path(f).name for f in files) == ["cycle.json", "multipliers.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cycle.json", "multipliers.png"]
@@ -290,3 +298,17 @@ def test_each_figure_is_laid_out_once_and_rendered_once_per_format(panels, tmp_p
     assert [f.name for f in files] == ["poincare.png", "poincare.svg"]
     assert counts == {"layout": 1, "draw": 2}
     _png_ok(files[0], SIZES["poincare"])
+
+
+def test_plate_and_cycle_figures_mark_the_limits_and_what_binds(result, panels):
+    """plate.png lists the stage's peaks beside their limits (ACTIVE where binding) and the constraints active
+    at the optimum by problem-file key; cycle.png draws the friction coefficient the NLP kept the cone with."""
+    stage = [c for c in result.verification.checks if c.key in ("limits.speed", "limits.accel", "limits.stroke")]
+    assert len(panels.limits) == len(stage) == 9                  # roll, hop, return x speed, accel, stroke
+    assert sum("ACTIVE" in line for line in panels.limits) == sum(c.binding for c in stage)
+    for c in stage:
+        assert any(f"{c.limit:.3g} {c.unit}" in line for line in panels.limits)
+    keys = {b.key for b in result.active if b.key}
+    assert keys and all(any(f"[{k}]" in line for line in panels.binding) for k in keys)
+    pb = result.problem
+    assert panels.mu_design == pytest.approx(pb.object.mu * (1 - pb.design.friction_margin))

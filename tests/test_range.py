@@ -223,7 +223,7 @@ def test_range_file_errors_are_one_line(tmp_path, paper_map):
 @pytest.fixture(scope="module")
 def designer(paper_problem):
     from optcycle.optimize.solve import Designer
-    return Designer.build(paper_problem)
+    return Designer.build(paper_problem, nominal=True)
 
 
 def test_failure_reasons(designer, paper_problem):
@@ -234,10 +234,10 @@ def test_failure_reasons(designer, paper_problem):
     assert far.status == "unreachable" and "limits.max_landing_deg = 80 deg" in far.reason and not far.solved
     seed = attempt(d, 5.0, None)
     assert seed.verified and seed.solved and seed.result.problem.limits.accel == 400.0
-    weak = designer.variant(problem_at(paper_problem, "accel", 5.0))
+    weak = designer.variant(problem_at(paper_problem, "accel", 12.0))
     a = attempt(weak, 5.0, seed)
     assert a.status == "limit_active" and not a.solved, a.reason
-    assert a.reason.startswith("limit active: limits.accel = 5 m/s^2 violated at IPOPT's last point (hop_accel, the "
+    assert a.reason.startswith("limit active: limits.accel = 12 m/s^2 violated at IPOPT's last point (hop_accel, the "
                                "hop's peak accel ") and "IPOPT" in a.reason
     assert "\n" not in a.reason
     # a designed point that the simulator rejects keeps its design and says why
@@ -268,7 +268,7 @@ def one_worker(tmp_path_factory):
     """The small map through the command line on one local worker process."""
     out = tmp_path_factory.mktemp("range1")
     code = main(["range", "--theta", SMALL["theta"], "--limit", SMALL["limit"], "--workers", "1", "--out", str(out),
-                 "--quiet"])
+                 "--quiet", "--nominal"])
     assert code == 0
     return out, load_range(out / "range.json")
 
@@ -300,7 +300,8 @@ def test_small_map_reproduces_the_committed_one(one_worker, paper_map):
 
 @pytest.mark.slow
 def test_two_local_workers_equal_one(one_worker, tmp_path):
-    rmap = optcycle.range_map(None, SMALL["theta"], SMALL["limit"], workers=2, out=tmp_path, figures=False)
+    rmap = optcycle.range_map(None, SMALL["theta"], SMALL["limit"], workers=2, out=tmp_path, figures=False,
+                              nominal=True)
     _same(one_worker[1], rmap)
 
 
@@ -345,7 +346,7 @@ def external_cluster():
 @pytest.mark.slow
 def test_external_cluster_equals_one_worker(one_worker, external_cluster, tmp_path):
     rmap = optcycle.range_map(None, SMALL["theta"], SMALL["limit"], scheduler=external_cluster, out=tmp_path,
-                              figures=False)
+                              figures=False, nominal=True)
     assert rmap.run.scheduler == external_cluster
     _same(one_worker[1], rmap)
 
@@ -361,7 +362,7 @@ def test_shipped_schema_is_what_the_model_generates():
 @pytest.mark.slow
 def test_boundary_is_bisected_and_the_failure_named(tmp_path):
     """A stage of 60 m/s^2 holds 6 deg but not 7: the chain bisects to 6.75 (verified) | 7 (limit active)."""
-    rmap = optcycle.range_map(None, "6:7:1", "accel=60", workers=0, out=tmp_path, figures=False)
+    rmap = optcycle.range_map(None, "6:7:1", "accel=60", workers=0, out=tmp_path, figures=False, nominal=True)
     got = [(p.theta_deg, p.kind, p.status) for p in rmap.points]
     assert got == [(6.0, "grid", "verified"), (6.5, "bisection", "verified"), (6.75, "bisection", "verified"),
                    (7.0, "grid", "limit_active")], [p.reason for p in rmap.points]
@@ -388,7 +389,7 @@ def test_a_seed_that_fails_cold_is_continued_in_the_limit(monkeypatch, paper_pro
         return real(designer, theta_deg, warm, kind)
 
     monkeypatch.setattr(continuation, "attempt", flaky)
-    d = continuation._designer(paper_problem, "accel", 200.0)
+    d = continuation._designer(paper_problem, "accel", 200.0, nominal=True)
     seed = continuation._seed(d, paper_problem, "accel", 200.0, 5.0)
     assert calls == [(200.0, True), (400.0, True), (200.0, False)]
     assert seed.verified and seed.result.problem.limits.accel == 200.0
@@ -411,3 +412,25 @@ def test_weak_stage_map_grows_with_the_acceleration():
                                                                           f"{r.limit_value:g} m/s^2")
     assert rmap.reach[0].lower.failed_deg is not None and rmap.reach[1].upper.failed_deg is not None
     assert widths[0] < widths[1] < widths[2]
+
+
+def test_robust_map_points_carry_their_monte_carlo():
+    """The committed coarse robust map (the problem's uncertainty set, no --nominal): every designed point is a
+    robust design whose file holds its Monte-Carlo, and the map's figures are those of the file."""
+    folder = ROOT / "results" / "paper" / "range_robust"
+    rmap = load_range(folder)
+    assert rmap.robust and rmap.problem == optcycle.load_problem()
+    designed = [p for p in rmap.points if p.cycle is not None]
+    assert designed and any(p.verified for p in designed)
+    for p in designed:
+        r = optcycle.load_result(folder / p.cycle)
+        assert r.robustness is not None or not p.verified, p.theta_deg      # every verified point has its own
+        if r.robustness is None:
+            assert p.survival is None
+            continue
+        st = r.robustness.models.values()
+        assert p.survival == min(x.survival for x in st) and p.slip_share == max(x.slip_share for x in st)
+        assert p.goals_met == r.robustness.passed
+    for p in rmap.points:
+        if p.cycle is None:
+            assert p.survival is None and p.status != "verified"

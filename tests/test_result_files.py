@@ -48,7 +48,7 @@ MUTATIONS = [
     ("problem-invalid", _edit(("problem", "object", "m"), -0.3), r"problem\.object\.m = -0\.3: .*greater than 0"),
     ("unknown-key", _edit(("colour",), "red"), r"unknown key 'colour'"),
     ("zero-flight", _edit(("events", "t_flight"), 0.0), r"events\.t_flight = 0\.0: must be a positive time"),
-    ("wrong-shape", _edit(("monodromy",), [[1.0, 0.0], [0.0, 1.0]]), r"monodromy: must be 3 x 3"),
+    ("wrong-shape", _edit(("monodromy",), [[1.0, 0.0], [0.0, 1.0]]), r"monodromy: must be 5 x 5"),
 ]
 
 

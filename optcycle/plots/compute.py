@@ -246,6 +246,11 @@ def compute(result: Result, cycles: int | None = None, only: Iterable[str] | Non
     pan.perturbation = np.array(result.verification.perturbation or [0.0, 0.0, 0.0], float)
     pan.rho, pan.fixed_point_residual = result.spectral_radius, result.verification.fixed_point_residual
     pan.monodromy = np.asarray(result.monodromy, float)
+    short = {"plate ": "", "peak acceleration": "accel", "peak speed": "speed"}
+    pan.limits = [f"{_replace(c.what, short)} {c.value:.3g} / {c.limit:.3g} {c.unit}" + (" ACTIVE" if c.binding else "")
+                  for c in result.verification.checks if c.key in ("limits.speed", "limits.accel", "limits.stroke")]
+    pan.binding = list(dict.fromkeys(f"{b.what.split(',')[0].split(' (')[0]} [{b.key}]" for b in result.active if b.key))
+    pan.mu_design = problem.object.mu * (1 - problem.design.friction_margin)
     pan.z_nlp = result.multiplier_array()
     pan.z_fd = np.array([z.value() for z in result.verification.fd_multipliers], complex)
     pan.bound = result.bound.get("abs_cos_theta", result.bound.get("sqrt_abs_det")) if sims.law is None else None
@@ -289,3 +294,9 @@ def for_simulation(problem: Problem, simulation: Simulation) -> Panels:
 
 
 __all__ = ["Once", "compute", "for_simulation", "loop_name"]
+
+
+def _replace(text: str, words: dict[str, str]) -> str:
+    for a, b in words.items():
+        text = text.replace(a, b)
+    return text

@@ -198,10 +198,24 @@ def plate(data: Panels, count: int = 8) -> Figure:
     ax_p.set_ylabel("Ys \u2212 y1 (mm)")
     ax_p.set_title("plate path of each cycle, in its own frame\n(one curve once the state has converged)")
     ax_p.legend(loc="best", ncols=2)
+    _limits_box(ax_p, data)
     label = "perturbed start" if data.perturbed is not None else "problem's initial state"
     fig.suptitle(f"Plate (stage) trajectory over {plural(len(st.spans), 'cycle')} from the {label} [cf. Fig. 10]\n"
                  f"{data.loop}{stop_note(run)}")
     return fig
+
+
+def _limits_box(ax, data: Panels) -> None:
+    """The stage's peaks beside their limits (the active ones in red) and what binds at the optimum."""
+    if not data.limits:
+        return
+    lines = ["stage peaks / limits:"] + [f" {ln}" for ln in data.limits]
+    if data.binding:
+        lines += ["active at the optimum:"] + [f" {b}" for b in data.binding[:6]]
+    text = "\n".join(lines)
+    colour = "#c2401f" if any("ACTIVE" in ln for ln in data.limits) else "0.25"
+    ax.text(0.97, 0.03, text, transform=ax.transAxes, fontsize=6, va="bottom", ha="right", ma="left", color=colour,
+            family="monospace", bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.7", "lw": 0.5})
 
 
 def cycle(data: Panels) -> Figure:
@@ -249,6 +263,10 @@ def cycle(data: Panels) -> Figure:
     a_f.plot(tc, np.where(ok, ratio, np.nan), color=RUN_COLOURS[0], label="|f|/N where N \u2265 n_min (checked)")
     a_f.plot(tc, np.where(~ok, ratio, np.nan), color="0.45", ls=":", lw=1.8, label="|f|/N where N < n_min (not checked)")
     a_f.axhline(mu, color="#c2401f", ls="--", lw=1, label=f"\u03bc = {mu:g}")
+    if data.mu_design is not None and data.mu_design < mu:
+        active = any("friction" in b for b in data.binding)
+        a_f.axhline(data.mu_design, color="#c2401f", ls=":", lw=1.4 if active else 1,
+                    label=f"(1 \u2212 friction margin) \u03bc = {data.mu_design:.3g}" + (": ACTIVE" if active else ""))
     a_f.set_ylim(0, 1.6 * mu)
     a_f.set_ylabel("|f| / N (\u2013)")
     a_f.set_xlim(-0.004, t_lo + 0.012)
