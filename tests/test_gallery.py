@@ -60,13 +60,15 @@ def test_committed_robust_result_is_of_the_shipped_problem_and_verifies(path):
 
     pb = load_problem(path)
     committed = load_result(ROOT / "results" / pb.name / "cycle.json")
-    assert committed.problem == pb, "stale: run `optcycle gallery " + pb.name + "`"
+    # the design may have refined the Runge-Kutta steps until the simulator agreed (the result says so)
+    as_shipped = committed.problem.with_changes(discretisation=pb.discretisation.model_dump())
+    assert as_shipped == pb, "stale: run `optcycle gallery " + pb.name + "`"
     again = optcycle.verify(committed)
     assert again.passed, again.failures
     rob = committed.robustness
     mc = pb.uncertainty.monte_carlo
     assert rob is not None and (rob.runs, rob.cycles) == (mc.runs, mc.cycles)
-    assert set(rob.models) == set(pb.uncertainty.models)
+    assert set(rob.models) == set(pb.uncertainty.models or [committed.model])    # empty: the problem's model
     figures = {"runs": rob.runs, "cycles": rob.cycles, "transient": rob.transient, "seed": rob.seed,
                "models": {k: v.model_dump() for k, v in rob.models.items()}}
     again_verdict = verdict(pb, figures)

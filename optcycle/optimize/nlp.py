@@ -234,6 +234,11 @@ class CycleNLP:
         maps = self._maps(ev)
         des = self.problem.design
         Ms_all = [np.linalg.solve(self.S, Md @ self.S) for Md in maps]
+        bad = [sc for sc, Ms in zip(self.scenarios, Ms_all) if not np.all(np.isfinite(Ms))]
+        if bad:
+            from .starts import StartError
+            raise StartError("no orbit of " + ", ".join(f"copy {sc.name} (model {sc.model})" for sc in bad)
+                             + " at the starting plate motion: its cycle map is not finite there")
         rho0 = max(float(np.max(np.abs(np.linalg.eigvals(Ms)))) for Ms in Ms_all)
         gamma0 = self.objective.gamma_start(rho0, des)
         values["gamma"] = gamma0

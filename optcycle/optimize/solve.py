@@ -83,8 +83,8 @@ class Designer:
             self._say(f"start {k}: {start.how}")
             try:
                 return solve_from(self.nlp, start, theta0, theta, self._say)
-            except DesignError as exc:
-                failures.append(exc)
+            except (DesignError, StartError) as exc:
+                failures.append(exc if isinstance(exc, DesignError) else DesignError(f"from {start.how}: {exc}"))
         if not failures:
             raise DesignError("no starting orbit: neither the problem's plate parameters nor random ones inside the "
                               "bounds have a fixed point near the target")
