@@ -111,7 +111,8 @@ def point_breakdown(problem: str | None) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--problem", default=None, help="problem file (default: the shipped paper problem)")
+    ap.add_argument("--problem", default=str(REPO / "problems" / "paper_nominal.yaml"),
+                    help="problem file (default: problems/paper_nominal.yaml, the committed map's problem)")
     ap.add_argument("--theta", default="-60:60:1", help="the map's targets, deg (default -60:60:1: 121 points)")
     ap.add_argument("--sample", type=int, default=8, help="optcycle solve processes timed (default 8)")
     ap.add_argument("--quick", action="store_true", help="-10:10:1 and 3 processes")

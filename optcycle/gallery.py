@@ -16,7 +16,7 @@ import numpy as np
 from .problem import Problem, ProblemError, load_problem, problems_dir
 from .result import Result
 
-ORDER = ("paper", "paper_open_loop", "rigid", "paper_via")
+ORDER = ("paper", "paper_nominal", "paper_open_loop", "rigid", "paper_via")
 """Shipped problems in the order shown (the paper's case first); others follow alphabetically."""
 
 
@@ -31,12 +31,13 @@ def design(problem: Problem) -> Result:
     return _design(problem)
 
 
-RANGES = {"paper": (("range", "-60:60:1", "accel=100,200,400", True),
-                   ("range_weak_stage", "-30:30:1", "accel=60,70,80", True),
-                   ("range_robust", "-10:20:5", None, False))}
+RANGES = {"paper_nominal": (("range", "-60:60:1", "accel=100,200,400", False),
+                           ("range_weak_stage", "-30:30:1", "accel=60,70,80", False)),
+          "paper": (("range_robust", "0:10:5", None, False),)}
 """Controllable-range maps of the gallery: problem name -> (folder, ``--theta``, ``--limit``, nominal) each,
-into ``<name>/<folder>/``: the issue's map and weaker stages where the reachable range ends inside the grid
-(nominal designs: a robust point with its Monte-Carlo costs a minute), and a coarse map of robust points."""
+into ``<name>/<folder>/``. The paper's disk with the nominal model (``paper_nominal``): the issue's map and
+weaker stages where the reachable range ends inside the grid; the robust ``paper`` problem: a coarse map of
+robust points, each with its Monte-Carlo (about two minutes a point)."""
 
 
 def build_range(name: str, out: str | Path = "results", say: Callable[[str], None] = print, workers: int = 2,

@@ -27,7 +27,9 @@ from optcycle.continuation import (attempt, classify, parse_limit, parse_theta, 
 from optcycle.ranges import (RESOLUTION_DEG, STATUSES, RangeError, RangeMap, RangePoint, load_range, reach_of)
 
 ROOT = Path(__file__).resolve().parents[1]
-PAPER_MAP = ROOT / "results" / "paper" / "range"
+NOMINAL = ROOT / "problems" / "paper_nominal.yaml"
+"""The paper's disk with the nominal model and proportional feedback: the big committed maps are of it."""
+PAPER_MAP = ROOT / "results" / "paper_nominal" / "range"
 SMALL = {"theta": "5:6:1", "limit": "accel=200,400"}
 """The small map of the parallel tests: per limit value one chain (the seed 5 deg, then 6 deg)."""
 
@@ -130,7 +132,7 @@ def test_reach_is_the_verified_stretch_around_the_seed():
 
 @pytest.fixture(scope="module")
 def paper_map() -> RangeMap:
-    assert (PAPER_MAP / "range.json").is_file(), "results/paper/range/range.json missing: run `optcycle gallery`"
+    assert (PAPER_MAP / "range.json").is_file(), "results/paper_nominal/range/range.json missing: run `optcycle gallery`"
     return load_range(PAPER_MAP / "range.json")
 
 
@@ -138,7 +140,7 @@ def test_paper_map_is_complete_and_every_failure_has_a_reason(paper_map):
     assert paper_map.name == "paper" and paper_map.limit.name == "accel"
     assert paper_map.limit.values == [100.0, 200.0, 400.0]
     assert (paper_map.theta.start, paper_map.theta.stop, paper_map.theta.step) == (-60.0, 60.0, 1.0)
-    assert paper_map.problem == optcycle.load_problem()        # the shipped problem, unchanged
+    assert paper_map.problem == optcycle.load_problem(NOMINAL)   # the shipped problem, unchanged
     for v in paper_map.limit.values:
         grid = [p for p in paper_map.points_at(v) if p.kind == "grid"]
         assert [p.theta_deg for p in grid] == [float(t) for t in range(-60, 61)]
@@ -221,14 +223,20 @@ def test_range_file_errors_are_one_line(tmp_path, paper_map):
 # --- failures and their reasons ----------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def designer(paper_problem):
+def nominal_problem():
+    return optcycle.load_problem(NOMINAL)
+
+
+@pytest.fixture(scope="module")
+def designer(nominal_problem):
     from optcycle.optimize.solve import Designer
-    return Designer.build(paper_problem, nominal=True)
+    return Designer.build(nominal_problem)
 
 
-def test_failure_reasons(designer, paper_problem):
+def test_failure_reasons(designer, nominal_problem):
     """Beyond the landing limit: unreachable, not attempted. A stage too weak to toss the disk: a warm start
     from a verified design fails and the reason names the limit, its key and value."""
+    paper_problem = nominal_problem
     d = designer.variant(paper_problem)
     far = attempt(d, 85.0, None)
     assert far.status == "unreachable" and "limits.max_landing_deg = 80 deg" in far.reason and not far.solved
@@ -267,8 +275,8 @@ def _same(a: RangeMap, b: RangeMap):
 def one_worker(tmp_path_factory):
     """The small map through the command line on one local worker process."""
     out = tmp_path_factory.mktemp("range1")
-    code = main(["range", "--theta", SMALL["theta"], "--limit", SMALL["limit"], "--workers", "1", "--out", str(out),
-                 "--quiet", "--nominal"])
+    code = main(["range", str(NOMINAL), "--theta", SMALL["theta"], "--limit", SMALL["limit"], "--workers", "1",
+                 "--out", str(out), "--quiet"])
     assert code == 0
     return out, load_range(out / "range.json")
 
@@ -300,8 +308,7 @@ def test_small_map_reproduces_the_committed_one(one_worker, paper_map):
 
 @pytest.mark.slow
 def test_two_local_workers_equal_one(one_worker, tmp_path):
-    rmap = optcycle.range_map(None, SMALL["theta"], SMALL["limit"], workers=2, out=tmp_path, figures=False,
-                              nominal=True)
+    rmap = optcycle.range_map(NOMINAL, SMALL["theta"], SMALL["limit"], workers=2, out=tmp_path, figures=False)
     _same(one_worker[1], rmap)
 
 
@@ -345,8 +352,8 @@ def external_cluster():
 
 @pytest.mark.slow
 def test_external_cluster_equals_one_worker(one_worker, external_cluster, tmp_path):
-    rmap = optcycle.range_map(None, SMALL["theta"], SMALL["limit"], scheduler=external_cluster, out=tmp_path,
-                              figures=False, nominal=True)
+    rmap = optcycle.range_map(NOMINAL, SMALL["theta"], SMALL["limit"], scheduler=external_cluster, out=tmp_path,
+                              figures=False)
     assert rmap.run.scheduler == external_cluster
     _same(one_worker[1], rmap)
 
@@ -362,7 +369,7 @@ def test_shipped_schema_is_what_the_model_generates():
 @pytest.mark.slow
 def test_boundary_is_bisected_and_the_failure_named(tmp_path):
     """A stage of 60 m/s^2 holds 6 deg but not 7: the chain bisects to 6.75 (verified) | 7 (limit active)."""
-    rmap = optcycle.range_map(None, "6:7:1", "accel=60", workers=0, out=tmp_path, figures=False, nominal=True)
+    rmap = optcycle.range_map(NOMINAL, "6:7:1", "accel=60", workers=0, out=tmp_path, figures=False)
     got = [(p.theta_deg, p.kind, p.status) for p in rmap.points]
     assert got == [(6.0, "grid", "verified"), (6.5, "bisection", "verified"), (6.75, "bisection", "verified"),
                    (7.0, "grid", "limit_active")], [p.reason for p in rmap.points]
@@ -374,7 +381,7 @@ def test_boundary_is_bisected_and_the_failure_named(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_seed_that_fails_cold_is_continued_in_the_limit(monkeypatch, paper_problem):
+def test_a_seed_that_fails_cold_is_continued_in_the_limit(monkeypatch, nominal_problem):
     """When the cold design at a limit value fails, the seed comes from the problem's own limits by warm steps
     in the limit's value."""
     from optcycle import continuation
@@ -389,7 +396,8 @@ def test_a_seed_that_fails_cold_is_continued_in_the_limit(monkeypatch, paper_pro
         return real(designer, theta_deg, warm, kind)
 
     monkeypatch.setattr(continuation, "attempt", flaky)
-    d = continuation._designer(paper_problem, "accel", 200.0, nominal=True)
+    paper_problem = nominal_problem
+    d = continuation._designer(paper_problem, "accel", 200.0)
     seed = continuation._seed(d, paper_problem, "accel", 200.0, 5.0)
     assert calls == [(200.0, True), (400.0, True), (200.0, False)]
     assert seed.verified and seed.result.problem.limits.accel == 200.0
@@ -399,7 +407,7 @@ def test_a_seed_that_fails_cold_is_continued_in_the_limit(monkeypatch, paper_pro
 def test_weak_stage_map_grows_with_the_acceleration():
     """The committed weak-stage map: the reachable interval ends inside the grid at 60 and 70 m/s^2, where the
     acceleration limit is active, and grows with the limit."""
-    rmap = load_range(ROOT / "results" / "paper" / "range_weak_stage")
+    rmap = load_range(ROOT / "results" / "paper_nominal" / "range_weak_stage")
     assert rmap.limit.values == [60.0, 70.0, 80.0]
     widths = []
     for r in rmap.reach:

@@ -160,9 +160,10 @@ def predicted(gp: GainProblem, K: np.ndarray, Ki: np.ndarray) -> dict:
             out["sd_X"].append(math.inf)
             out["sd_ratio"].append([math.inf, math.inf])
             continue
-        out["sd_theta_deg"].append(math.degrees(math.sqrt(st["P"][0, 0])))
-        out["sd_X"].append(math.sqrt(st["P"][2, 2]))
-        out["sd_ratio"].append(np.sqrt(st["var_r"]).tolist())
+        # a loop at the edge of stability leaves round-off of either sign on the diagonal of the covariance
+        out["sd_theta_deg"].append(math.degrees(math.sqrt(max(st["P"][0, 0], 0.0))))
+        out["sd_X"].append(math.sqrt(max(st["P"][2, 2], 0.0)))
+        out["sd_ratio"].append(np.sqrt(np.maximum(st["var_r"], 0.0)).tolist())
     return out
 
 

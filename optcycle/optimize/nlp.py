@@ -329,9 +329,15 @@ class CycleNLP:
             args["lam_x0"], args["lam_g0"] = lam
         solver = self.warm_solver if lam is not None else self.solver
         t0 = time.perf_counter()
-        sol = solver(**args)
+        try:
+            sol = solver(**args)
+            st = solver.stats()
+        except RuntimeError as exc:               # an evaluation error inside IPOPT: a failed solve, not a crash
+            first = next((ln for ln in str(exc).splitlines() if ln.strip() and "Function::call" not in ln), "")
+            sol = {"x": x0, "lam_g": np.zeros(len(self.lbg)), "lam_x": np.zeros(len(self.lbx))}
+            st = {"return_status": f"Solver_Error ({first.strip()[:120] or 'IPOPT raised an error'})",
+                  "success": False, "iter_count": 0}
         wall = time.perf_counter() - t0
-        st = solver.stats()
         x = np.asarray(sol["x"]).ravel()
         ev = self.outputs.call({"x": x, "par": par})
         M, B, Md, g, fl = (np.asarray(ev[k]) for k in ("M", "B", "Md", "g", "flight_law"))
