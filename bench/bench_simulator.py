@@ -37,7 +37,7 @@ from _measure import Others, cpu_busy, git_state, header, load  # noqa: E402
 from optcycle import integrate, plates, simulator  # noqa: E402
 from optcycle.cycle import Cycle  # noqa: E402
 from optcycle.result import load_result  # noqa: E402
-from optcycle.robustness import MC_ATOL, MC_RTOL, MC_SAMPLES  # noqa: E402
+from optcycle.montecarlo import MC_ATOL, MC_RTOL, MC_SAMPLES  # noqa: E402
 
 GOAL = 5.0
 """Speed-up per cycle asked of the compiled integrator."""

@@ -208,7 +208,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     files = [write_json(out / "robustness.json", {"result": str(path), **rob.model_dump(mode="json")})]
     if not args.no_plots:
         from .plots.robustness import write
-        from .robustness import basin
+        from .montecarlo import basin
         offsets = np.linspace(-6.0, 6.0, 9)
         rates = np.linspace(-60.0, 60.0, 9)
         grid = basin(result, offsets, rates, cycles=12)

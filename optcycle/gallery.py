@@ -102,7 +102,7 @@ def robustness_figures(result: Result, folder: Path) -> list[Path]:
     size: the figures of ``cycle.json``'s ``robustness`` block) and the basin grid of ``optcycle robustness``."""
     from . import api
     from .plots.robustness import write
-    from .robustness import basin
+    from .montecarlo import basin
 
     _, mc = api.robustness(result)
     offsets, rates = np.linspace(-6.0, 6.0, 9), np.linspace(-60.0, 60.0, 9)

@@ -73,3 +73,16 @@ def test_the_readme_python_example_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for code in blocks:
         exec(compile(code, "README.md", "exec"), {"__name__": "__readme__"})
+
+
+def test_every_api_name_is_the_function_after_any_import():
+    """No submodule shadows an API function (importing optcycle.X sets the package's attribute X)."""
+    import importlib
+    import pkgutil
+
+    from optcycle import api
+    for mod in pkgutil.iter_modules(optcycle.__path__):
+        if mod.name not in ("__main__", "cli"):
+            importlib.import_module(f"optcycle.{mod.name}")
+    for name in api.__all__:
+        assert getattr(optcycle, name) is getattr(api, name), name

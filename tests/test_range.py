@@ -137,7 +137,7 @@ def paper_map() -> RangeMap:
 
 
 def test_paper_map_is_complete_and_every_failure_has_a_reason(paper_map):
-    assert paper_map.name == "paper" and paper_map.limit.name == "accel"
+    assert paper_map.name == "paper_nominal" and paper_map.limit.name == "accel"
     assert paper_map.limit.values == [100.0, 200.0, 400.0]
     assert (paper_map.theta.start, paper_map.theta.stop, paper_map.theta.step) == (-60.0, 60.0, 1.0)
     assert paper_map.problem == optcycle.load_problem(NOMINAL)   # the shipped problem, unchanged

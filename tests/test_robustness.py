@@ -16,7 +16,7 @@ from optcycle.cli import main
 from optcycle.feedback import FeedbackLaw, Integral
 from optcycle.problem import ProblemError
 from optcycle.result import load_result
-from optcycle.robustness import draw, monte_carlo, summarise, verdict
+from optcycle.montecarlo import draw, monte_carlo, summarise, verdict
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULT = ROOT / "results" / "paper" / "cycle.json"

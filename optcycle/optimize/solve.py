@@ -146,7 +146,7 @@ class Designer:
         result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
                              initial_run)
         if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
-            from ..robustness import monte_carlo, verdict
+            from ..montecarlo import monte_carlo, verdict
 
             self._say("Monte-Carlo against the uncertainty set ...")
             result = result.model_copy(update={"robustness": verdict(pb, monte_carlo(result, mapper=self.mapper))})
