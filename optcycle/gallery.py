@@ -210,8 +210,9 @@ def readme(results: list[Result], out: str | Path = "results") -> str:
              "Every shipped problem (`problems/*.yaml`) designed, verified by the independent simulator and plotted.",
              "Regenerate all of it with one command from the repository root:", "", "```bash", "optcycle gallery",
              "```", "",
-             "`tests/test_gallery.py` re-designs each problem and checks the committed `cycle.json` still matches "
-             "what the code produces.", ""]
+             "`tests/test_gallery.py` re-designs each nominal problem and checks the committed `cycle.json` still "
+             "matches what the code produces; the robust ones (two minutes each) it re-verifies from their files, "
+             "and the README's quick start reproduces `paper/` byte for byte in a fresh clone.", ""]
     for r in results:
         v = r.verification
         mode = "open loop (blind)" if r.feedback is None else "event feedback on " + ", ".join(r.feedback.parameters)
