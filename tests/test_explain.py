@@ -126,6 +126,23 @@ def test_python_api_takes_degrees(user_design):
     assert user_design.fixed_point["X"] == 0.05
 
 
+def _wait_for_cpu(pid: int, seconds: float, timeout: float = 120.0) -> None:
+    """Wait until the process has used ``seconds`` of CPU (Linux /proc; elsewhere: that many seconds)."""
+    stat = Path(f"/proc/{pid}/stat")
+    if not stat.exists():
+        time.sleep(seconds)
+        return
+    tick, t0 = os.sysconf("SC_CLK_TCK"), time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return
+        if (int(fields[11]) + int(fields[12])) / tick >= seconds:
+            return
+        time.sleep(0.05)
+
+
 @pytest.mark.slow
 def test_an_interrupt_stops_a_multistart_solve_at_once(tmp_path):
     """Ctrl-C a few seconds into a multistart solve (the rigid model at 8 deg): exit 130 within 2 s, one line,
@@ -135,7 +152,7 @@ def test_an_interrupt_stops_a_multistart_solve_at_once(tmp_path):
                              "--theta", "8", "--no-plots", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    time.sleep(4.0)
+    _wait_for_cpu(proc.pid, 3.0)        # past the imports and into the design, however loaded the machine is
     assert proc.poll() is None, "the solve ended before the interrupt"
     t0 = time.perf_counter()
     proc.send_signal(signal.SIGINT)
