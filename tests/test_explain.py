@@ -126,6 +126,12 @@ def test_python_api_takes_degrees(user_design):
     assert user_design.fixed_point["X"] == 0.05
 
 
+def _as_in_a_terminal() -> None:
+    """Ctrl-C as a terminal delivers it: a test runner started in the background (``cmd &`` in a script, as CI
+    may be) ignores SIGINT, every child inherits that, and Python then leaves it ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for_cpu(pid: int, seconds: float, timeout: float = 120.0) -> None:
     """Wait until the process has used ``seconds`` of CPU (Linux /proc; elsewhere: that many seconds)."""
     stat = Path(f"/proc/{pid}/stat")
@@ -151,7 +157,7 @@ def test_an_interrupt_stops_a_multistart_solve_at_once(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "optcycle", "solve", str(ROOT / "problems" / "rigid.yaml"),
                              "--theta", "8", "--no-plots", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, preexec_fn=_as_in_a_terminal)
     _wait_for_cpu(proc.pid, 3.0)        # past the imports and into the design, however loaded the machine is
     assert proc.poll() is None, "the solve ended before the interrupt"
     t0 = time.perf_counter()
