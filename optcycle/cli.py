@@ -208,11 +208,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     files = [write_json(out / "robustness.json", {"result": str(path), **rob.model_dump(mode="json")})]
     if not args.no_plots:
         from .plots.robustness import write
-        from .montecarlo import basin
-        offsets = np.linspace(-6.0, 6.0, 9)
-        rates = np.linspace(-60.0, 60.0, 9)
-        grid = basin(result, offsets, rates, cycles=12)
-        files += write(result, mc, (grid, offsets, rates, 12), out, svg=args.svg)
+        files += write(result, mc, out, svg=args.svg)
     _emit(args, report.robustness_summary(result, rob) + "\n" + "\n".join(f"  wrote {f}" for f in files),
           {"robustness": rob.model_dump(mode="json"), "files": [str(f) for f in files]})
     return EXIT_OK if rob.passed else EXIT_UNVERIFIED

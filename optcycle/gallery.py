@@ -102,11 +102,8 @@ def robustness_figures(result: Result, folder: Path) -> list[Path]:
     size: the figures of ``cycle.json``'s ``robustness`` block) and the basin grid of ``optcycle robustness``."""
     from . import api
     from .plots.robustness import write
-    from .montecarlo import basin
 
-    _, mc = api.robustness(result)
-    offsets, rates = np.linspace(-6.0, 6.0, 9), np.linspace(-60.0, 60.0, 9)
-    return write(result, mc, (basin(result, offsets, rates, cycles=12), offsets, rates, 12), folder)
+    return write(result, api.robustness(result)[1], folder)
 
 
 def differences(committed: Result, fresh: Result, rtol: float = 1e-5) -> list[str]:

@@ -90,14 +90,20 @@ def basin(result: Result, grid: np.ndarray, offsets_deg: Sequence[float], offset
     return fig
 
 
-def write(result: Result, mc: dict[str, Any], basin_grid: tuple | None, out_dir: str | Path,
-          svg: bool = False) -> list[Path]:
-    """``robustness.png`` and (given the grid) ``basin.png`` into ``out_dir``."""
+BASIN_DEG = np.linspace(-6.0, 6.0, 9)          # starting offsets of theta from the fixed point, deg
+BASIN_DEGPS = np.linspace(-60.0, 60.0, 9)      # and of dtheta, deg/s
+BASIN_CYCLES = 12
+
+
+def write(result: Result, mc: dict[str, Any], out_dir: str | Path, svg: bool = False) -> list[Path]:
+    """``robustness.png`` of the Monte-Carlo ``mc`` and ``basin.png`` (the standard grid, simulated here) into
+    ``out_dir``: what ``optcycle robustness`` and the gallery write."""
+    from ..montecarlo import basin as simulate_basin
+
     out = Path(out_dir)
-    written = save(robustness(result, mc), out, "robustness", svg)
-    if basin_grid is not None:
-        written += save(basin(result, *basin_grid), out, "basin", svg)
-    return written
+    grid = simulate_basin(result, BASIN_DEG, BASIN_DEGPS, cycles=BASIN_CYCLES)
+    return (save(robustness(result, mc), out, "robustness", svg)
+            + save(basin(result, grid, BASIN_DEG, BASIN_DEGPS, BASIN_CYCLES), out, "basin", svg))
 
 
 __all__ = ["basin", "robustness", "write"]
