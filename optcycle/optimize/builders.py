@@ -101,10 +101,8 @@ def closed_loop(M: ca.SX, B: ca.SX, K: ca.SX, K_i: ca.SX | None, err_idx: list[i
     A = M + ca.mtimes(B, K)
     if K_i is None:
         return A
-    ne = len(err_idx)
-    Csel = np.zeros((ne, 3))
-    Csel[np.arange(ne), err_idx] = 1.0
-    return ca.vertcat(ca.horzcat(A, ca.mtimes(B, K_i)), ca.horzcat(ca.DM(Csel), ca.DM.eye(ne)))
+    from .gains import selector
+    return ca.vertcat(ca.horzcat(A, ca.mtimes(B, K_i)), ca.horzcat(ca.DM(selector(err_idx)), ca.DM.eye(len(err_idx))))
 
 
 def dynamics(C: Constraints, out: dict[str, ca.SX], s: ca.SX, theta_target: ca.SX | None, pre: str = "") -> None:

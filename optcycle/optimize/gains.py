@@ -54,13 +54,23 @@ class GainProblem:
     sizes: dict[str, float] = field(default_factory=lambda: dict(SIZES))
 
 
+def selector(err_idx: list[int]) -> np.ndarray:
+    """The rows of the section state whose errors the integrators sum."""
+    Csel = np.zeros((len(err_idx), 3))
+    Csel[np.arange(len(err_idx)), err_idx] = 1.0
+    return Csel
+
+
+def closed_map(A: np.ndarray, B: np.ndarray, K: np.ndarray, Ki: np.ndarray | None, err_idx: list[int]) -> np.ndarray:
+    """The (augmented) closed-loop monodromy, numbers (:func:`.builders.closed_loop` is the NLP's expression)."""
+    if Ki is None:
+        return A + B @ K
+    return np.block([[A + B @ K, B @ Ki], [selector(err_idx), np.eye(len(err_idx))]])
+
+
 def _augmented(c: CopyLin, K: np.ndarray, Ki: np.ndarray, err_idx: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """The closed loop on ``(s, z)`` and how the measurement noise enters it."""
-    ne = len(err_idx)
-    Csel = np.zeros((ne, 3))
-    Csel[np.arange(ne), err_idx] = 1.0
-    Acl = np.block([[c.A + c.B @ K, c.B @ Ki], [Csel, np.eye(ne)]])
-    return Acl, np.vstack([c.B @ K, Csel])
+    return closed_map(c.A, c.B, K, Ki, err_idx), np.vstack([c.B @ K, selector(err_idx)])
 
 
 def stats(gp: GainProblem, c: CopyLin, K: np.ndarray, Ki: np.ndarray) -> dict | None:
@@ -167,4 +177,4 @@ def predicted(gp: GainProblem, K: np.ndarray, Ki: np.ndarray) -> dict:
     return out
 
 
-__all__ = ["CopyLin", "GainProblem", "SIZES", "cost", "design", "predicted", "stats"]
+__all__ = ["CopyLin", "GainProblem", "SIZES", "closed_map", "cost", "design", "predicted", "stats"]

@@ -87,17 +87,6 @@ def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | No
     return K, (Ki if nlp.err_idx else None), info
 
 
-def closed_map(A: np.ndarray, B: np.ndarray, K: np.ndarray, Ki: np.ndarray | None, err_idx: list[int]) -> np.ndarray:
-    """The (augmented) closed-loop monodromy, numbers."""
-    Acl = A + B @ K
-    if Ki is None:
-        return Acl
-    ne = len(err_idx)
-    Csel = np.zeros((ne, 3))
-    Csel[np.arange(ne), err_idx] = 1.0
-    return np.block([[Acl, B @ Ki], [Csel, np.eye(ne)]])
-
-
 def law_of(nlp: CycleNLP, sol: Solution, K: np.ndarray, Ki: np.ndarray | None) -> FeedbackLaw:
     integral = None if Ki is None else Integral(tuple(nlp.integral.errors), Ki)
     return FeedbackLaw(nlp.fb_params, K, np.asarray(sol.values["s"], float), sol.plate, integral)
@@ -111,4 +100,4 @@ def gain_text(info: dict) -> str:
             f"worst closed-loop radius {worst:.3g}, predicted sd(theta) up to {sd:.3g} deg)")
 
 
-__all__ = ["closed_map", "gain_text", "gains_for", "law_of", "linearise_copy"]
+__all__ = ["gain_text", "gains_for", "law_of", "linearise_copy"]

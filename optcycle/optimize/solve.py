@@ -16,6 +16,7 @@ from ..result import BindingOut, FeedbackOut, IntegralOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
 from ..verification import RESIDUAL_TOL, Design, verify
 from . import explain, robust
+from .gains import closed_map
 from .homotopy import DesignError, solve_from, status_text
 from .nlp import CycleNLP, Solution
 from .ladder import rungs, start_from
@@ -191,7 +192,7 @@ class Designer:
         if law is None:
             M_claim = sol.M
         elif gains is not None:
-            M_claim = robust.closed_map(sol.M, sol.B, K, K_i, nlp.err_idx)
+            M_claim = closed_map(sol.M, sol.B, K, K_i, nlp.err_idx)
         else:
             M_claim = sol.M_design
         ev_all = _sorted(np.linalg.eigvals(M_claim))
