@@ -81,7 +81,7 @@ uncertainty:                 # what a real machine differs by; the design holds 
 design:
   objective: jury            # jury | smoothed | bound (the robust plate NLP minimises the worst copy's radius)
   friction_margin: 0.25      # every copy keeps |f| <= 0.75 mu N: room for the noise's corrections
-  rho_max: 0.8               # the gains keep every copy's closed loop slower than this, not deadbeat
+  rho_max: 0.95              # robust gains: every copy's closed-loop radius certified below this (a Lyapunov barrier)
   defect_weight: 0.1         # keep each scenario's first cycle from s* close to s* (the start-up transient)
 
 simulation:                  # the verifying simulator; a slow loop (not deadbeat) needs the cycles to show it converges

@@ -1,32 +1,78 @@
-"""Gains that filter the noise (MODEL.md section 8): ``K`` and ``K_i`` designed together on the augmented
-map ``(s, z)`` of every scenario copy of a robust plate motion.
+"""Gains that filter the noise (MODEL.md sections 8, 9): ``K`` and ``K_i`` designed together, by IPOPT, on the
+augmented map ``(s, z)`` of every scenario copy of a robust plate motion.
 
-An optimisation over the gains only. Each copy ``j`` contributes its linear map at its own orbit: ``A_j =
-dP/ds`` and ``B_j = dP/dp`` (the design NLP's derivatives), how timing jitter moves the state (``B_jit``),
-and how the roll's and the hop's friction ratios move with the state, the corrections and the jitter
-(``Rs``, ``Rp``, ``Rj``: finite differences of the simulator). Every copy's closed loop
+Each copy ``j`` contributes its linear data at its own orbit: ``A_j = dP/ds`` and ``B_j = dP/dp`` (the design
+NLP's derivatives), how timing jitter moves the state (``B_jit``), and, for every quantity a limit bounds (the
+friction ratios, the plate's peaks, the apex), its value on the orbit and how it moves with the state, the
+corrections and the jitter (:class:`Rows`: finite differences of the simulator). With the measured state
+``m = s + n`` (noise covariance ``N``) and jitter ``d`` (covariance ``J``) the error ``x = (s - s*, z)`` obeys
 
-    [[A_j + B_j K, B_j K_i],
-     [C,           I      ]]
+    x+ = A_cl x + G_n n + G_j d,    A_cl = [[A + B K, B K_i], [C, I]],  G_n = [[B K], [C]],  G_j = [[B_jit], [0]]
 
-should have its spectral radius below ``rho_max`` (a penalty: a slow loop on purpose, the noise decides),
-and the cost is what a robot sees: the
-steady-state variances of ``theta``, ``X`` and the friction ratios that the declared sensing noise and
-timing jitter cause, each over a typical size, averaged over the copies. A deadbeat gain amplifies the
-noise and slips; this trades the radius against both.
+and its steady-state covariance solves the discrete Lyapunov equation ``P = A_cl P A_cl^T + W``. The NLP:
+
+- variables: the gains (scaled by their bound ``max_correction / scale``, so ``|y| <= 1`` is the gain bound)
+  and one elastic slack per chance constraint;
+- cost: per copy the variances of ``theta``, ``X`` and the friction ratios over their typical sizes, from
+  ``P`` (what the Monte-Carlo measures) plus ``beta`` times the same from ``S``, the solution of the
+  Lyapunov equation of the loop slowed by ``rho_max`` (``S = (A_cl/rho) S (A_cl/rho)^T + W + eps``): ``S``
+  grows without bound as any copy's radius approaches ``rho_max`` and does not exist beyond it, so it is a
+  barrier that certifies every radius below ``rho_max`` at every iterate (points beyond it evaluate to NaN,
+  and IPOPT cuts its step back);
+- chance constraints: each limited quantity's value plus three predicted standard deviations within its
+  limit, in every copy (elastic: a slack with an exact L1 penalty, so a set that cannot be held in full
+  gives the design that breaks it least, and says which row and by how much).
+
+The Lyapunov equations are solved in closed form (``vec P = (I - A (x) A)^-1 vec W``, the 5 x 5 maps make
+that a 25 x 25 solve), so the NLP is posed in the gains alone and every iterate is a stable design. First
+derivatives are exact (complex step), second derivatives central differences of them. The result is
+deterministic: the same data give the same gains to the last digit.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Sequence
 
+import casadi as ca
 import numpy as np
 
-W_RADIUS = 100.0
-"""Weight of the squared excess of a copy's radius over ``rho_max``."""
 SIZES = {"theta": math.radians(0.7), "X": 0.003, "ratio": 0.03}
 """Typical sizes the variances are measured in: rad, m, and the friction ratio."""
+FRICTION_ROWS = ("roll_friction_ratio", "hop_friction_ratio")
+"""The rows whose variances enter the cost (the rest are held by chance constraints only)."""
+BETA = 0.1
+"""Weight of the barrier's variances (the loop slowed by ``rho_max``) beside the true ones."""
+EPS = 1e-3
+"""The barrier's Lyapunov equation adds ``EPS`` times the squared typical state sizes (a positive definite
+right-hand side, so that its solution exists exactly when the slowed loop is stable)."""
+W_ELASTIC = 100.0
+"""Penalty per unit of a chance constraint's violation (relative to its limit)."""
+SIGMAS = 3.0
+"""Chance constraints: mean plus this many predicted standard deviations within the limit."""
+STEP = 1e-30
+"""The complex step."""
+PRINT = 0
+"""IPOPT's print level for the gain NLP."""
+TYPICAL_MIN = 0.05
+"""The gains are scaled by the start's own sizes, not below this fraction of their bound."""
+
+
+@dataclass
+class Rows:
+    """Quantities a limit bounds, at a copy's orbit: ``value + Rs ds + Rp dp + Rj dt`` near it (SI units)."""
+
+    names: list[str]               # quantity names (CycleRecord.quantities keys)
+    keys: list[str]                # the problem-file key of each limit
+    values: np.ndarray             # (m,) on the orbit
+    limits: np.ndarray             # (m,)
+    Rs: np.ndarray                 # (m, 3)  per state
+    Rp: np.ndarray                 # (m, nfb) per corrected parameter
+    Rj: np.ndarray                 # (m, nj)  per jittered duration
+
+    def pick(self, names: Sequence[str]) -> np.ndarray:
+        return np.array([self.names.index(n) for n in names if n in self.names], int)
 
 
 @dataclass
@@ -36,9 +82,8 @@ class CopyLin:
     A: np.ndarray                  # 3 x 3
     B: np.ndarray                  # 3 x nfb
     B_jit: np.ndarray              # 3 x nj
-    Rs: np.ndarray                 # 2 x 3   (roll, hop friction ratio) per state
-    Rp: np.ndarray                 # 2 x nfb per corrected parameter
-    Rj: np.ndarray                 # 2 x nj  per jittered duration
+    rows: Rows
+    name: str = ""
 
 
 @dataclass
@@ -47,11 +92,30 @@ class GainProblem:
     sigma_noise: np.ndarray        # (3,) 1 sigma of the measured theta, dtheta, X
     sigma_jitter: np.ndarray       # (nj,)
     err_idx: list[int]
-    scales: np.ndarray             # (3,) the problem's design.scales (the certificate's coordinates)
+    scales: np.ndarray             # (3,) the problem's design.scales (the gains' scale)
     kmax: float                    # |K_ij| scale_j <= kmax
-    rho_max: float
+    rho_max: float                 # every copy's closed-loop radius certified below this
     w_gain: float = 1e-6
     sizes: dict[str, float] = field(default_factory=lambda: dict(SIZES))
+    chance: bool = True
+
+    @property
+    def nfb(self) -> int:
+        return self.copies[0].B.shape[1]
+
+    @property
+    def scale(self) -> np.ndarray:
+        """The gains' scale: ``K`` and ``K_i`` (column-major) = ``y * scale``, ``|y| <= 1`` the gain bound."""
+        sc = np.asarray(self.scales, float)
+        return np.concatenate([np.repeat(self.kmax / sc, self.nfb), np.repeat(self.kmax / sc[self.err_idx], self.nfb)])
+
+    def pack(self, K: np.ndarray, Ki: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(K).ravel(order="F"), np.asarray(Ki).ravel(order="F")]) / self.scale
+
+    def unpack(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = np.asarray(y) * self.scale
+        nfb, ne = self.nfb, len(self.err_idx)
+        return k[:3 * nfb].reshape((nfb, 3), order="F"), k[3 * nfb:].reshape((nfb, ne), order="F")
 
 
 def selector(err_idx: list[int]) -> np.ndarray:
@@ -68,113 +132,234 @@ def closed_map(A: np.ndarray, B: np.ndarray, K: np.ndarray, Ki: np.ndarray | Non
     return np.block([[A + B @ K, B @ Ki], [selector(err_idx), np.eye(len(err_idx))]])
 
 
-def _augmented(c: CopyLin, K: np.ndarray, Ki: np.ndarray, err_idx: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """The closed loop on ``(s, z)`` and how the measurement noise enters it."""
-    return closed_map(c.A, c.B, K, Ki, err_idx), np.vstack([c.B @ K, selector(err_idx)])
+def lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """``P = A P A^T + Q`` for a stack of small maps (``A``: (..., n, n)), by the Kronecker form."""
+    n = A.shape[-1]
+    kron = np.einsum("...ij,...kl->...ikjl", A, A).reshape(*A.shape[:-2], n * n, n * n)
+    vec = np.linalg.solve(np.eye(n * n) - kron, Q.reshape(*Q.shape[:-2], n * n, 1))
+    return vec.reshape(Q.shape)
 
 
-def stats(gp: GainProblem, c: CopyLin, K: np.ndarray, Ki: np.ndarray) -> dict | None:
-    """One copy's closed-loop radius and steady-state covariances under the declared noise (None when the
-    loop is unstable): the state's ``P`` (SI) and the friction ratios' variances."""
-    Acl, Gv = _augmented(c, K, Ki, gp.err_idx)
-    rho = float(np.max(np.abs(np.linalg.eigvals(Acl))))
-    if not rho < 1:
-        return {"rho": rho}
-    ne = len(gp.err_idx)
-    Sv, Sj = np.diag(gp.sigma_noise**2), np.diag(gp.sigma_jitter**2)
-    Gj = np.vstack([c.B_jit, np.zeros((ne, c.B_jit.shape[1]))])
-    n = Acl.shape[0]
-    Q = Gv @ Sv @ Gv.T + Gj @ Sj @ Gj.T
-    try:                                         # P = A P A^T + Q, small: vec(P) = (I - A (x) A)^-1 vec(Q)
-        P = np.linalg.solve(np.eye(n * n) - np.kron(Acl, Acl), Q.ravel()).reshape(n, n)
-    except np.linalg.LinAlgError:
-        return {"rho": max(rho, 1.0)}
-    H = np.hstack([c.Rs + c.Rp @ K, c.Rp @ Ki])
-    var_r = np.diag(H @ P @ H.T + (c.Rp @ K) @ Sv @ (c.Rp @ K).T + c.Rj @ Sj @ c.Rj.T)
-    return {"rho": rho, "P": P, "var_r": var_r}
+class _Batch:
+    """The NLP's functions of a batch of gain vectors (real, or complex for the complex step), all copies at
+    once. ``values(Y)`` gives the cost ``(b,)`` and the chance constraints ``(b, ng)`` (without slacks)."""
+
+    def __init__(self, gp: GainProblem) -> None:
+        self.gp = gp
+        c = gp.copies
+        self.A = np.stack([x.A for x in c])
+        self.B = np.stack([x.B for x in c])
+        self.Bj = np.stack([x.B_jit for x in c])
+        self.ne = len(gp.err_idx)
+        self.C = selector(gp.err_idx)
+        self.Sv, self.Sj = np.diag(np.asarray(gp.sigma_noise, float) ** 2), np.diag(np.asarray(gp.sigma_jitter, float) ** 2)
+        typ = np.concatenate([gp.scales, np.asarray(gp.scales)[gp.err_idx]])
+        self.E = EPS * np.diag(typ ** 2)
+        self.fric = [x.rows.pick(FRICTION_ROWS) for x in c]
+        self.ng = sum(len(x.rows.names) for x in c) if gp.chance else 0
+
+    def loops(self, Y: np.ndarray):
+        """Per batch row and copy: the closed loop, the noise's and the jitter's covariance in it, the gains."""
+        gp, ne = self.gp, self.ne
+        b, nc = Y.shape[0], len(gp.copies)
+        Ks = [gp.unpack(y) for y in Y]
+        K = np.stack([k for k, _ in Ks])[:, None]                    # (b, 1, nfb, 3)
+        Ki = np.stack([k for _, k in Ks])[:, None]                   # (b, 1, nfb, ne)
+        A, B = self.A[None], self.B[None]
+        top = np.concatenate([A + B @ K, B @ Ki], axis=-1)
+        bottom = np.broadcast_to(np.concatenate([self.C, np.eye(ne)], axis=1), (b, nc, ne, 3 + ne))
+        Acl = np.concatenate([top, bottom.astype(top.dtype)], axis=-2)
+        Gv = np.concatenate([B @ K, np.broadcast_to(self.C, (b, nc, ne, 3)).astype(top.dtype)], axis=-2)
+        Gj = np.concatenate([self.Bj, np.zeros((nc, ne, self.Bj.shape[-1]))], axis=-2)[None]
+        W = Gv @ self.Sv @ np.swapaxes(Gv, -1, -2) + Gj @ self.Sj @ np.swapaxes(Gj, -1, -2)
+        return Acl, W, K, Ki
+
+    def row_variances(self, j: int, P: np.ndarray, K: np.ndarray, Ki: np.ndarray) -> np.ndarray:
+        """Variances of copy ``j``'s rows: the state's spread through them, the noise through the corrections,
+        the jitter. ``P``, ``K``, ``Ki``: (b, ...) for this copy."""
+        r = self.gp.copies[j].rows
+        RpK = r.Rp[None] @ K
+        H = np.concatenate([r.Rs[None] + RpK, r.Rp[None] @ Ki], axis=-1)
+        V = H @ P @ np.swapaxes(H, -1, -2) + RpK @ self.Sv @ np.swapaxes(RpK, -1, -2) + r.Rj @ self.Sj @ r.Rj.T
+        return np.diagonal(V, axis1=-2, axis2=-1)
+
+    def values(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        with np.errstate(all="ignore"):                          # loops beyond rho_max are NaN below
+            return self._values(Y)
+
+    def _values(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        gp, sz = self.gp, self.gp.sizes
+        Acl, W, K, Ki = self.loops(Y)
+        radius = np.max(np.abs(np.linalg.eigvals(Acl.real)), axis=-1)        # (b, nc)
+        bad = ~np.all(radius < gp.rho_max, axis=1)
+        P = lyapunov(Acl, W)
+        S = lyapunov(Acl / gp.rho_max, W + self.E)
+        f = np.zeros(Y.shape[0], dtype=P.dtype)
+        gs = []
+        for j, c in enumerate(gp.copies):
+            for M, w in ((P[:, j], 1.0), (S[:, j], BETA)):
+                v = self.row_variances(j, M, K[:, 0], Ki[:, 0])
+                f = f + w * (M[:, 0, 0] / sz["theta"] ** 2 + M[:, 2, 2] / sz["X"] ** 2
+                             + np.sum(v[:, self.fric[j]], axis=1) / sz["ratio"] ** 2)
+            if gp.chance:
+                v = self.row_variances(j, P[:, j], K[:, 0], Ki[:, 0])
+                floor = (1e-6 * c.rows.limits) ** 2              # keeps the square root smooth at zero spread
+                gs.append((c.rows.values + SIGMAS * np.sqrt(v + floor) - c.rows.limits) / np.abs(c.rows.limits))
+        f = f / len(gp.copies) + gp.w_gain * np.sum(Y * Y, axis=1)
+        g = np.concatenate(gs, axis=1) if gs else np.zeros((Y.shape[0], 0))
+        f = np.where(bad, np.nan, f)
+        g = np.where(bad[:, None], np.nan, g)
+        return f, g
+
+    def jacobian(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact first derivatives by the complex step: (nx,) and (ng, nx)."""
+        n = y.size
+        Y = np.tile(y.astype(complex), (n, 1)) + 1j * STEP * np.eye(n)
+        f, g = self.values(Y)
+        return np.imag(f) / STEP, np.imag(g).T / STEP
+
+    def hessians(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Second derivatives by central differences of :meth:`jacobian`: (nx, nx) and (ng, nx, nx)."""
+        n = y.size
+        Hf, Hg = np.zeros((n, n)), np.zeros((self.ng, n, n))
+        for k in range(n):
+            h = 1e-5 * max(1.0, abs(y[k]))
+            e = np.zeros(n)
+            e[k] = h
+            fp, gp_ = self.jacobian(y + e)
+            fm, gm = self.jacobian(y - e)
+            Hf[:, k] = (fp - fm) / (2 * h)
+            Hg[:, :, k] = (gp_ - gm) / (2 * h)
+        return 0.5 * (Hf + Hf.T), 0.5 * (Hg + np.swapaxes(Hg, 1, 2))
 
 
-def cost(gp: GainProblem, K: np.ndarray, Ki: np.ndarray, copies: list[CopyLin] | None = None) -> float:
-    """Mean over the copies of var(theta), var(X) and the friction ratios' variances over their typical sizes,
-    plus a penalty on every radius above ``rho_max``. Where a copy is unstable the cost is ``1e6 (1 + the worst
-    radius)``: still graded, so a search started from gains that do not stabilise every copy finds some."""
-    sz = gp.sizes
-    J = 0.0
-    copies = gp.copies if copies is None else copies
-    all_stats = [stats(gp, c, K, Ki) for c in copies]
-    unstable = [st["rho"] for st in all_stats if "P" not in st]
-    if unstable:
-        return 1e6 * (1 + max(st["rho"] for st in all_stats))
-    for st in all_stats:
-        P = st["P"]
-        J += P[0, 0] / sz["theta"] ** 2 + P[2, 2] / sz["X"] ** 2 + float(np.sum(st["var_r"])) / sz["ratio"] ** 2
-        J += W_RADIUS * max(0.0, st["rho"] - gp.rho_max) ** 2
-    return J / len(copies)
+class _Fn(ca.Callback):
+    """``y -> (f, g)`` for IPOPT, with its Jacobian and that Jacobian's Jacobian (the Hessians)."""
+
+    def __init__(self, batch: _Batch, nx: int, level: int = 0, name: str = "gain_cost") -> None:
+        ca.Callback.__init__(self)
+        self.batch, self.nx, self.level = batch, nx, level
+        self.construct(name, {})
+
+    def _outs(self) -> list[tuple[int, int]]:
+        nx, ng = self.nx, self.batch.ng
+        return [[(1, 1), (ng, 1)], [(1, nx), (ng, nx)], [(nx, nx), (nx, 1), (nx, ng), (ng * nx, nx), (ng * nx, 1),
+                                                          (ng * nx, ng)]][self.level]
+
+    def get_n_in(self) -> int:
+        return [1, 3][min(self.level, 1)] if self.level < 2 else 5
+
+    def get_n_out(self) -> int:
+        return len(self._outs())
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        nx, ng = self.nx, self.batch.ng
+        shapes = [(nx, 1), (1, 1), (ng, 1), (1, nx), (ng, nx)]
+        if i == 0:
+            return ca.Sparsity.dense(nx, 1)
+        return ca.Sparsity(*shapes[i])                      # nominal outputs: not needed
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        r, c = self._outs()[i]
+        if self.level == 2 and i not in (0, 3):
+            return ca.Sparsity(r, c)                        # derivatives with respect to nominal outputs: zero
+        return ca.Sparsity.dense(r, c)
+
+    def eval(self, arg):
+        y = np.asarray(arg[0], float).ravel()
+        if self.level == 0:
+            f, g = self.batch.values(y[None])
+            return [f[0], g[0]]
+        if self.level == 1:
+            df, dg = self.batch.jacobian(y)
+            return [df[None], dg]
+        Hf, Hg = self.batch.hessians(y)
+        ng, nx = self.batch.ng, self.nx
+        # d vec(dg)/dy: vec is column-major, entry (i, k) of dg at row i + k ng
+        Hg_vec = np.transpose(Hg, (1, 0, 2)).reshape(nx * ng, nx) if ng else np.zeros((0, nx))
+        return [Hf, ca.DM(nx, 1), ca.DM(nx, ng), Hg_vec, ca.DM(ng * nx, 1), ca.DM(ng * nx, ng)]
+
+    def has_jacobian(self) -> bool:
+        return self.level < 2
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _Fn(self.batch, self.nx, self.level + 1, name)
+        return self._jac
 
 
-def design(gp: GainProblem, K0: np.ndarray, Ki0: np.ndarray, max_iter: int = 1500, starts=()):
-    """Minimise :func:`cost` over the gains (Nelder-Mead, then BFGS), from the best of ``(K0, Ki0)`` and the
-    other ``starts`` ((K, K_i) pairs), and from the nominal copy's own optimum; returns ``(K, K_i, info)``."""
-    from scipy.optimize import minimize
-
-    nfb, ne = gp.copies[0].B.shape[1], len(gp.err_idx)
-    scale = np.concatenate([np.tile(gp.kmax / gp.scales, nfb), np.tile(gp.kmax / gp.scales[gp.err_idx], nfb)])
-    extra_starts = [np.concatenate([K.ravel(order="F"), Ki.ravel(order="F")]) / scale for K, Ki in starts]
-    bound = 1.0                                          # |gain| <= kmax / scale_j, in units of scale
-
-    def unpack(y):
-        k = np.clip(y, -bound, bound) * scale
-        return k[:3 * nfb].reshape((nfb, 3), order="F"), k[3 * nfb:].reshape((nfb, ne), order="F")
-
-    def f(y, copies):
-        over = np.sum(np.maximum(np.abs(y) - bound, 0.0) ** 2)
-        return cost(gp, *unpack(y), copies) + 1e3 * over
-
-    def run(y0, copies):
-        """Nelder-Mead first (robust to the wall at instability), then BFGS and Nelder-Mead in turn while they
-        improve (BFGS where the cost is smooth, Nelder-Mead where it stalls on a kink: a radius at rho_max)."""
-        best = minimize(f, y0, args=(copies,), method="Nelder-Mead",
-                        options={"maxiter": max_iter, "adaptive": True, "xatol": 1e-7, "fatol": 1e-10})
-        for _ in range(3):
-            b = minimize(f, best.x, args=(copies,), method="Nelder-Mead",
-                         options={"maxiter": max_iter, "adaptive": True, "xatol": 1e-7, "fatol": 1e-10})
-            b = min(b, minimize(f, b.x, args=(copies,), method="BFGS", options={"maxiter": 300, "gtol": 1e-8}),
-                    key=lambda r: r.fun)
-            if b.fun < best.fun - 1e-9 * max(1.0, abs(best.fun)):
-                best = b
-            else:
-                break
-        return best
-
-    y0 = np.concatenate([K0.ravel(order="F"), Ki0.ravel(order="F")]) / scale
-    y0 = min([y0] + list(extra_starts), key=lambda y: f(y, gp.copies))
-    candidates = [run(y0, gp.copies)]
-    if len(gp.copies) > 1:
-        nominal = run(y0, gp.copies[:1])
-        candidates.append(run(nominal.x, gp.copies))
-    best = min(candidates, key=lambda r: r.fun)
-    K, Ki = unpack(best.x)
-    return K, Ki, {"status": "solved" if best.fun < 1e5 else "no stabilising gain found", "cost": float(best.fun),
-                   **predicted(gp, K, Ki)}
+def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max_iter: int = 200):
+    """``K`` and ``K_i`` minimising the predicted spreads with every copy's radius below ``rho_max`` (IPOPT from
+    the best certified of ``starts``); returns ``(K, K_i, info)``."""
+    batch = _Batch(gp)
+    Y0 = np.clip(np.array([gp.pack(K, Ki) for K, Ki in starts]), -1, 1)
+    f0, _ = batch.values(Y0)
+    ok = np.isfinite(f0)
+    note = ""
+    if not ok.any():
+        # no start certifies every copy below rho_max: the loosest bound the best start meets instead
+        radii = [max(predicted(gp, *gp.unpack(y))["radii"]) for y in Y0]
+        best = int(np.argmin(radii))
+        if not radii[best] < 1:
+            K, Ki = gp.unpack(Y0[best])
+            return K, Ki, {"status": "no stabilising gain found", "iterations": 0, "cost": math.inf, "rho": gp.rho_max,
+                           **predicted(gp, K, Ki)}
+        rho = min(0.5 * (1 + radii[best]), 1.01 * radii[best])
+        note = f"no start below design.rho_max = {gp.rho_max:g}: certified below {rho:.3g} instead"
+        gp = replace(gp, rho_max=rho)
+        batch = _Batch(gp)
+        f0, _ = batch.values(Y0)
+        ok = np.isfinite(f0)
+    y0 = Y0[int(np.nanargmin(np.where(ok, f0, np.nan)))]
+    nx, ng = y0.size, batch.ng
+    typ = np.maximum(np.abs(y0), TYPICAL_MIN)          # the start's own sizes: gains differ by decades
+    fn = _Fn(batch, nx)
+    u = ca.MX.sym("u", nx)
+    slack = ca.MX.sym("slack", ng)
+    f, g = fn(u * typ)
+    _, g0 = batch.values(y0[None])
+    x0 = np.concatenate([y0 / typ, np.maximum(g0[0], 0.0) + 1e-3])
+    opts = {"ipopt.print_level": PRINT, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
+            "ipopt.max_iter": max_iter, "show_eval_warnings": False}
+    solver = ca.nlpsol("gains", "ipopt", {"x": ca.vertcat(u, slack), "f": f + W_ELASTIC * ca.sum1(slack),
+                                          "g": g - slack}, opts)
+    sol = solver(x0=x0, lbx=np.concatenate([-1 / typ, np.zeros(ng)]),
+                 ubx=np.concatenate([1 / typ, np.full(ng, np.inf)]), lbg=-np.inf, ubg=0.0)
+    st = solver.stats()
+    x = np.asarray(sol["x"]).ravel()
+    K, Ki = gp.unpack(x[:nx] * typ)
+    return K, Ki, {"status": st["return_status"], "iterations": int(st["iter_count"]), "cost": float(sol["f"]),
+                   "rho": gp.rho_max, "note": note, **predicted(gp, K, Ki)}
 
 
 def predicted(gp: GainProblem, K: np.ndarray, Ki: np.ndarray) -> dict:
-    """Each copy's closed-loop radius and the standard deviations of theta (deg), X (m) and the friction
-    ratios that the linear model predicts under the declared noise."""
-    out: dict = {"radii": [], "sd_theta_deg": [], "sd_X": [], "sd_ratio": []}
-    for c in gp.copies:
-        st = stats(gp, c, K, Ki)
-        out["radii"].append(st["rho"])
-        if "P" not in st:
+    """Each copy's closed-loop radius, the standard deviations of theta (deg) and X (m), and each limited
+    quantity's mean plus three standard deviations against its limit, as the linear model predicts them."""
+    batch = _Batch(gp)
+    Acl, W, Kb, Kib = batch.loops(gp.pack(K, Ki)[None])
+    radii = np.max(np.abs(np.linalg.eigvals(Acl[0])), axis=-1)
+    out: dict = {"radii": radii.tolist(), "sd_theta_deg": [], "sd_X": [], "rows": []}
+    for j, c in enumerate(gp.copies):
+        if not radii[j] < 1:
             out["sd_theta_deg"].append(math.inf)
             out["sd_X"].append(math.inf)
-            out["sd_ratio"].append([math.inf, math.inf])
             continue
+        P = lyapunov(Acl[:, j], W[:, j])
         # a loop at the edge of stability leaves round-off of either sign on the diagonal of the covariance
-        out["sd_theta_deg"].append(math.degrees(math.sqrt(max(st["P"][0, 0], 0.0))))
-        out["sd_X"].append(math.sqrt(max(st["P"][2, 2], 0.0)))
-        out["sd_ratio"].append(np.sqrt(np.maximum(st["var_r"], 0.0)).tolist())
+        out["sd_theta_deg"].append(math.degrees(math.sqrt(max(float(P[0, 0, 0]), 0.0))))
+        out["sd_X"].append(math.sqrt(max(float(P[0, 2, 2]), 0.0)))
+        sd = np.sqrt(np.maximum(batch.row_variances(j, P, Kb[:, 0], Kib[:, 0])[0], 0.0))
+        for i, name in enumerate(c.rows.names):
+            out["rows"].append({"copy": c.name, "quantity": name, "key": c.rows.keys[i],
+                                "value": float(c.rows.values[i]), "sd": float(sd[i]),
+                                "limit": float(c.rows.limits[i])})
     return out
 
 
-__all__ = ["CopyLin", "GainProblem", "SIZES", "closed_map", "cost", "design", "predicted", "stats"]
+def broken(info: dict, tol: float = 1e-6) -> list[dict]:
+    """The chance constraints the design cannot hold: mean + 3 sd beyond the limit (worst first)."""
+    rows = [r for r in info.get("rows", []) if r["value"] + SIGMAS * r["sd"] > r["limit"] * (1 + tol)]
+    return sorted(rows, key=lambda r: -(r["value"] + SIGMAS * r["sd"] - r["limit"]) / abs(r["limit"]))
+
+
+__all__ = ["CopyLin", "GainProblem", "Rows", "SIZES", "broken", "closed_map", "design", "lyapunov", "predicted",
+           "selector"]

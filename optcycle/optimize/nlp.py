@@ -377,9 +377,11 @@ class CycleNLP:
         return out
 
 
-def lqr_gains(problem: Problem, err_idx: list[int], M: np.ndarray, B: np.ndarray
+def lqr_gains(problem: Problem, err_idx: list[int], M: np.ndarray, B: np.ndarray, rho: float = 1.0
               ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Discrete LQR on the scaled (augmented) map, clipped to the gain bounds: a stabilising start."""
+    """Discrete LQR on the scaled (augmented) map, clipped to the gain bounds: a stabilising start. With
+    ``rho < 1`` the LQR of the map slowed by ``rho`` (its closed loop has every multiplier inside ``|z| < rho``
+    before the clipping)."""
     from scipy.linalg import solve_discrete_are
 
     kmax, ne, nfb = problem.feedback.max_correction, len(err_idx), B.shape[1]
@@ -391,7 +393,7 @@ def lqr_gains(problem: Problem, err_idx: list[int], M: np.ndarray, B: np.ndarray
         A = np.block([[M, np.zeros((3, ne))], [Csel, np.eye(ne)]])
         Bf = np.vstack([B, np.zeros((ne, nfb))])
     S = np.diag(np.concatenate([scales, scales[err_idx]]))
-    As, Bs = np.linalg.solve(S, A @ S), np.linalg.solve(S, Bf) * kmax
+    As, Bs = np.linalg.solve(S, A @ S) / rho, np.linalg.solve(S, Bf) * kmax / rho
     try:
         P = solve_discrete_are(As, Bs, np.eye(A.shape[0]), np.eye(nfb))
         Ks = -np.linalg.solve(np.eye(nfb) + Bs.T @ P @ Bs, Bs.T @ P @ As)

@@ -20,70 +20,96 @@ import math
 
 import numpy as np
 
+from ..checks import CHECKS
 from ..feedback import FeedbackLaw, Integral
 from ..plates import Plate
-from ..simulator import PhaseError, Simulator
-from .gains import CopyLin, GainProblem, design as design_gains
+from ..problem import Problem
+from ..simulator import Simulator
+from .gains import FRICTION_ROWS, CopyLin, GainProblem, Rows, design as design_gains
 from .nlp import CycleNLP, Solution, lqr_gains
 
 FD_STATE = np.array([1e-5, 1e-4, 1e-5])
 FD_PARAM = 1e-6
 JITTER = ("dt1", "dt2")
+LQR_SLOWDOWN = (0.98, 0.9, 1.0)
+"""The gain search starts from the LQR of every copy's map slowed to these fractions of ``rho_max`` (and the
+plain LQR): each certifies its own copy below ``rho_max``; the best that certifies every copy is the start."""
 
 
-def _ratios(rec) -> np.ndarray:
-    return np.array([rec.roll_friction_ratio, rec.hop_friction_ratio])
+def limited_quantities(problem: Problem) -> list[tuple[str, str, float]]:
+    """``(quantity, key, limit)`` of every check a problem-file limit bounds from above (:data:`CHECKS`; the
+    friction ratio as the roll's and the hop's)."""
+    out = []
+    for spec in CHECKS:
+        if not spec.key or spec.sense != "<=":
+            continue
+        names = FRICTION_ROWS if spec.attr == "max_friction_ratio" else (spec.attr,)
+        out += [(name, spec.key, float(spec.limit(problem))) for name in names]
+    return out
 
 
 def linearise_copy(sim: Simulator, s: np.ndarray, p: Plate, params: tuple[str, ...], jitter: tuple[str, ...],
-                   A: np.ndarray, B: np.ndarray) -> CopyLin:
-    """A copy's linear data: ``A``, ``B`` from the NLP; how jitter moves the state and how the friction ratios
-    move, by central differences of the simulator at the copy's orbit."""
+                   A: np.ndarray, B: np.ndarray, name: str = "") -> CopyLin:
+    """A copy's linear data: ``A``, ``B`` from the NLP; how jitter moves the state and how every limited
+    quantity moves with the state, the corrections and the jitter, by central differences of the simulator at
+    the copy's orbit."""
+    rows = limited_quantities(sim.cycle.problem)
+    names = [r[0] for r in rows]
+
     def at(ds=None, dp=None):
         pp = p.replace(**dp) if dp else p
         rec = sim.cycle_map(s + (0 if ds is None else ds), pp)
-        return rec.s1, _ratios(rec)
+        return rec.s1, np.array([rec.quantities[n] for n in names])
 
-    Rs = np.zeros((2, 3))
+    values = at()[1]
+    Rs = np.zeros((len(names), 3))
     for i in range(3):
         e = np.zeros(3)
         e[i] = FD_STATE[i]
         Rs[:, i] = (at(ds=e)[1] - at(ds=-e)[1]) / (2 * FD_STATE[i])
 
-    def param_cols(names):
-        Bs, Rr = np.zeros((3, len(names))), np.zeros((2, len(names)))
-        for i, k in enumerate(names):
+    def param_cols(keys):
+        Bs, Rr = np.zeros((3, len(keys))), np.zeros((len(names), len(keys)))
+        for i, k in enumerate(keys):
             hi, lo = at(dp={k: p[k] + FD_PARAM}), at(dp={k: p[k] - FD_PARAM})
             Bs[:, i] = (hi[0] - lo[0]) / (2 * FD_PARAM)
             Rr[:, i] = (hi[1] - lo[1]) / (2 * FD_PARAM)
         return Bs, Rr
     _, Rp = param_cols(params)
     B_jit, Rj = param_cols(jitter)
-    return CopyLin(A=A, B=B, B_jit=B_jit, Rs=Rs, Rp=Rp, Rj=Rj)
+    lin = Rows(names=names, keys=[r[1] for r in rows], values=values, limits=np.array([r[2] for r in rows]),
+               Rs=Rs, Rp=Rp, Rj=Rj)
+    return CopyLin(A=A, B=B, B_jit=B_jit, rows=lin, name=name)
 
 
-def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | None, dict]:
-    """``K`` and ``K_i`` for the robust plate of ``sol`` (a solution of the plate NLP)."""
+def gain_problem(nlp: CycleNLP, sol: Solution) -> GainProblem:
+    """The gain NLP's data for the robust plate of ``sol`` (a solution of the plate NLP)."""
     pb = nlp.problem
     unc = pb.uncertainty
     ev = nlp.outputs.call({"x": sol.x, "par": nlp._par0})
     jitter = tuple(k for k in JITTER if unc is not None and getattr(unc.jitter, k) > 0 and k in sol.plate)
     copies = []
-    for j in range(len(nlp.scenarios)):
+    for j, sc in enumerate(nlp.scenarios):
         s_j = np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float)
         A = np.asarray(ev["M" if j == 0 else f"M{j}"])
         B = np.asarray(ev["B" if j == 0 else f"B{j}"])
         copies.append(linearise_copy(Simulator(nlp.cycles[j]), s_j, nlp.copy_plate(sol, j), nlp.fb_params, jitter,
-                                     A, B))
-    scales = np.array(pb.design.scales.vector())
-    gp = GainProblem(copies=copies, sigma_noise=np.array(unc.noise.vector()),
-                     sigma_jitter=np.array([getattr(unc.jitter, k) for k in jitter]), err_idx=nlp.err_idx,
-                     scales=scales, kmax=pb.feedback.max_correction, rho_max=pb.design.rho_max)
-    def lqr(c):
-        K, Ki = lqr_gains(pb, nlp.err_idx, c.A, c.B)
-        return K, (np.zeros((len(nlp.fb_params), 0)) if Ki is None else Ki)
-    K0, Ki0 = lqr(copies[0])
-    K, Ki, info = design_gains(gp, K0, Ki0, starts=[lqr(c) for c in copies[1:]])
+                                     A, B, "nominal" if j == 0 else f"sc{j}"))
+    return GainProblem(copies=copies, sigma_noise=np.array(unc.noise.vector()),
+                       sigma_jitter=np.array([getattr(unc.jitter, k) for k in jitter]), err_idx=nlp.err_idx,
+                       scales=np.array(pb.design.scales.vector()), kmax=pb.feedback.max_correction,
+                       rho_max=pb.design.rho_max)
+
+
+def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | None, dict]:
+    """``K`` and ``K_i`` for the robust plate of ``sol`` (a solution of the plate NLP)."""
+    gp = gain_problem(nlp, sol)
+    starts = []
+    for c in gp.copies:
+        for f in LQR_SLOWDOWN:
+            K, Ki = lqr_gains(nlp.problem, nlp.err_idx, c.A, c.B, rho=f * gp.rho_max if f < 1 else 1.0)
+            starts.append((K, np.zeros((len(nlp.fb_params), 0)) if Ki is None else Ki))
+    K, Ki, info = design_gains(gp, starts)
     return K, (Ki if nlp.err_idx else None), info
 
 
@@ -96,8 +122,12 @@ def gain_text(info: dict) -> str:
     worst = max(info["radii"]) if info["radii"] else math.nan
     sd = max(info["sd_theta_deg"]) if info["sd_theta_deg"] else math.nan
     n = len(info["radii"])
-    return (f"gains by H2 on {n} cop{'ies' if n > 1 else 'y'} ({info['status'].replace('_', ' ').lower()}, "
-            f"worst closed-loop radius {worst:.3g}, predicted sd(theta) up to {sd:.3g} deg)")
+    from .gains import broken
+    held = broken(info)
+    chance = ("every limit held at mean + 3 sd" if not held else
+              "mean + 3 sd beyond " + ", ".join(f"{r['key']} ({r['quantity']}, copy {r['copy']})" for r in held[:3]))
+    return (f"gains by the H2 NLP on {n} cop{'ies' if n > 1 else 'y'} ({info['status']}, {info['iterations']} "
+            f"iterations; worst closed-loop radius {worst:.3g}, predicted sd(theta) up to {sd:.3g} deg; {chance})")
 
 
-__all__ = ["gain_text", "gains_for", "law_of", "linearise_copy"]
+__all__ = ["gain_problem", "gain_text", "gains_for", "law_of", "limited_quantities", "linearise_copy"]

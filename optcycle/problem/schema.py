@@ -260,7 +260,8 @@ class DesignSpec(Frozen):
 
     objective: str = Field(default="jury", description="stability objective: jury | smoothed | bound")
     margin: StrictFloat = Field(default=1e-3, gt=0, lt=0.5, description="strictness of the Jury / Schur-Cohn inequalities")
-    rho_max: StrictFloat = Field(default=0.5, gt=0, description="spectral-radius bound for objective 'bound'")
+    rho_max: StrictFloat = Field(default=0.5, gt=0, description="spectral-radius bound: for objective 'bound', and for the "
+                                 "gains of a robust design, every copy's closed-loop radius certified below it")
     rho_floor: StrictFloat = Field(
         default=0.1, gt=0, lt=1,
         description="smallest radius sought: below it the design spends its freedom on normality and small gains "

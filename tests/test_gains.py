@@ -1,0 +1,91 @@
+"""The gain NLP (optcycle.optimize.gains) against independent references: scipy's discrete Lyapunov solver,
+the minimum-variance gain of a scalar loop in closed form, chance constraints held or named."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_lyapunov
+
+from optcycle.optimize import gains as G
+
+
+def test_lyapunov_matches_scipy_for_a_stack_of_stable_maps():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(4, 5, 5))
+    A /= 1.2 * np.max(np.abs(np.linalg.eigvals(A)), axis=-1)[:, None, None]
+    L = rng.normal(size=(4, 5, 5))
+    Q = L @ np.swapaxes(L, -1, -2)
+    P = G.lyapunov(A, Q)
+    for k in range(4):
+        assert np.allclose(P[k], solve_discrete_lyapunov(A[k], Q[k]), rtol=1e-10, atol=1e-12)
+
+
+def _scalar_problem(a: float, b: float, sigma: float, limit: float = 1e9, rho_max: float = 0.99) -> G.GainProblem:
+    """One copy whose first state is ``x+ = a x + b (k (x + n))``; the other two decay and see no noise; no
+    integral action, no jitter; one limited quantity equal to the first state."""
+    A = np.diag([a, 0.5, 0.5])
+    B = np.array([[b], [0.0], [0.0]])
+    rows = G.Rows(names=["q"], keys=["limits.q"], values=np.array([0.0]), limits=np.array([limit]),
+                  Rs=np.array([[1.0, 0.0, 0.0]]), Rp=np.zeros((1, 1)), Rj=np.zeros((1, 0)))
+    copy = G.CopyLin(A=A, B=B, B_jit=np.zeros((3, 0)), rows=rows, name="nominal")
+    return G.GainProblem(copies=[copy], sigma_noise=np.array([sigma, 0.0, 0.0]), sigma_jitter=np.zeros(0),
+                         err_idx=[], scales=np.array([1.0, 1.0, 1.0]), kmax=10.0, rho_max=rho_max, w_gain=0.0)
+
+
+def test_the_scalar_minimum_variance_gain_mirrors_the_unstable_pole(monkeypatch):
+    """Minimising c^2 s^2 / (1 - (a + c)^2) over c = b k puts the closed-loop pole at 1/a (a > 1): the classic
+    minimum-variance result, derived by hand (d/dc = 0 gives 1 - a (a + c) = 0)."""
+    monkeypatch.setattr(G, "BETA", 0.0)                  # the true variance alone (the barrier is inactive here)
+    a, b = 1.2, 0.5
+    gp = _scalar_problem(a, b, sigma=0.01)
+    k_start = (0.9 - a) / b                              # a stabilising start, closed loop at 0.9
+    K, Ki, info = G.design(gp, [(np.array([[k_start, 0.0, 0.0]]), np.zeros((1, 0)))])
+    assert info["status"] == "Solve_Succeeded"
+    assert K[0, 0] == pytest.approx((1 / a - a) / b, rel=1e-6)
+    assert info["radii"][0] == pytest.approx(1 / a, rel=1e-6)
+    c = b * K[0, 0]
+    assert info["sd_theta_deg"][0] == pytest.approx(math.degrees(abs(c) * 0.01 / math.sqrt(1 - (a + c) ** 2)), rel=1e-6)
+
+
+def test_every_radius_is_certified_below_rho_max():
+    """The barrier: with rho_max below the minimum-variance pole (1/a = 0.833) the design sits inside 0.8."""
+    a, b = 1.2, 0.5
+    gp = _scalar_problem(a, b, sigma=0.01, rho_max=0.8)
+    K, _, info = G.design(gp, [(np.array([[(0.5 - a) / b, 0.0, 0.0]]), np.zeros((1, 0)))])
+    assert info["status"] == "Solve_Succeeded"
+    assert max(info["radii"]) < 0.8
+
+
+def test_a_chance_constraint_moves_the_gain_and_an_impossible_one_is_named():
+    a, b, sigma = 1.2, 0.5, 0.01
+    free = _scalar_problem(a, b, sigma)
+    start = [(np.array([[(0.9 - a) / b, 0.0, 0.0]]), np.zeros((1, 0)))]
+    _, _, info_free = G.design(free, start)
+    sd_free = info_free["rows"][0]["sd"]
+    # a limit at 2.5 free spreads: 3 sd must fit, so the design must cut the spread of q
+    held = _scalar_problem(a, b, sigma, limit=2.5 * sd_free)
+    _, _, info = G.design(held, start)
+    assert info["status"] == "Solve_Succeeded"
+    row = info["rows"][0]
+    assert row["value"] + 3 * row["sd"] <= row["limit"] * (1 + 1e-6)
+    assert row["sd"] < sd_free
+    assert G.broken(info) == []
+    # a limit no gain can hold (the spread cannot vanish): the design breaks it least and says which
+    hopeless = _scalar_problem(a, b, sigma, limit=1e-6 * sd_free)
+    _, _, info_h = G.design(hopeless, start)
+    assert [r["key"] for r in G.broken(info_h)] == ["limits.q"]
+
+
+def test_the_same_data_give_the_same_gains():
+    gp = _scalar_problem(1.2, 0.5, 0.01)
+    start = [(np.array([[-0.6, 0.0, 0.0]]), np.zeros((1, 0)))]
+    K1, _, _ = G.design(gp, start)
+    K2, _, _ = G.design(gp, start)
+    assert np.array_equal(K1, K2)
+
+
+def test_no_stabilising_start_is_said():
+    gp = _scalar_problem(3.0, 0.5, 0.01)
+    K, _, info = G.design(gp, [(np.zeros((1, 3)), np.zeros((1, 0)))])
+    assert info["status"] == "no stabilising gain found"
