@@ -195,8 +195,10 @@ def robustness_section(r: Result, out: str | Path = "results") -> list[str]:
              f"{', '.join(unc.models) or r.model}):", "", "```", robustness_summary(r, r.robustness).strip("\n"), "```", ""]
     for fig, text in (("robustness.png", "theta[k] and X[k] of every Monte-Carlo run (median and bands) and "
                                          "the share of runs still up against the cycle count."),
-                      ("basin.png", "starting (theta, dtheta) offsets from the fixed point, nominal model, coloured "
-                                    "by what 12 cycles do: converge, slip or fall.")):
+                      ("basin.png", "starting (theta, dtheta) offsets from the fixed point, nominal model, "
+                                    "each run long enough for the designed loop to settle it (1.25 x the cycles "
+                                    "its linearisation needs) and coloured by where it goes: converged, converged "
+                                    "after slipping, still converging at the designed rate, did not settle, fell.")):
         if (Path(out) / r.name / fig).is_file():
             lines += [f"- `{fig}`: {text}", "", f"  ![{fig}]({r.name}/{fig})", ""]
     return lines

@@ -12,13 +12,14 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from ..montecarlo import BASIN_CLASSES, BASIN_SETTLE
 from ..result import Result
 from .common import RUN_COLOURS, new_figure, save
 
 SIZE_ROBUSTNESS = (11.0, 8.0)
 SIZE_BASIN = (7.5, 6.0)
-BASIN_CLASSES = ("converged", "converged, slipped on the way", "did not settle", "fell (the disk dropped)")
-BASIN_COLOURS = ("#2b8a3e", "#f2c94c", "#9aa5b1", "#c2401f")
+BASIN_COLOURS = ("#2b8a3e", "#f2c94c", "#8fd19e", "#9aa5b1", "#c2401f")
+"""Colours of the basin's outcomes (``montecarlo.BASIN_CLASSES``)."""
 
 
 def _bands(ax, series: list[np.ndarray], scale: float, colour: str, label: str) -> None:
@@ -71,39 +72,45 @@ def robustness(result: Result, mc: dict[str, Any]) -> Figure:
 
 
 def basin(result: Result, grid: np.ndarray, offsets_deg: Sequence[float], offsets_degps: Sequence[float],
-          cycles: int) -> Figure:
+          cycles: int, settle: float = BASIN_SETTLE) -> Figure:
     """Starting offsets in (theta, dtheta) from the fixed point, coloured by where they go."""
     fig = new_figure(SIZE_BASIN)
     ax = fig.subplots()
     th = np.asarray(offsets_deg) + math.degrees(result.fixed_point["theta"])
     w = np.asarray(offsets_degps) + math.degrees(result.fixed_point["dtheta"])
-    ax.pcolormesh(th, w, grid, cmap=ListedColormap(BASIN_COLOURS), vmin=-0.5, vmax=3.5, shading="nearest")
+    k = len(BASIN_CLASSES)
+    ax.pcolormesh(th, w, grid, cmap=ListedColormap(BASIN_COLOURS), vmin=-0.5, vmax=k - 0.5, shading="nearest")
     ax.plot(math.degrees(result.fixed_point["theta"]), math.degrees(result.fixed_point["dtheta"]), "*",
             color="gold", mec="k", ms=16, label="designed cycle s*")
-    counts = [int(np.sum(grid == c)) for c in range(4)]
+    counts = [int(np.sum(grid == c)) for c in range(k)]
     handles = [Patch(color=c, label=f"{name} ({n})") for c, name, n in zip(BASIN_COLOURS, BASIN_CLASSES, counts)]
-    ax.legend(handles=handles + ax.get_legend_handles_labels()[0], loc="upper right", fontsize=8)
+    ax.legend(handles=handles + ax.get_legend_handles_labels()[0], loc="upper center", bbox_to_anchor=(0.5, -0.1),
+              ncol=2, fontsize=8.5, frameon=False)
     ax.set_xlabel("\u03b8 at the start (deg)")
     ax.set_ylabel("d\u03b8/dt at the start (deg/s)")
-    ax.set_title(f"Basin of attraction: {grid.size} starts, {cycles} cycles each, nominal {result.model} model, "
-                 "no noise", fontsize=9.5)
+    sc = result.problem.design.scales
+    ax.set_title(f"Basin of attraction: {grid.size} starts, nominal {result.model} model, no noise, {cycles} cycles "
+                 f"each\n(1.25 x what the designed loop, \u03c1 = {float(result.spectral_radius):.3g}, needs to settle "
+                 f"every start by its linearisation);\nconverged: error below {settle:g} of design.scales "
+                 f"({settle * sc.theta_deg:g} deg, {settle * sc.dtheta_degps:g} deg/s, {1e3 * settle * sc.X:g} mm)",
+                 fontsize=9)
     return fig
 
 
 BASIN_DEG = np.linspace(-6.0, 6.0, 9)          # starting offsets of theta from the fixed point, deg
 BASIN_DEGPS = np.linspace(-60.0, 60.0, 9)      # and of dtheta, deg/s
-BASIN_CYCLES = 12
 
 
 def write(result: Result, mc: dict[str, Any], out_dir: str | Path, svg: bool = False) -> list[Path]:
     """``robustness.png`` of the Monte-Carlo ``mc`` and ``basin.png`` (the standard grid, simulated here) into
     ``out_dir``: what ``optcycle robustness`` and the gallery write."""
-    from ..montecarlo import basin as simulate_basin
+    from ..montecarlo import basin as simulate_basin, basin_cycles
 
     out = Path(out_dir)
-    grid = simulate_basin(result, BASIN_DEG, BASIN_DEGPS, cycles=BASIN_CYCLES)
+    cycles = basin_cycles(result, BASIN_DEG, BASIN_DEGPS)
+    grid = simulate_basin(result, BASIN_DEG, BASIN_DEGPS, cycles=cycles)
     return (save(robustness(result, mc), out, "robustness", svg)
-            + save(basin(result, grid, BASIN_DEG, BASIN_DEGPS, BASIN_CYCLES), out, "basin", svg))
+            + save(basin(result, grid, BASIN_DEG, BASIN_DEGPS, cycles), out, "basin", svg))
 
 
 __all__ = ["basin", "robustness", "write"]
