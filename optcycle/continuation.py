@@ -318,7 +318,8 @@ def _point_dict(a: Attempt, value: float | None, chain: int) -> dict[str, Any]:
     d: dict[str, Any] = {"theta_deg": a.theta_deg, "limit_value": value, "kind": a.kind, "chain": chain,
                          "status": a.status, "reason": a.reason, "start": a.start, "iterations": a.iterations,
                          "spectral_radius": None, "peak_accel": None, "peak_speed": None, "binding": [],
-                         "survival": None, "slip_share": None, "goals_met": None, "result": None}
+                         "survival": None, "slip_share": None, "theta_err_deg": None, "goals_met": None,
+                         "result": None}
     if r is not None:
         checks = r.verification.checks
         acc = [c.value for c in checks if c.name.endswith("_accel") and c.key == "limits.accel"]
@@ -329,8 +330,9 @@ def _point_dict(a: Attempt, value: float | None, chain: int) -> dict[str, Any]:
                  result=r.to_dict())
         if r.robustness is not None:
             st = list(r.robustness.models.values())
+            err = [x.theta_err_median_deg for x in st if x.theta_err_median_deg is not None]
             d.update(survival=min(x.survival for x in st), slip_share=max(x.slip_share for x in st),
-                     goals_met=r.robustness.passed)
+                     theta_err_deg=max(err) if err else None, goals_met=r.robustness.passed)
     return d
 
 

@@ -49,7 +49,7 @@ RESOLUTION_DEG = 0.25
 UNITS = {"theta_deg": "deg", "spectral_radius": "1", "peak_accel": "m/s^2", "peak_speed": "m/s",
          "limit_value": "the limit's unit (limit.unit)", "wall_s": "s"}
 CSV_COLUMNS = ("limit", "limit_value", "theta_deg", "kind", "status", "spectral_radius", "peak_accel_mps2",
-               "peak_speed_mps", "binding", "survival", "slip_share", "goals_met", "reason", "cycle")
+               "peak_speed_mps", "binding", "survival", "slip_share", "theta_err_deg", "goals_met", "reason", "cycle")
 
 
 class RangeError(ProblemError):
@@ -126,6 +126,8 @@ class RangePoint(Strict):
                                                                          "of runs that survive (worst model)")
     slip_share: float | None = Field(default=None, ge=0, le=1, description="robust points: share of cycles that "
                                                                            "slip (worst model)")
+    theta_err_deg: float | None = Field(default=None, ge=0, description="robust points: the Monte-Carlo's median "
+                                        "|theta - target| after the transient, deg (worst model)")
     goals_met: StrictBool | None = Field(default=None, description="robust points: the Monte-Carlo met its goals")
     start: str = Field(default="", description="how the solve started (cold, or warm from which target)")
     iterations: int | None = Field(default=None, ge=0, description="IPOPT iterations of the last solve")
@@ -282,7 +284,7 @@ class RangeMap(Strict):
             for p in self.points_at(v):
                 w.writerow([name, _num(p.limit_value), _num(p.theta_deg), p.kind, p.status,
                             _num(p.spectral_radius), _num(p.peak_accel), _num(p.peak_speed), " ".join(p.binding),
-                            _num(p.survival), _num(p.slip_share), "" if p.goals_met is None else str(p.goals_met).lower(),
+                            _num(p.survival), _num(p.slip_share), _num(p.theta_err_deg), "" if p.goals_met is None else str(p.goals_met).lower(),
                             p.reason, p.cycle or ""])
         return buf.getvalue()
 

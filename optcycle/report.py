@@ -212,13 +212,19 @@ def range_table(rmap) -> str:
             c = f"{p.spectral_radius:.4f}" + ("*" if p.binding else "")
         else:
             c = (f"{p.spectral_radius:.4f} " if p.spectral_radius is not None else "") + f"({RANGE_CODES[p.status]})"
+        if p.survival is not None:
+            err = "-" if p.theta_err_deg is None else f"{p.theta_err_deg:.2g} deg"
+            c += f" [{100 * p.survival:.3g} %, {err}, {'met' if p.goals_met else 'MISSED'}]"
         cells[(p.limit_value, p.theta_deg)] = c + (" b" if p.kind == "bisection" else "")
     thetas = sorted({p.theta_deg for p in rmap.points})
     unit = f" {rmap.limit.unit}" if rmap.limit else ""
     header = ["theta deg"] + [f"{rmap.limit.name}={v:g}{unit}" if rmap.limit else "radius" for v in values]
     rows = [[f"{t:+.2f}"] + [cells.get((v, t), "") for v in values] for t in thetas]
+    robust = ("; [survive, err, goals]: the point's Monte-Carlo: the share of runs that survive, the median "
+              "|theta - target| after the transient, its goals met or MISSED (uncertainty.goals)"
+              if any(p.survival is not None for p in rmap.points) else "")
     return table(rows, header) + "\n  " + RANGE_LEGEND + ("; b: a bisection point" if any(
-        p.kind == "bisection" for p in rmap.points) else "")
+        p.kind == "bisection" for p in rmap.points) else "") + robust
 
 
 def boundary_text(b, side: str) -> str:
