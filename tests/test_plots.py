@@ -364,3 +364,57 @@ def test_basin_near_the_fixed_point_converges(result):
     settled = np.isin(grid, (0, 1))
     assert settled.sum() >= 0.8 * grid.size, grid
     assert not np.any(grid >= 3), grid                       # none stays away, none falls
+
+
+# --- figures that can be read ---------------------------------------------------------------------
+
+def test_plate_limits_panel_is_beside_the_curves_and_readable(panels):
+    """plate.png's peaks-and-limits text sits in its own panel, overlapping no curve's axes, in a readable font."""
+    fig = figures.plate(panels)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = [t for ax in fig.axes for t in ax.texts if "stage peaks" in t.get_text()]
+    assert len(boxes) == 1
+    text = boxes[0]
+    assert text.get_fontsize() >= 8
+    bb = text.get_window_extent(renderer)
+    for ax in fig.axes:
+        if ax.axison:
+            assert not bb.overlaps(ax.get_window_extent(renderer)), ax.get_title()
+    assert bb.x1 <= fig.bbox.x1 + 1 and bb.y0 >= fig.bbox.y0 - 1          # inside the figure
+
+
+def test_multipliers_zoom_holds_the_designed_multipliers(panels):
+    """The zoom panel's window contains the largest designed multiplier (NLP and finite differences), which
+    sets the spectral radius."""
+    fig = stability.multipliers(panels)
+    zoom = fig.axes[1]
+    (x0, x1), (y0, y1) = zoom.get_xlim(), zoom.get_ylim()
+    z = np.asarray(panels.z_nlp, complex)
+    top = z[np.argmax(np.abs(z))]
+    assert x0 < top.real < x1 and y0 < top.imag < y1
+    inside = [w for w in z if x0 <= w.real <= x1 and y0 <= w.imag <= y1]
+    assert abs(max(inside, key=abs)) == pytest.approx(panels.rho, rel=1e-3)
+    zf = np.asarray(panels.z_fd, complex)
+    assert any(x0 <= w.real <= x1 and y0 <= w.imag <= y1 for w in zf)
+
+
+def test_zoom_window_of_a_fast_loop_sits_by_the_origin():
+    c, half = stability.zoom_window([-0.1, -0.001, 0.0])
+    assert c.real - half < -0.1 and c.real + half > 0.0 and half < 0.2           # all three, close up
+
+
+def test_gif_frames_have_a_scale_bar_and_a_time_stamp(panels):
+    """Each frame of cycle.gif carries a scale bar in metres whose drawn length is its label, and the time."""
+    fig, draw, _ = animation.scene(panels, cycles=2, frames=4)
+    draw(2)
+    ax = fig.axes[0]
+    texts = [t.get_text() for t in ax.texts] + [t.get_text() for t in fig.texts]
+    labels = [t for t in texts if t.endswith((" cm", " mm"))]
+    assert len(labels) == 1
+    value, unit = labels[0].split()
+    metres = float(value) * (0.01 if unit == "cm" else 0.001)
+    bars = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 2 and ln.get_ydata()[0] == ln.get_ydata()[1]
+            and abs(abs(ln.get_xdata()[1] - ln.get_xdata()[0]) - metres) < 1e-12]
+    assert bars, "no bar of the labelled length"
+    assert any("t = " in t and " s" in t for t in texts)

@@ -28,8 +28,32 @@ COLOURS = 64
 anti-aliased blends)."""
 
 
+def scale_length(width_m: float) -> float:
+    """A round scale-bar length (1, 2 or 5 x 10^k m) near a fifth of the view's width."""
+    target = width_m / 5
+    k = math.floor(math.log10(target))
+    return max((m * 10.0 ** k for m in (1, 2, 5) if m * 10.0 ** k <= target), default=10.0 ** k)
+
+
+def length_text(metres: float) -> str:
+    return f"{100 * metres:g} cm" if metres >= 0.01 else f"{1e3 * metres:g} mm"
+
+
 def animate(data: Panels, out: Path, cycles: int = CYCLES, frames: int = FRAMES) -> Path:
-    """Write ``out`` (a GIF): plate (thick bar), disk outline, centre of mass and inclination line."""
+    """Write ``out`` (a GIF): plate (thick bar), disk outline, centre of mass and inclination line, a scale bar
+    in metres and the time stamp."""
+    fig, draw, fps = scene(data, cycles, frames)
+    rgb = [draw(i) for i in range(frames)]
+    palette = _palette(rgb)
+    images = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in rgb]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0,
+                   disposal=1)
+    return out
+
+
+def scene(data: Panels, cycles: int = CYCLES, frames: int = FRAMES):
+    """The animation's figure, ``draw(i)`` (frame ``i`` as an RGB image) and the frame rate."""
     st = data.track.first(cycles) if data.track is not None else None
     if st is None or st.t.size == 0:
         raise ValueError("no traced cycle to animate")
@@ -67,6 +91,12 @@ def animate(data: Panels, out: Path, cycles: int = CYCLES, frames: int = FRAMES)
     title = fig.text(0.5, 0.94, "", ha="center", va="center", fontsize=7)
     if data.s_star is not None:
         ax.axvline(data.s_star[2], color="0.6", lw=0.6, ls="--")
+    bar_m = scale_length(2 * half_w)
+    x0, y0 = xc - 0.94 * half_w, ymid + 0.80 * half_h
+    ax.plot([x0, x0 + bar_m], [y0, y0], color="k", lw=2.0, solid_capstyle="butt")
+    for x in (x0, x0 + bar_m):
+        ax.plot([x, x], [y0 - 0.025 * half_h, y0 + 0.025 * half_h], color="k", lw=1.0)
+    ax.text(x0 + 0.5 * bar_m, y0 - 0.05 * half_h, length_text(bar_m), ha="center", va="top", fontsize=6.5)
 
     def draw(i: int) -> Image.Image:
         th, cx, cy = series["theta"][i], series["centre_x"][i], series["centre_y"][i]
@@ -83,13 +113,7 @@ def animate(data: Panels, out: Path, cycles: int = CYCLES, frames: int = FRAMES)
         fig.canvas.draw()
         return Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3])
 
-    rgb = [draw(i) for i in range(frames)]
-    palette = _palette(rgb)
-    images = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in rgb]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0,
-                   disposal=1)
-    return out
+    return fig, draw, fps
 
 
 def _palette(frames: list[Image.Image]) -> Image.Image:

@@ -21,7 +21,9 @@ from .panels import Panels, Run
 
 SIZE_CONVERGENCE = (9.0, 9.0)
 SIZE_SNAPSHOTS = (11.0, 2.6)            # height per row of three panels
-SIZE_PLATE = (10.0, 7.0)
+SIZE_PLATE = (13.0, 7.0)
+LIMITS_FONT = 8.5
+"""Font size (pt) of plate.png's panel of the stage's peaks and limits."""
 SIZE_CYCLE = (11.0, 8.0)
 
 
@@ -169,7 +171,8 @@ def plate(data: Panels, count: int = 8) -> Figure:
     run = data.main_run
     st = data.track.first(count)
     fig = new_figure(SIZE_PLATE)
-    gs = fig.add_gridspec(2, 2, width_ratios=(1.7, 1))
+    boxed = bool(data.limits)
+    gs = fig.add_gridspec(2, 3 if boxed else 2, width_ratios=(1.7, 1, 0.95) if boxed else (1.7, 1))
     ax_x, ax_y = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
     ax_p = fig.add_subplot(gs[:, 1])
     ax_y.sharex(ax_x)
@@ -198,24 +201,27 @@ def plate(data: Panels, count: int = 8) -> Figure:
     ax_p.set_ylabel("Ys \u2212 y1 (mm)")
     ax_p.set_title("plate path of each cycle, in its own frame\n(one curve once the state has converged)")
     ax_p.legend(loc="best", ncols=2)
-    _limits_box(ax_p, data)
+    if boxed:
+        ax_t = fig.add_subplot(gs[:, 2])
+        ax_t.set_axis_off()
+        _limits_box(ax_t, data)
     label = "perturbed start" if data.perturbed is not None else "problem's initial state"
     fig.suptitle(f"Plate (stage) trajectory over {plural(len(st.spans), 'cycle')} from the {label} [cf. Fig. 10]\n"
                  f"{data.loop}{stop_note(run)}")
     return fig
 
 
-def _limits_box(ax, data: Panels) -> None:
-    """The stage's peaks beside their limits (the active ones in red) and what binds at the optimum."""
-    if not data.limits:
-        return
-    lines = ["stage peaks / limits:"] + [f" {ln}" for ln in data.limits]
+def _limits_box(ax, data: Panels):
+    """The stage's peaks beside their limits (the active ones in red) and what binds at the optimum, as the text
+    of its own panel ``ax`` (beside the curves, never over them)."""
+    lines = ["stage peaks / limits"] + [f" {ln}" for ln in data.limits]
     if data.binding:
-        lines += ["active at the optimum:"] + [f" {b}" for b in data.binding[:6]]
-    text = "\n".join(lines)
-    colour = "#c2401f" if any("ACTIVE" in ln for ln in data.limits) else "0.25"
-    ax.text(0.97, 0.03, text, transform=ax.transAxes, fontsize=6, va="bottom", ha="right", ma="left", color=colour,
-            family="monospace", bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.7", "lw": 0.5})
+        lines += ["", "active at the optimum"]
+        for b in data.binding[:6]:
+            lines += textwrap.wrap(b, 34, initial_indent=" ", subsequent_indent="   ")
+    colour = "#c2401f" if any("ACTIVE" in ln for ln in data.limits) else "0.15"
+    return ax.text(0.0, 1.0, "\n".join(lines), transform=ax.transAxes, fontsize=LIMITS_FONT, va="top", ha="left",
+                   color=colour, family="monospace", linespacing=1.35)
 
 
 def cycle(data: Panels) -> Figure:

@@ -103,14 +103,15 @@ def _zlist(z) -> str:
     return ", ".join(f"{w.real:.3g}" if abs(w.imag) < 1e-12 else f"{w.real:.3g}{w.imag:+.3g}j" for w in z)
 
 
-def _plane(ax, sets, reach: float, circles, annotate: bool = True) -> None:
-    """Multiplier sets on the complex plane within |Re|, |Im| <= reach; larger ones clipped to the edge."""
+def _plane(ax, sets, reach: float, circles, annotate: bool = True, centre: complex = 0j) -> None:
+    """Multiplier sets on the complex plane within |Re|, |Im| <= reach of ``centre``; larger ones clipped to
+    the edge (annotated when ``annotate``)."""
     phi = np.linspace(0, 2 * np.pi, 721)
     for rad, style, label in circles:
         ax.plot(rad * np.cos(phi), rad * np.sin(phi), label=label, **style)
     for z, style, label in sets:
         z = np.asarray(z, complex)
-        inside = (np.abs(z.real) <= reach) & (np.abs(z.imag) <= reach)
+        inside = (np.abs(z.real - centre.real) <= reach) & (np.abs(z.imag - centre.imag) <= reach)
         ax.plot(z.real[inside], z.imag[inside], style["m"], color=style["c"], ms=style["ms"], mew=1.6,
                 mfc=style.get("mfc", style["c"]), label=label, zorder=style.get("z", 4))
         for w in (z[~inside] if annotate else ()):
@@ -119,11 +120,27 @@ def _plane(ax, sets, reach: float, circles, annotate: bool = True) -> None:
                         color=style["c"], fontsize=8.5, ha="center", arrowprops={"arrowstyle": "->", "color": style["c"]})
     ax.axhline(0, color="0.6", lw=0.6)
     ax.axvline(0, color="0.6", lw=0.6)
-    ax.set_xlim(-reach, reach)
-    ax.set_ylim(-reach, reach)
+    ax.set_xlim(centre.real - reach, centre.real + reach)
+    ax.set_ylim(centre.imag - reach, centre.imag + reach)
     ax.set_aspect("equal")
     ax.set_xlabel("Re z")
     ax.set_ylabel("Im z")
+
+
+def zoom_window(z, neutral: bool = False, near: float = 0.25) -> tuple[complex, float]:
+    """Centre and half-width of the zoom on the designed multipliers ``z``: the largest one (the neutral 1 of
+    an open loop aside) and those within ``near`` of it, with a margin."""
+    z = np.asarray(z, complex)
+    if neutral:
+        z = z[np.abs(z - 1) > 1e-6] if np.any(np.abs(z - 1) > 1e-6) else z
+    if not z.size:
+        return 0j, 0.1
+    z0 = z[np.argmax(np.abs(z))]
+    group = z[np.abs(z - z0) <= near]
+    lo, hi = complex(group.real.min(), group.imag.min()), complex(group.real.max(), group.imag.max())
+    centre = 0.5 * (lo + hi)
+    half = 0.5 * max(hi.real - lo.real, hi.imag - lo.imag)
+    return complex(centre), float(max(1.4 * half, 0.08 * max(abs(z0), 0.1)))
 
 
 def multipliers(data: Panels, reach: float = 1.6) -> Figure:
@@ -150,12 +167,15 @@ def multipliers(data: Panels, reach: float = 1.6) -> Figure:
         sets.append((z, {"m": "x", "c": RUN_COLOURS[1], "ms": 10},
                      f"problem's hand-tuned plate, open loop (\u03b8* = {math.degrees(hand.theta_star):.3g}\u00b0): "
                      f"{_zlist(z)}; \u03c1 = {rho:.3g}{' (unstable)' if rho > 1 else ''}"))
-    small = [abs(w) for zs, _, _ in sets for w in zs if abs(w) < 0.5]
-    zoom = float(np.clip(1.4 * max(small, default=0.1), 0.02, 0.5))
+    centre, zoom = zoom_window(z_nlp, neutral=data.neutral)
     _plane(a_full, sets, reach, circles)
-    _plane(a_zoom, sets, zoom, [c for c in circles if c[0] <= zoom], annotate=False)
+    rho_circle = [] if data.rho is None else [(data.rho, {"color": RUN_COLOURS[0], "ls": ":", "lw": 1},
+                                                f"|z| = \u03c1 = {data.rho:.4g}")]
+    _plane(a_zoom, sets, zoom, circles + rho_circle, annotate=False, centre=centre)
+    if rho_circle:
+        a_zoom.legend(handles=a_zoom.get_lines()[len(circles):len(circles) + 1], loc="upper left", fontsize=8)
     a_full.set_title("the whole unit disk")
-    a_zoom.set_title(f"zoom on |z| \u2264 {zoom:.2g} (larger multipliers: left)")
+    a_zoom.set_title("zoom on the largest designed multipliers (they set \u03c1)")
     handles, labels = a_full.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", fontsize=8.5, ncols=1)
     fig.suptitle(f"Floquet multipliers of the cycle map, {data.name} ({data.model} model); "
@@ -163,4 +183,4 @@ def multipliers(data: Panels, reach: float = 1.6) -> Figure:
     return fig
 
 
-__all__ = ["phase_portrait", "poincare", "multipliers", "SIZE_PORTRAIT", "SIZE_POINCARE", "SIZE_MULTIPLIERS"]
+__all__ = ["phase_portrait", "poincare", "multipliers", "zoom_window", "SIZE_PORTRAIT", "SIZE_POINCARE", "SIZE_MULTIPLIERS"]
