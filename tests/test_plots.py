@@ -312,3 +312,109 @@ def test_plate_and_cycle_figures_mark_the_limits_and_what_binds(result, panels):
     assert keys and all(any(f"[{k}]" in line for line in panels.binding) for k in keys)
     pb = result.problem
     assert panels.mu_design == pytest.approx(pb.object.mu * (1 - pb.design.friction_margin))
+
+
+# --- basin.png: each start judged by where it goes ------------------------------------------------
+
+BASIN_NEAR_DEG = np.linspace(-2.0, 2.0, 5)          # the perturbed start's +-2 deg region
+BASIN_NEAR_DEGPS = np.array([-15.0, 0.0, 15.0])
+
+
+def test_basin_runs_long_enough_for_the_designed_rate(result):
+    """The cycle count follows the design: its linearisation's prediction M^k (d0, 0) of every start is within
+    the settle tolerance by then (which a fixed dozen cycles is not), more for a slower loop, capped."""
+    from optcycle.montecarlo import BASIN_CAP, BASIN_SETTLE, basin_cycles
+
+    k = basin_cycles(result, BASIN_NEAR_DEG, BASIN_NEAR_DEGPS)
+    M, scales = np.array(result.monodromy), np.array(result.problem.design.scales.vector())
+
+    def predicted(cycles):
+        worst = 0.0
+        for a in BASIN_NEAR_DEG:
+            for b in BASIN_NEAR_DEGPS:
+                d = np.r_[math.radians(a), math.radians(b), np.zeros(len(M) - 2)]
+                worst = max(worst, np.linalg.norm((np.linalg.matrix_power(M, cycles) @ d)[:3] / scales))
+        return worst
+    assert predicted(k) < BASIN_SETTLE < predicted(15)
+    slower = result.model_copy(update={"monodromy": (1.03 * M).tolist()})
+    assert k < basin_cycles(slower, BASIN_NEAR_DEG, BASIN_NEAR_DEGPS) <= BASIN_CAP
+    unstable = result.model_copy(update={"monodromy": (1.2 * M).tolist()})
+    assert basin_cycles(unstable, BASIN_NEAR_DEG, BASIN_NEAR_DEGPS) == BASIN_CAP
+
+
+def test_contraction_tells_a_converging_start_from_one_that_stays_away():
+    from optcycle.montecarlo import contracting
+
+    k = np.arange(40)
+    rho = 0.88
+    assert contracting(3.0 * rho ** k * (1 + 0.3 * np.cos(2.0 * k)), rho)        # an oscillating decay
+    assert not contracting(0.5 + 0.1 * np.cos(np.pi * k), rho)                   # a period-2 orbit nearby
+    assert not contracting(0.05 * 1.01 ** k, rho)                                # slowly leaving
+    assert not contracting(3.0 * 0.99 ** k, rho)                                 # far slower than designed
+
+
+def test_basin_near_the_fixed_point_converges(result):
+    """On the committed paper design (its +2 deg, +2 mm perturbed start converges, its Monte-Carlo keeps
+    every run up) the starts within +-2 deg and +-15 deg/s of s* converge: judged after enough cycles for
+    the designed rate, not after a fixed dozen."""
+    from optcycle.montecarlo import basin
+
+    grid = basin(result, BASIN_NEAR_DEG, BASIN_NEAR_DEGPS)
+    assert grid.shape == (3, 5)
+    settled = np.isin(grid, (0, 1))
+    assert settled.sum() >= 0.8 * grid.size, grid
+    assert not np.any(grid >= 3), grid                       # none stays away, none falls
+
+
+# --- figures that can be read ---------------------------------------------------------------------
+
+def test_plate_limits_panel_is_beside_the_curves_and_readable(panels):
+    """plate.png's peaks-and-limits text sits in its own panel, overlapping no curve's axes, in a readable font."""
+    fig = figures.plate(panels)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = [t for ax in fig.axes for t in ax.texts if "stage peaks" in t.get_text()]
+    assert len(boxes) == 1
+    text = boxes[0]
+    assert text.get_fontsize() >= 8
+    bb = text.get_window_extent(renderer)
+    for ax in fig.axes:
+        if ax.axison:
+            assert not bb.overlaps(ax.get_window_extent(renderer)), ax.get_title()
+    assert bb.x1 <= fig.bbox.x1 + 1 and bb.y0 >= fig.bbox.y0 - 1          # inside the figure
+
+
+def test_multipliers_zoom_holds_the_designed_multipliers(panels):
+    """The zoom panel's window contains the largest designed multiplier (NLP and finite differences), which
+    sets the spectral radius."""
+    fig = stability.multipliers(panels)
+    zoom = fig.axes[1]
+    (x0, x1), (y0, y1) = zoom.get_xlim(), zoom.get_ylim()
+    z = np.asarray(panels.z_nlp, complex)
+    top = z[np.argmax(np.abs(z))]
+    assert x0 < top.real < x1 and y0 < top.imag < y1
+    inside = [w for w in z if x0 <= w.real <= x1 and y0 <= w.imag <= y1]
+    assert abs(max(inside, key=abs)) == pytest.approx(panels.rho, rel=1e-3)
+    zf = np.asarray(panels.z_fd, complex)
+    assert any(x0 <= w.real <= x1 and y0 <= w.imag <= y1 for w in zf)
+
+
+def test_zoom_window_of_a_fast_loop_sits_by_the_origin():
+    c, half = stability.zoom_window([-0.1, -0.001, 0.0])
+    assert c.real - half < -0.1 and c.real + half > 0.0 and half < 0.2           # all three, close up
+
+
+def test_gif_frames_have_a_scale_bar_and_a_time_stamp(panels):
+    """Each frame of cycle.gif carries a scale bar in metres whose drawn length is its label, and the time."""
+    fig, draw, _ = animation.scene(panels, cycles=2, frames=4)
+    draw(2)
+    ax = fig.axes[0]
+    texts = [t.get_text() for t in ax.texts] + [t.get_text() for t in fig.texts]
+    labels = [t for t in texts if t.endswith((" cm", " mm"))]
+    assert len(labels) == 1
+    value, unit = labels[0].split()
+    metres = float(value) * (0.01 if unit == "cm" else 0.001)
+    bars = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 2 and ln.get_ydata()[0] == ln.get_ydata()[1]
+            and abs(abs(ln.get_xdata()[1] - ln.get_xdata()[0]) - metres) < 1e-12]
+    assert bars, "no bar of the labelled length"
+    assert any("t = " in t and " s" in t for t in texts)
