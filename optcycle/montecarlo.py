@@ -103,13 +103,16 @@ def run_one(result: Result, run: int, cycles: int, seed: int, model: str) -> dic
     target = np.array([result.target["theta"], 0.0, 0.0])
     n_min = pb.limits.n_min * d.obj.m * d.obj.g
     slips = [bool(r.max_friction_ratio > d.mu) for r in run_.records]
-    limits = [any(not c.ok for c in r.checks if c.key.startswith("limits.")) for r in run_.records]
+    checks = [[c for c in r.checks if c.key.startswith("limits.")] for r in run_.records]
+    broken = [sorted({c.key for c in cs if not c.ok}) for cs in checks]
     return {"run": run, "model": model, "rel": d.rel, "mu": d.mu, "survived": run_.stopped is None,
             "stopped": run_.stopped, "cycles": len(run_.records),
             "theta": S[:, 0].tolist(), "X": (S[:, 2] + result.origin).tolist(),
             "theta_err": np.abs(S[1:, 0] - target[0]).tolist() if len(S) else [],
             "X_err": np.abs(S[1:, 2] - target[2]).tolist() if len(S) else [],
-            "slips": slips, "limits": limits, "excursion": run_.excursion, "n_min": n_min}
+            "slips": slips, "limits": [bool(b) for b in broken], "limit_keys": broken,
+            "limits_checked": sorted({c.key for cs in checks for c in cs}),
+            "excursion": run_.excursion, "n_min": n_min}
 
 
 def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> dict[str, Any]:
@@ -124,6 +127,11 @@ def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> di
     def q(a: np.ndarray, p: float) -> float | None:
         return float(np.percentile(a, p)) if a.size else None
 
+    by_key = dict.fromkeys(sorted({k for r in runs for k in r.get("limits_checked", ())}), 0)
+    for r in runs:
+        for keys in r.get("limit_keys", ()):
+            for k in keys:
+                by_key[k] = by_key.get(k, 0) + 1
     reasons: dict[str, int] = {}
     for r in failed:
         why = (r["stopped"] or "").split(": ", 1)[-1].split(":", 1)[0]
@@ -132,6 +140,7 @@ def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> di
         "runs": n, "survival": survived / n if n else 0.0,
         "slip_share": sum(sum(r["slips"]) for r in runs) / all_cycles if all_cycles else 0.0,
         "limit_share": sum(sum(r["limits"]) for r in runs) / all_cycles if all_cycles else 0.0,
+        "limit_shares": {k: n / all_cycles if all_cycles else 0.0 for k, n in sorted(by_key.items())},
         "theta_err_median_deg": None if q(th, 50) is None else math.degrees(q(th, 50)),
         "theta_err_p95_deg": None if q(th, 95) is None else math.degrees(q(th, 95)),
         "X_err_median": q(X, 50), "X_err_p95": q(X, 95),
@@ -198,6 +207,12 @@ def basin(result: Result, offsets_deg: Sequence[float], offsets_degps: Sequence[
     return out
 
 
+def worst_limits(shares: dict[str, float], n: int = 3) -> str:
+    """The limit keys broken most often, worst first, with the share of cycles that break each."""
+    worst = sorted(((v, k) for k, v in shares.items() if v > 0), key=lambda t: (-t[0], t[1]))[:n]
+    return ", ".join(f"{k} on {100 * v:.3g} %" for v, k in worst) or "no key recorded"
+
+
 def verdict(problem: Problem, mc: dict[str, Any]):
     """The typed robustness block: the figures per model and the goals they miss."""
     from .result import Robustness, RobustnessStats
@@ -209,12 +224,14 @@ def verdict(problem: Problem, mc: dict[str, Any]):
         if goals is None:
             break
         tag = f"{model}: " if len(mc["models"]) > 1 else ""
-        checks = [("runs surviving every cycle", st["survival"], goals.survival, ">=", "%"),
-                  ("cycles that slip", st["slip_share"], goals.slip, "<=", "%"),
-                  ("median |theta - target|", st["theta_err_median_deg"], goals.theta_err_deg, "<=", "deg"),
-                  ("median |X - target|", st["X_err_median"], goals.X_err, "<=", "m"),
-                  ("the stage's largest excursion", st["stage_excursion"], goals.excursion, "<=", "m")]
-        for what, value, goal, sense, unit in checks:
+        checks = [("runs surviving every cycle", st["survival"], goals.survival, ">=", "%", "survival"),
+                  ("cycles that slip", st["slip_share"], goals.slip, "<=", "%", "slip"),
+                  ("median |theta - target|", st["theta_err_median_deg"], goals.theta_err_deg, "<=", "deg",
+                   "theta_err_deg"),
+                  ("median |X - target|", st["X_err_median"], goals.X_err, "<=", "m", "X_err"),
+                  ("the stage's largest excursion", st["stage_excursion"], goals.excursion, "<=", "m", "excursion"),
+                  ("cycles that break a limit", st["limit_share"], goals.limits, "<=", "%", "limits")]
+        for what, value, goal, sense, unit, key in checks:
             if value is None:
                 failures.append(f"{tag}{what}: not measured (no cycle after the transient)")
                 continue
@@ -222,11 +239,12 @@ def verdict(problem: Problem, mc: dict[str, Any]):
             if bad:
                 v, g = (f"{100 * value:.3g} %", f"{100 * goal:.3g} %") if unit == "%" else (f"{value:.3g} {unit}",
                                                                                           f"{goal:g} {unit}")
-                failures.append(f"{tag}{what} {v}, goal {sense} {g} (uncertainty.goals)")
+                why = f": {worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
+                failures.append(f"{tag}{what} {v}, goal {sense} {g} (uncertainty.goals.{key}){why}")
     return Robustness(runs=mc["runs"], cycles=mc["cycles"], transient=mc["transient"], seed=mc["seed"],
                       models={m: RobustnessStats(**st) for m, st in mc["models"].items()},
                       passed=not failures, failures=failures,
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["Draw", "basin", "draw", "monte_carlo", "run_one", "summarise", "verdict"]
+__all__ = ["Draw", "basin", "draw", "monte_carlo", "run_one", "summarise", "verdict", "worst_limits"]

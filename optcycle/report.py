@@ -154,8 +154,25 @@ def robustness_summary(r, rob) -> str:
                      pct(st.limit_share)])
     lines.append(table(rows, ["model", "survive", "cycles slip", "|theta err| deg (median / 95 %)",
                               "|X err| mm (median / 95 %)", "stage m", "cycles to failure", "limits broken"], "    "))
+    lines += limit_share_lines(rob)
     lines += [f"    MISSED: {f}" for f in rob.failures]
     return "\n".join(lines)
+
+
+def limit_share_lines(rob) -> list[str]:
+    """Which limits the Monte-Carlo's corrected plates broke: per model and key the share of cycles, beside the
+    goal on breaking any (none for a file written before the keys were recorded)."""
+    keys = sorted({k for st in rob.models.values() for k in st.limit_shares})
+    if not keys:
+        return []
+    goal = rob.goals.get("limits")
+    head = ("    limits broken, share of cycles per key" +
+            (f" (goal: any limit on <= {100 * goal:.3g} % of cycles, uncertainty.goals.limits)" if goal is not None
+             else ""))
+    rows = [[model, f"{100 * st.limit_share:.3g} %"] +
+            [f"{100 * st.limit_shares[k]:.3g} %" if k in st.limit_shares else "-" for k in keys]
+            for model, st in rob.models.items()]
+    return [head, table(rows, ["model", "any"] + keys, "    ")]
 
 
 def verification_rows(v, mu: float) -> str:

@@ -121,6 +121,8 @@ class RobustnessStats(Strict):
     survival: float = Field(description="share of runs that survive every cycle")
     slip_share: float = Field(description="share of simulated cycles where |f|/N > mu where N >= n_min")
     limit_share: float = Field(description="share of cycles where a corrected plate breaks a stage limit")
+    limit_shares: dict[str, float] = Field(default_factory=dict, description="per limit key (limits.accel, ...): "
+                                                                             "the share of cycles that break it")
     theta_err_median_deg: float | None = None
     theta_err_p95_deg: float | None = None
     X_err_median: float | None = Field(default=None, description="m")

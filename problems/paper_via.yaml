@@ -82,6 +82,7 @@ uncertainty:                 # what a real machine differs by; the design holds 
     theta_err_deg: 0.5
     X_err: 0.002             # m
     excursion: 0.15          # m
+    limits: 0.01             # share of cycles in which the corrected plate breaks any limits.* key
 
 design:
   objective: jury            # jury | smoothed | bound (the robust plate NLP minimises the worst copy's radius)

@@ -145,6 +145,62 @@ def test_summary_counts_what_happened():
     assert s["theta_err_median_deg"] == pytest.approx(math.degrees(0.1))
 
 
+def _run(cycles: int, accel_on: set[int], survived: bool = True) -> dict:
+    """A hand-made run: quiet errors, no slip, ``limits.accel`` broken on the cycles ``accel_on``."""
+    keys = [["limits.accel"] if k in accel_on else [] for k in range(cycles)]
+    return {"survived": survived, "stopped": None, "cycles": cycles, "theta_err": [1e-3] * cycles,
+            "X_err": [1e-4] * cycles, "slips": [False] * cycles, "limits": [bool(b) for b in keys],
+            "limit_keys": keys, "limits_checked": ["limits.accel", "limits.apex", "limits.speed", "limits.stroke"],
+            "excursion": 0.01}
+
+
+def _mc(runs: list[dict], cycles: int) -> dict:
+    return {"runs": len(runs), "cycles": cycles, "transient": 10, "seed": 0,
+            "models": {"paper": summarise(runs, cycles=cycles, transient=10)}}
+
+
+def test_broken_limits_are_counted_per_key():
+    s = summarise([_run(100, {3, 50}), _run(100, set())], cycles=100, transient=10)
+    assert s["limit_share"] == pytest.approx(2 / 200)
+    assert s["limit_shares"] == {"limits.accel": pytest.approx(2 / 200), "limits.apex": 0.0, "limits.speed": 0.0,
+                                 "limits.stroke": 0.0}
+
+
+def test_a_limit_broken_on_2_of_100_cycles_misses_the_1_percent_goal(paper_problem):
+    """uncertainty.goals.limits (default 1 %) judges the share of cycles breaking any limit; the failure names the
+    worst key and its share; 1 of 100 meets it."""
+    assert paper_problem.uncertainty.goals.limits == 0.01
+    bad = verdict(paper_problem, _mc([_run(100, {3, 50})], 100))
+    assert not bad.passed
+    assert bad.failures == ["cycles that break a limit 2 %, goal <= 1 % (uncertainty.goals.limits): "
+                            "limits.accel on 2 %"]
+    assert bad.models["paper"].limit_shares["limits.accel"] == pytest.approx(0.02)
+    assert bad.goals["limits"] == 0.01
+    ok = verdict(paper_problem, _mc([_run(100, {7})], 100))
+    assert ok.passed, ok.failures
+    text = optcycle.report.robustness_summary(None, bad)
+    assert "limits.accel" in text and "uncertainty.goals.limits" in text
+    lines = text.splitlines()
+    head = next(i for i, ln in enumerate(lines) if "limits broken, share of cycles per key" in ln)
+    assert lines[head + 1].split() == ["model", "any", "limits.accel", "limits.apex", "limits.speed", "limits.stroke"]
+    assert lines[head + 3].split() == ["paper", "2", "%", "2", "%", "0", "%", "0", "%", "0", "%"]
+
+
+def test_the_monte_carlo_records_which_limit_a_run_breaks(shipped):
+    """The stage's own limits tightened below the hop's peak speed: the runs name limits.speed, not a bare count."""
+    lim = shipped.problem.limits
+    speed = max(c.value for c in shipped.verification.checks if c.key == "limits.speed")
+    tight = shipped.model_copy(update={"problem": shipped.problem.with_changes(
+        limits={**lim.model_dump(), "speed": 0.999 * speed})})
+    mc = monte_carlo(tight, runs=2, cycles=12, transient=5)
+    st = mc["models"]["paper"]
+    assert set(st["limit_shares"]) >= {"limits.accel", "limits.apex", "limits.speed", "limits.stroke"}
+    assert st["limit_shares"]["limits.speed"] > 0 and st["limit_shares"]["limits.stroke"] == 0
+    assert st["limit_share"] >= max(st["limit_shares"].values())          # any limit: at least the worst key
+    rob = verdict(tight.problem, mc)
+    assert any("limits.speed on" in f for f in rob.failures) == (st["limit_share"] > 0.01)
+
+
 def test_the_verdict_names_the_missed_goals(shipped, small_mc):
     bad = json.loads(json.dumps(small_mc))
     bad["models"]["paper"].update(survival=0.5, slip_share=0.2)

@@ -219,6 +219,9 @@ class GoalsSpec(Frozen):
                                                                        "the transient, deg")
     X_err: StrictFloat = Field(default=0.002, gt=0, description="largest median |X - target| after the transient, m")
     excursion: StrictFloat = Field(default=0.15, gt=0, description="largest distance of the stage from its start, m")
+    limits: StrictFloat = Field(default=0.01, ge=0, le=1, description="largest share of cycles in which the corrected "
+                                                                      "plate breaks a hardware limit (any limits.* "
+                                                                      "key: accel, speed, stroke, apex, ...)")
 
 
 class UncertaintySpec(Frozen):
