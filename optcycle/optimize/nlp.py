@@ -30,6 +30,7 @@ from ..cycle import Cycle
 from ..layout import Layout
 from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
+from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
 from .builders import (PARAMETERS, WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, dynamics,
                        gain_variables, ipopt_options, limits, parameter_values, plate_variables, stability, validity)
@@ -176,7 +177,7 @@ class CycleNLP:
             # started from a design whose plate sits on its bounds: IPOPT must not push it inside (that would
             # open the orbit's equations by the push's size)
             self._opts.update({"ipopt.bound_push": 1e-9, "ipopt.bound_frac": 1e-9})
-        self.solver = ca.nlpsol("optcycle", "ipopt", self._nlp, self._opts)
+        self.solver = ca.nlpsol("optcycle", "ipopt", self._nlp, {**self._opts, **ipopt_progress()})
         self._shared: dict[str, ca.Function] = {}          # the warm solver, shared with views
         out0 = outs[0]
         named = {"M": out0["M"], "B": out0["B"][:, :len(self.fb_params)], "Md": maps[0][0], "g": g,
@@ -312,7 +313,8 @@ class CycleNLP:
     def warm_solver(self) -> ca.Function:
         """IPOPT set up to start from a previous solution and its multipliers (built on first use)."""
         if "warm" not in self._shared:
-            self._shared["warm"] = ca.nlpsol("optcycle_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
+            self._shared["warm"] = ca.nlpsol("optcycle_warm", "ipopt", self._nlp,
+                                             {**self._opts, **WARM_OPTIONS, **ipopt_progress()})
         return self._shared["warm"]
 
     def solve(self, start: Start | np.ndarray, theta: float, lam: tuple[np.ndarray, np.ndarray] | None = None,
