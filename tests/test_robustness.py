@@ -201,6 +201,29 @@ def test_the_monte_carlo_records_which_limit_a_run_breaks(shipped):
     assert any("limits.speed on" in f for f in rob.failures) == (st["limit_share"] > 0.01)
 
 
+def test_the_designer_hands_out_the_monte_carlo_it_judged(shipped, monkeypatch):
+    """The design's Monte-Carlo reports its runs (``mc_progress``) and gives its data to ``on_monte_carlo`` (what
+    solve draws robustness.png from): the very runs its verdict judged."""
+    from types import SimpleNamespace
+
+    from optcycle.optimize.solve import Designer
+
+    unc = shipped.problem.uncertainty.model_dump(mode="json")
+    pb = shipped.problem.with_changes(uncertainty={**unc, "monte_carlo": {"runs": 2, "cycles": 12, "transient": 5}})
+    designed = shipped.model_copy(update={"problem": pb, "robustness": None})
+    d = Designer(pb, SimpleNamespace(plate_only=False), None)
+    monkeypatch.setattr(d, "solve", lambda theta, warm, fallback: ("solution", "how"))
+    monkeypatch.setattr(d, "_refine", lambda sol, how, theta: (sol, how))
+    monkeypatch.setattr(d, "result", lambda *a, **k: designed)
+    seen, counts, said = [], [], []
+    d.on_monte_carlo, d.mc_progress, d.say = seen.append, lambda i, n: counts.append((i, n)), said.append
+    result, _ = d.design_with_solution()
+    assert counts == [(1, 2), (2, 2)]
+    assert len(seen) == 1 and [r["run"] for r in seen[0]["samples"]] == [0, 1]
+    assert result.robustness == verdict(pb, seen[0])
+    assert said == ["verifying by simulation", "Monte-Carlo against the uncertainty set ..."]
+
+
 def test_the_verdict_names_the_missed_goals(shipped, small_mc):
     bad = json.loads(json.dumps(small_mc))
     bad["models"]["paper"].update(survival=0.5, slip_share=0.2)

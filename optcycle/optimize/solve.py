@@ -35,6 +35,8 @@ class Designer:
     say: Callable[[str], None] | None = None      # progress messages (starts, homotopy steps)
     monte_carlo: bool = True                      # run the problem's Monte-Carlo (when it declares a set)
     mapper: Callable | None = None                # runs the Monte-Carlo's runs (default: here, in order)
+    mc_progress: Callable[[int, int], None] | None = None       # runs done of all, when run here
+    on_monte_carlo: Callable[[dict], None] | None = None        # given the Monte-Carlo's data (its figures want it)
 
     def _say(self, msg: str) -> None:
         if self.say is not None:
@@ -57,7 +59,8 @@ class Designer:
     def variant(self, problem: Problem) -> "Designer":
         """A designer for another problem of the same structure (other limits, bounds or gain bound), sharing
         this one's NLP and simulator: no rebuild (a sweep over a hardware limit)."""
-        return Designer(problem, self.nlp.view(problem), self.sim, self.say, self.monte_carlo, self.mapper)
+        return Designer(problem, self.nlp.view(problem), self.sim, self.say, self.monte_carlo, self.mapper,
+                        self.mc_progress, self.on_monte_carlo)
 
     # --- solve ------------------------------------------------------------------------------
     def solve(self, theta: float, warm: Solution | None = None, fallback: bool = True) -> tuple[Solution, str]:
@@ -144,13 +147,17 @@ class Designer:
             self._say("gains: H2 on the augmented map of every copy")
             K, Ki, info = robust.gains_for(self.nlp, sol)
             gains, how = (K, Ki), f"{how}; {robust.gain_text(info)}"
+        self._say("verifying by simulation")
         result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
                              initial_run)
         if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
             from ..montecarlo import monte_carlo, verdict
 
             self._say("Monte-Carlo against the uncertainty set ...")
-            result = result.model_copy(update={"robustness": verdict(pb, monte_carlo(result, mapper=self.mapper))})
+            mc = monte_carlo(result, mapper=self.mapper, progress=self.mc_progress)
+            if self.on_monte_carlo is not None:
+                self.on_monte_carlo(mc)
+            result = result.model_copy(update={"robustness": verdict(pb, mc)})
         return result, sol
 
     def _refine(self, sol: Solution, how: str, theta: float) -> tuple[Solution, str]:
