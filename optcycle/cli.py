@@ -7,17 +7,21 @@ solver failed; 1 an internal error (reported in one line; ``--debug`` shows the 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Iterator, Sequence
 
 import numpy as np
 
 from . import api, report
 from .problem import Problem, ProblemError, default_problem_path
+
+if TYPE_CHECKING:
+    from .progress import Progress
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_UNVERIFIED, EXIT_NO_CYCLE, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
 ON_INTERRUPT: list = []
@@ -160,23 +164,35 @@ def cmd_solve(args: argparse.Namespace) -> int:
     import time
 
     from .optimize.homotopy import DesignError
+    from .progress import listening
 
     only = _figures(args)                       # a bad name is bad input before any design
     pb = _load(args)
     _warn(args, pb)
     out = Path(args.out) if args.out else Path("results") / pb.name
-    say = (lambda msg: sys.stderr.write(f"  {msg}\n")) if _interactive(args) else None
+    robust = pb.uncertainty is not None and not args.nominal
+    cycles = pb.simulation.cycles
+    mc: list[dict[str, Any]] = []               # the Monte-Carlo the design ran: its figures are drawn from it
     t0 = time.perf_counter()
-    try:
-        result = api.design(pb, say=say, nominal=args.nominal,
-                            progress=_progress(args, pb.simulation.cycles, "verifying: perturbed cycle"))
-    except DesignError as exc:
-        raise CliError(f"solve: no stable cycle: {exc}", EXIT_NO_CYCLE) from None
-    wall = time.perf_counter() - t0
-    path = result.save(out / "cycle.json")
-    figures = []
-    if not args.no_plots:
-        figures = _plots(result, out, args, only)
+    with _display(args) as show, listening(show.iteration):
+        show.stage(f"designing {pb.name} at theta {pb.target.theta_deg:g} deg ("
+                   f"{'robust: the uncertainty set, then its Monte-Carlo' if robust else 'nominal'})")
+        try:
+            result = api.design(pb, say=show.say, nominal=args.nominal,
+                                progress=lambda k: show.counted(k, cycles, "perturbed start, cycle"),
+                                mc_progress=lambda i, n: show.counted(i, n, "run"), on_monte_carlo=mc.append)
+        except DesignError as exc:
+            raise CliError(f"solve: no stable cycle: {exc}", EXIT_NO_CYCLE) from None
+        wall = time.perf_counter() - t0
+        path = result.save(out / "cycle.json")
+        figures = []
+        if not args.no_plots:
+            show.stage(f"writing figures to {out}")
+            figures = api.plot(result, out, figures=only, svg=args.svg)
+            if mc and only is None:             # robustness.png and basin.png cannot be named in --figures
+                from .plots.robustness import write
+                figures += write(result, mc[-1], out, svg=args.svg)
+        show.close("done")
     data = result.to_dict()
     data["files"] = [str(path)] + [str(f) for f in figures]
     _emit(args, report.design_summary(result, wall) + f"\n  wrote {path}" +
@@ -199,16 +215,21 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if v is not None and v < (1 if name == "runs" else 2):
             raise ProblemError(f"command-line option: --{name} = {v}: must be at least {1 if name == 'runs' else 2}")
-    total = (args.runs or (result.problem.uncertainty.monte_carlo.runs if result.problem.uncertainty else 0))
-    show = _progress(args, total, "Monte-Carlo run") if total else None
-    rob, mc = api.robustness(result, args.runs, args.cycles, args.seed, models=args.model,
-                             progress=(lambda i, n: show(i)) if show else None)
+    unc = result.problem.uncertainty
     out = Path(args.out) if args.out else path.parent
-    from .files import write_json
-    files = [write_json(out / "robustness.json", {"result": str(path), **rob.model_dump(mode="json")})]
-    if not args.no_plots:
-        from .plots.robustness import write
-        files += write(result, mc, out, svg=args.svg)
+    with _display(args) as show:
+        if unc is not None:
+            show.stage(f"Monte-Carlo of {path}: {args.runs or unc.monte_carlo.runs} runs x "
+                       f"{args.cycles or unc.monte_carlo.cycles} cycles")
+        rob, mc = api.robustness(result, args.runs, args.cycles, args.seed, models=args.model,
+                                 progress=lambda i, n: show.counted(i, n, "run"))
+        from .files import write_json
+        files = [write_json(out / "robustness.json", {"result": str(path), **rob.model_dump(mode="json")})]
+        if not args.no_plots:
+            from .plots.robustness import write
+            show.stage(f"writing figures to {out}")
+            files += write(result, mc, out, svg=args.svg)
+        show.close("done")
     _emit(args, report.robustness_summary(result, rob) + "\n" + "\n".join(f"  wrote {f}" for f in files),
           {"robustness": rob.model_dump(mode="json"), "files": [str(f) for f in files]})
     return EXIT_OK if rob.passed else EXIT_UNVERIFIED
@@ -324,13 +345,6 @@ def cmd_schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _plots(result, out: Path, args: argparse.Namespace, only: list[str] | None = None) -> list[Path]:
-    """Figures of a result (the plots package reads the result only)."""
-    if _interactive(args):
-        sys.stderr.write(f"  writing figures to {out} ...\n")
-    return api.plot(result, out, figures=only, svg=getattr(args, "svg", False))
-
-
 def _figures(args: argparse.Namespace) -> list[str] | None:
     """The figures named by ``--figures NAME,...`` (None: all); an unknown name is bad input."""
     if args.figures is None:
@@ -351,6 +365,22 @@ def _plate(pb: Problem):
 def _interactive(args: argparse.Namespace) -> bool:
     """Progress goes to a terminal only, never into --json or --quiet output."""
     return not (args.json or getattr(args, "quiet", False)) and sys.stderr.isatty()
+
+
+@contextlib.contextmanager
+def _display(args: argparse.Namespace) -> Iterator["Progress"]:
+    """The progress of a long verb on stderr: a live line on a terminal, one line per stage otherwise, nothing
+    with ``--quiet``; ended before any error or interrupt line is printed."""
+    from .progress import Progress
+
+    mode = "off" if getattr(args, "quiet", False) else "live" if sys.stderr.isatty() else "lines"
+    show = Progress(sys.stderr, mode)
+    ON_INTERRUPT.insert(0, show.close)
+    try:
+        yield show
+    finally:
+        show.close()
+        ON_INTERRUPT.remove(show.close)
 
 
 def _progress(args: argparse.Namespace, total: int, what: str = "simulating cycle"):

@@ -85,7 +85,8 @@ def test_an_infeasible_limit_names_its_key(tmp_path, capsys):
     _, err = capsys.readouterr()
     assert code == 4
     errors = [ln for ln in err.splitlines() if ln.startswith("optcycle: error: ")]
-    assert len(errors) == 1 and all(ln.startswith("optcycle: warning: ") for ln in err.splitlines() if ln not in errors)
+    assert len(errors) == 1 and all(ln.startswith(("optcycle: warning: ", "optcycle: [")) for ln in err.splitlines()
+                                    if ln not in errors)                 # beside warnings only the stage lines
     assert "limits.accel" in errors[0] and "nearest target reached" in errors[0], errors[0]
     assert not (tmp_path / "out" / "cycle.json").exists()
 
