@@ -49,13 +49,15 @@ def design(problem: Problem | str | Path | Mapping[str, Any] | None = None, thet
            on_monte_carlo: Callable[[dict[str, Any]], None] | None = None) -> Result:
     """Design a stable cycle at ``theta_deg`` (deg) and ``X`` (m) and verify it by simulation.
 
+    What it is doing: ``say`` gets the design's stages, ``progress(k)`` the verified cycles, ``mc_progress(i, n)``
+    the Monte-Carlo's runs, ``on_monte_carlo`` its data (every run's cycles: what
+    :func:`optcycle.plots.robustness.write` draws).
+
     Defaults come from the problem. A problem with an uncertainty set gets a robust design (a copy of the
     cycle per scenario) and the Monte-Carlo in its verdict (``result.robustness``); ``nominal=True``
     designs for the nominal model only and skips the Monte-Carlo. Raises
     :class:`~optcycle.optimize.homotopy.DesignError` when no stable cycle is found. ``result.passed`` says
-    whether the simulator agreed (and the Monte-Carlo met its goals). ``say`` gets the design's stages,
-    ``progress(k)`` the verified cycles, ``mc_progress(i, n)`` the Monte-Carlo's runs, ``on_monte_carlo`` its
-    data (every run's cycles: what :func:`optcycle.plots.robustness.write` draws)."""
+    whether the simulator agreed (and the Monte-Carlo met its goals)."""
     from .optimize.solve import Designer
 
     pb = with_target(_problem(problem), theta_deg, X, model, open_loop)

@@ -207,7 +207,7 @@ def basin(result: Result, offsets_deg: Sequence[float], offsets_degps: Sequence[
     return out
 
 
-def worst_limits(shares: dict[str, float], n: int = 3) -> str:
+def _worst_limits(shares: dict[str, float], n: int = 3) -> str:
     """The limit keys broken most often, worst first, with the share of cycles that break each."""
     worst = sorted(((v, k) for k, v in shares.items() if v > 0), key=lambda t: (-t[0], t[1]))[:n]
     return ", ".join(f"{k} on {100 * v:.3g} %" for v, k in worst) or "no key recorded"
@@ -239,7 +239,7 @@ def verdict(problem: Problem, mc: dict[str, Any]):
             if bad:
                 v, g = (f"{100 * value:.3g} %", f"{100 * goal:.3g} %") if unit == "%" else (f"{value:.3g} {unit}",
                                                                                           f"{goal:g} {unit}")
-                why = f": {worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
+                why = f": {_worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
                 failures.append(f"{tag}{what} {v}, goal {sense} {g} (uncertainty.goals.{key}){why}")
     return Robustness(runs=mc["runs"], cycles=mc["cycles"], transient=mc["transient"], seed=mc["seed"],
                       models={m: RobustnessStats(**st) for m, st in mc["models"].items()},
@@ -247,4 +247,4 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["Draw", "basin", "draw", "monte_carlo", "run_one", "summarise", "verdict", "worst_limits"]
+__all__ = ["Draw", "basin", "draw", "monte_carlo", "run_one", "summarise", "verdict"]

@@ -1,0 +1,111 @@
+"""``optcycle solve`` on a robust problem: the Monte-Carlo figures it writes from its own Monte-Carlo, and what it
+shows while it works (a line per stage off a terminal, nothing with --quiet, IPOPT's iterations counted)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from optcycle.cli import main
+
+ROBUST_RESULT = Path(__file__).resolve().parents[1] / "results" / "paper" / "cycle.json"
+STAGE = re.compile(r"^optcycle: \[ *(\d+\.\d) s\] (.+)$")
+
+
+@pytest.fixture()
+def fake_design(monkeypatch):
+    """``api.design`` stood in for by the committed robust result and a small Monte-Carlo of it, calling the
+    hooks as the Designer does (stages, verified cycles, the Monte-Carlo's runs and its data); the ordinary
+    figures stubbed out. Counts the Monte-Carlos run."""
+    from optcycle import api, montecarlo
+    from optcycle.result import load_result
+
+    shipped = load_result(ROBUST_RESULT)
+    count = {"monte_carlo": 0}
+    real = montecarlo.monte_carlo
+
+    def counted(*a, **k):
+        count["monte_carlo"] += 1
+        return real(*a, **k)
+
+    def design(pb, *, say=None, progress=None, mc_progress=None, on_monte_carlo=None, **kw):
+        say = say or (lambda m: None)
+        for msg in ("start 1: a start", "homotopy: theta 2 deg", "homotopy: theta 3 deg", "verifying by simulation"):
+            say(msg)
+        for k in range(1, 11):
+            progress and progress(k)
+        say("Monte-Carlo against the uncertainty set ...")
+        mc = montecarlo.monte_carlo(shipped, runs=2, cycles=12, transient=5, progress=mc_progress)
+        if on_monte_carlo is not None:
+            on_monte_carlo(mc)
+        return shipped.model_copy(update={"robustness": montecarlo.verdict(shipped.problem, mc)})
+
+    monkeypatch.setattr(montecarlo, "monte_carlo", counted)
+    monkeypatch.setattr(api, "design", design)
+    monkeypatch.setattr(api, "plot", lambda *a, **k: [])
+    return count
+
+
+def test_solve_of_a_robust_problem_writes_its_monte_carlo_figures(fake_design, tmp_path, capsys):
+    """robustness.png and basin.png beside cycle.json, drawn from the Monte-Carlo the solve ran (no second one)."""
+    from PIL import Image
+
+    code = main(["solve", "--out", str(tmp_path), "--json"])
+    assert code in (0, 3)
+    files = [Path(f).name for f in json.loads(capsys.readouterr().out)["files"]]
+    assert files == ["cycle.json", "robustness.png", "basin.png"]
+    for name in ("robustness.png", "basin.png"):
+        with Image.open(tmp_path / name) as im:
+            assert im.size[0] >= 600 and len(im.convert("RGB").getcolors(1 << 20)) > 50
+    assert fake_design["monte_carlo"] == 1
+
+
+@pytest.mark.parametrize("flags", [["--no-plots"], ["--figures", "multipliers"]])
+def test_solve_writes_no_monte_carlo_figure_unasked(fake_design, tmp_path, capsys, flags):
+    assert main(["solve", "--out", str(tmp_path), "--json"] + flags) in (0, 3)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cycle.json"]
+    assert fake_design["monte_carlo"] == 1
+
+
+def test_solve_off_a_terminal_says_each_stage_with_its_time(fake_design, tmp_path, capsys):
+    assert main(["solve", "--out", str(tmp_path), "--no-plots"]) in (0, 3)
+    err = capsys.readouterr().err.splitlines()
+    stages = [STAGE.match(ln) for ln in err]
+    assert all(stages), err
+    said = [m.group(2) for m in stages]
+    assert said[0].startswith("designing paper at theta 5 deg (robust")
+    assert said[1:] == ["start 1: a start", "homotopy: theta 2 deg", "verifying by simulation",
+                        "Monte-Carlo against the uncertainty set", "done"]     # the homotopy's steps: one line
+    times = [float(m.group(1)) for m in stages]
+    assert times == sorted(times)
+
+
+def test_solve_quiet_prints_nothing(fake_design, tmp_path, capsys):
+    assert main(["solve", "--out", str(tmp_path), "--no-plots", "--quiet"]) in (0, 3)
+    assert capsys.readouterr() == ("", "")
+
+
+def test_a_real_solve_counts_ipopt_iterations_into_its_stage_lines(tmp_path):
+    """The nominal design with stderr into a pipe: a line per stage with the elapsed time, the IPOPT iterations
+    counted (at least the final solve's own)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "optcycle", "solve", "--nominal", "--no-plots", "--json", "--out",
+                           str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    stages = [STAGE.match(ln) for ln in lines]
+    assert all(stages) and len(stages) >= 4, lines
+    said = [m.group(2) for m in stages]
+    assert said[0] == "designing paper at theta 5 deg (nominal)"
+    assert any(s.startswith("verifying by simulation") for s in said)
+    final = re.fullmatch(r"done \((\d+) IPOPT iterations in all\)", said[-1])
+    assert final, said[-1]
+    iterations = json.loads(proc.stdout)["solver"]["iterations"]
+    assert int(final.group(1)) > iterations > 0
+    times = [float(m.group(1)) for m in stages]
+    assert times == sorted(times) and times[-1] > 0
