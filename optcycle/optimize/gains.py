@@ -38,6 +38,8 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from ..progress import ipopt_options as ipopt_progress
+
 SIZES = {"theta": math.radians(0.7), "X": 0.003, "ratio": 0.03}
 """Typical sizes the variances are measured in: rad, m, and the friction ratio."""
 FRICTION_ROWS = ("roll_friction_ratio", "hop_friction_ratio")
@@ -319,7 +321,7 @@ def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max
     _, g0 = batch.values(y0[None])
     x0 = np.concatenate([y0 / typ, np.maximum(g0[0], 0.0) + 1e-3])
     opts = {"ipopt.print_level": PRINT, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
-            "ipopt.max_iter": max_iter, "show_eval_warnings": False}
+            "ipopt.max_iter": max_iter, "show_eval_warnings": False, **ipopt_progress()}
     solver = ca.nlpsol("gains", "ipopt", {"x": ca.vertcat(u, slack), "f": f + W_ELASTIC * ca.sum1(slack),
                                           "g": g - slack}, opts)
     sol = solver(x0=x0, lbx=np.concatenate([-1 / typ, np.zeros(ng)]),

@@ -144,7 +144,7 @@ class Designer:
         sol, how = self._refine(sol, how, theta)
         gains = None
         if self.nlp.plate_only:
-            self._say("gains: H2 on the augmented map of every copy")
+            self._say("gains: the H2 NLP on every copy's Lyapunov equation")
             K, Ki, info = robust.gains_for(self.nlp, sol)
             gains, how = (K, Ki), f"{how}; {robust.gain_text(info)}"
         self._say("verifying by simulation")
