@@ -112,6 +112,10 @@ class InitialRun(Strict):
     stopped: str | None = None
     final_state: list[float] = Field(default_factory=list, description="theta rad, dtheta rad/s, X m (world)")
     final_distance: float | None = Field(default=None, description="scaled distance to the fixed point at the end")
+    reaches: StrictBool | None = Field(
+        default=None, description="whether the disk gets from the initial state to the designed cycle: it survives "
+                                  "and has settled, or still contracts at about the designed rate (a start-up a user "
+                                  "must run); null in files written before this field")
 
 
 class RobustnessStats(Strict):

@@ -123,12 +123,12 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
         k, c = transient[0]
         warnings.append(f"perturbed start, {len({k for k, _ in transient})} cycle(s) violate a check, first "
                         f"cycle {k}: {c.text()}")
-    initial = _initial_run(problem, sim, d, cycles, scales) if initial_run else None
-    if initial is not None and not initial.converged:
-        where = (f"it ends at theta {math.degrees(initial.final_state[0]):.3g} deg, X {1e3 * initial.final_state[2]:.4g} mm"
-                 if initial.final_state else "no cycle completed")
-        warnings.append(f"the run from the problem's initial state does not settle on the cycle within {initial.cycles} "
-                        f"cycles ({initial.stopped or where})")
+    initial = _initial_run(problem, sim, d, cycles, scales, rho_fd) if initial_run else None
+    if initial is not None and not initial.reaches:
+        where = (f"it ends at theta {math.degrees(initial.final_state[0]):.3g} deg, X {1e3 * initial.final_state[2]:.4g} mm, "
+                 "not contracting at the designed rate" if initial.final_state else "no cycle completed")
+        warnings.append(f"start-up: the disk does not get from the problem's initial state (initial:) to the designed "
+                        f"cycle within {initial.cycles} cycles ({initial.stopped or where})")
     q = rec.quantities
     return Verification(
         passed=not failures, fixed_point_residual=residual, fd_multipliers=complex_list(multipliers(M_fd)),
@@ -142,16 +142,23 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
                                             unit=c.unit, key=c.key, ok=c.ok, binding=c.binding()) for c in checks])
 
 
-def _initial_run(problem: Problem, sim: Simulator, d: Design, cycles: int, scales: np.ndarray) -> InitialRun:
-    """What the run from the problem file's initial state does (the convergence figure shows it)."""
+def _initial_run(problem: Problem, sim: Simulator, d: Design, cycles: int, scales: np.ndarray,
+                 rho: float) -> InitialRun:
+    """What the run from the problem file's initial state does (the convergence figure shows it): whether it
+    settles, and whether it reaches the cycle at all (settled, or still contracting at about the designed rate
+    ``rho`` when the cycles end: a slow loop on purpose)."""
+    from .montecarlo import contracting
+
     s0 = np.array(problem.initial.vector()) - np.array([0.0, 0.0, problem.target.X])
     run = sim.run(s0, d.plate, cycles, feedback=d.law)
     errs = distances(run, d, scales)
     S = run.states
     final = (S[-1] + np.array([0.0, 0.0, problem.target.X])).tolist() if len(S) else []
     dist = float(errs[-1]) if errs.size and np.isfinite(errs[-1]) else None
-    return InitialRun(converged=run.stopped is None and dist is not None and dist < SETTLED, cycles=len(run.records),
-                      stopped=run.stopped, final_state=final, final_distance=dist)
+    settled = run.stopped is None and dist is not None and dist < SETTLED
+    reaches = settled or (run.stopped is None and dist is not None and contracting(errs, rho))
+    return InitialRun(converged=settled, cycles=len(run.records), stopped=run.stopped, final_state=final,
+                      final_distance=dist, reaches=bool(reaches))
 
 
 def _finite(x: float) -> float | None:

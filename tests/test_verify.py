@@ -21,3 +21,19 @@ def test_merged_multipliers_decay_slower_over_a_short_window_than_their_modulus(
     window = _window(errs)
     assert window.sum() >= 2 and errs[window].min() > NOISE_FLOOR
     assert _rate(errs, window) > 0.12                    # what the perturbed start would show
+
+
+def test_the_verdict_says_whether_the_disk_gets_from_the_initial_state_to_the_cycle():
+    """A start-up a user must run: from the shipped initial state the disk reaches the cycle; tipped to 40 deg
+    it turns over in its second cycle, and the verdict says so by name (the cycle itself still verifies)."""
+    import optcycle
+    from optcycle.problem import problems_dir
+
+    base = optcycle.load_problem(problems_dir() / "paper_nominal.yaml")
+    ok = optcycle.design(base, nominal=True).verification
+    assert ok.initial is not None and ok.initial.reaches
+    far = optcycle.load_problem({**base.model_dump(mode="json", exclude_none=True),
+                                 "initial": {"theta_deg": 40.0, "dtheta_degps": 0.0, "X": 0.0}})
+    v = optcycle.design(far, nominal=True).verification
+    assert v.passed and v.initial is not None and not v.initial.reaches and "collision" in v.initial.stopped
+    assert any(w.startswith("start-up:") and "initial:" in w for w in v.warnings)

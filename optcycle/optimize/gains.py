@@ -146,8 +146,9 @@ class _Batch:
     """The NLP's functions of a batch of gain vectors (real, or complex for the complex step), all copies at
     once. ``values(Y)`` gives the cost ``(b,)`` and the chance constraints ``(b, ng)`` (without slacks)."""
 
-    def __init__(self, gp: GainProblem) -> None:
+    def __init__(self, gp: GainProblem, true_weight: float = 1.0) -> None:
         self.gp = gp
+        self.true_weight = true_weight
         c = gp.copies
         self.A = np.stack([x.A for x in c])
         self.B = np.stack([x.B for x in c])
@@ -199,7 +200,9 @@ class _Batch:
         f = np.zeros(Y.shape[0], dtype=P.dtype)
         gs = []
         for j, c in enumerate(gp.copies):
-            for M, w in ((P[:, j], 1.0), (S[:, j], BETA)):
+            for M, w in ((P[:, j], self.true_weight), (S[:, j], BETA)):
+                if w == 0:
+                    continue
                 v = self.row_variances(j, M, K[:, 0], Ki[:, 0])
                 f = f + w * (M[:, 0, 0] / sz["theta"] ** 2 + M[:, 2, 2] / sz["X"] ** 2
                              + np.sum(v[:, self.fric[j]], axis=1) / sz["ratio"] ** 2)
@@ -289,29 +292,10 @@ class _Fn(ca.Callback):
         return self._jac
 
 
-def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max_iter: int = 200):
-    """``K`` and ``K_i`` minimising the predicted spreads with every copy's radius below ``rho_max`` (IPOPT from
-    the best certified of ``starts``); returns ``(K, K_i, info)``."""
-    batch = _Batch(gp)
-    Y0 = np.clip(np.array([gp.pack(K, Ki) for K, Ki in starts]), -1, 1)
-    f0, _ = batch.values(Y0)
-    ok = np.isfinite(f0)
-    note = ""
-    if not ok.any():
-        # no start certifies every copy below rho_max: the loosest bound the best start meets instead
-        radii = [max(predicted(gp, *gp.unpack(y))["radii"]) for y in Y0]
-        best = int(np.argmin(radii))
-        if not radii[best] < 1:
-            K, Ki = gp.unpack(Y0[best])
-            return K, Ki, {"status": "no stabilising gain found", "iterations": 0, "cost": math.inf, "rho": gp.rho_max,
-                           **predicted(gp, K, Ki)}
-        rho = min(0.5 * (1 + radii[best]), 1.01 * radii[best])
-        note = f"no start below design.rho_max = {gp.rho_max:g}: certified below {rho:.3g} instead"
-        gp = replace(gp, rho_max=rho)
-        batch = _Batch(gp)
-        f0, _ = batch.values(Y0)
-        ok = np.isfinite(f0)
-    y0 = Y0[int(np.nanargmin(np.where(ok, f0, np.nan)))]
+def _solve(gp: GainProblem, y0: np.ndarray, max_iter: int, spreads: bool = True) -> tuple[np.ndarray, dict]:
+    """One IPOPT solve of the gain NLP from ``y0`` (certified below ``gp.rho_max``). ``spreads=False`` is the
+    certifying phase: the barrier's cost alone, no chance constraints (the true covariance need not exist)."""
+    batch = _Batch(gp if spreads else replace(gp, chance=False), true_weight=1.0 if spreads else 0.0)
     nx, ng = y0.size, batch.ng
     typ = np.maximum(np.abs(y0), TYPICAL_MIN)          # the start's own sizes: gains differ by decades
     fn = _Fn(batch, nx)
@@ -327,10 +311,53 @@ def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max
     sol = solver(x0=x0, lbx=np.concatenate([-1 / typ, np.zeros(ng)]),
                  ubx=np.concatenate([1 / typ, np.full(ng, np.inf)]), lbg=-np.inf, ubg=0.0)
     st = solver.stats()
-    x = np.asarray(sol["x"]).ravel()
-    K, Ki = gp.unpack(x[:nx] * typ)
-    return K, Ki, {"status": st["return_status"], "iterations": int(st["iter_count"]), "cost": float(sol["f"]),
-                   "rho": gp.rho_max, "note": note, **predicted(gp, K, Ki)}
+    y = np.asarray(sol["x"]).ravel()[:nx] * typ
+    return y, {"status": st["return_status"], "iterations": int(st["iter_count"]), "cost": float(sol["f"])}
+
+
+def _worst_radius(gp: GainProblem, y: np.ndarray) -> float:
+    Acl = _Batch(gp).loops(y[None])[0]
+    return float(np.max(np.abs(np.linalg.eigvals(Acl[0]))))
+
+
+def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max_iter: int = 200,
+           rounds: int = 8):
+    """``K`` and ``K_i`` minimising the predicted spreads with every copy's radius below ``rho_max`` (IPOPT from
+    the best certified of ``starts``); returns ``(K, K_i, info)``.
+
+    When no start certifies every copy below ``rho_max``, a certifying phase comes first: from the start with
+    the smallest worst radius, the barrier alone at a bound just above it (which that start meets, above 1
+    too), then the bound moved halfway to the radius the solve reached, until it is below ``rho_max``."""
+    Y0 = np.clip(np.array([gp.pack(K, Ki) for K, Ki in starts]), -1, 1)
+    f0, _ = _Batch(gp).values(Y0)
+    ok = np.isfinite(f0)
+    iterations, notes = 0, []
+    if ok.any():
+        y0 = Y0[int(np.nanargmin(np.where(ok, f0, np.nan)))]
+    else:
+        radii = [_worst_radius(gp, y) for y in Y0]
+        y0 = Y0[int(np.argmin(radii))]
+        r = min(radii)
+        for _ in range(rounds):
+            bound = max(gp.rho_max, r + 0.02 * max(r, 0.1))
+            if bound <= gp.rho_max:
+                break
+            y0, info0 = _solve(replace(gp, rho_max=bound), y0, max_iter, spreads=False)
+            iterations += info0["iterations"]
+            r_new = _worst_radius(gp, y0)
+            if not r_new < r - 1e-6:
+                break
+            r = r_new
+        if not r < gp.rho_max:
+            K, Ki = gp.unpack(y0)
+            why = "no stabilising gain found" if r >= 1 else f"no gain found with every radius below design.rho_max"
+            return K, Ki, {"status": why, "iterations": iterations, "cost": math.inf, "rho": gp.rho_max,
+                           "note": f"the certifying phase reached a worst radius of {r:.4g}", **predicted(gp, K, Ki)}
+        notes.append(f"certified below rho_max first ({iterations} iterations)")
+    y, info = _solve(gp, y0, max_iter)
+    K, Ki = gp.unpack(y)
+    return K, Ki, {**info, "iterations": info["iterations"] + iterations, "rho": gp.rho_max,
+                   "note": "; ".join(notes), **predicted(gp, K, Ki)}
 
 
 def predicted(gp: GainProblem, K: np.ndarray, Ki: np.ndarray) -> dict:

@@ -32,8 +32,9 @@ FD_STATE = np.array([1e-5, 1e-4, 1e-5])
 FD_PARAM = 1e-6
 JITTER = ("dt1", "dt2")
 LQR_SLOWDOWN = (0.98, 0.9, 1.0)
-"""The gain search starts from the LQR of every copy's map slowed to these fractions of ``rho_max`` (and the
-plain LQR): each certifies its own copy below ``rho_max``; the best that certifies every copy is the start."""
+"""The gain search starts from the LQR of the copies' mean map and of every copy's, slowed to these fractions of
+``rho_max`` (and the plain LQR): each certifies its own map below ``rho_max``; the best that certifies every copy
+is the start (:func:`.gains.design` certifies one first when none does)."""
 
 
 def limited_quantities(problem: Problem) -> list[tuple[str, str, float]]:
@@ -105,7 +106,9 @@ def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | No
     """``K`` and ``K_i`` for the robust plate of ``sol`` (a solution of the plate NLP)."""
     gp = gain_problem(nlp, sol)
     starts = []
-    for c in gp.copies:
+    mean = type(gp.copies[0])(A=np.mean([c.A for c in gp.copies], axis=0), B=np.mean([c.B for c in gp.copies], axis=0),
+                              B_jit=gp.copies[0].B_jit, rows=gp.copies[0].rows)
+    for c in [mean, *gp.copies]:
         for f in LQR_SLOWDOWN:
             K, Ki = lqr_gains(nlp.problem, nlp.err_idx, c.A, c.B, rho=f * gp.rho_max if f < 1 else 1.0)
             starts.append((K, np.zeros((len(nlp.fb_params), 0)) if Ki is None else Ki))
