@@ -181,7 +181,7 @@ def attempt(designer, theta_deg: float, warm: Attempt | None, kind: str = "grid"
         result, sol = designer.design_with_solution(theta_deg, warm=None if warm is None else warm.solution,
                                                     fallback=warm is None, initial_run=INITIAL_RUN)
     except DesignError as exc:
-        status, reason = classify(pb, theta_deg, error=exc, nlp=designer.nlp)
+        status, reason = classify(pb, theta_deg, error=exc, nlp=designer.nlp if exc.nlp is None else exc.nlp)
         it = exc.solution.iterations if exc.solution is not None else None
         return Attempt(theta_deg, kind, status, reason, start=how, iterations=it)
     except Exception as exc:          # a bug on one point must not cost the whole map

@@ -168,3 +168,68 @@ def test_an_interrupt_stops_a_multistart_solve_at_once(tmp_path):
     assert err.strip().splitlines()[-1] == "optcycle: interrupted"
     assert not (out / "cycle.json").exists()
     assert not list(out.glob(".cycle-*")) if out.exists() else True
+
+
+# --- issue 18: impossible requests end with exit 4 and a key, never an internal error ------------------------------
+
+def issue18_disk(**changes) -> dict:
+    """The user study's disk (issue 18): the shipped problem (integral action, uncertainty set) with m 0.5 kg,
+    r 0.06, rc 0.02, mu 0.6 on a stage of 150 m/s^2, 2 m/s, 0.1 m stroke."""
+    d = yaml.safe_load((ROOT / "problems" / "paper.yaml").read_text())
+    d["name"] = "mydisk"
+    d["object"].update(m=0.5, r=0.06, rc=0.02, mu=0.6)
+    d["limits"].update(accel=150.0, speed=2.0, stroke=0.1)
+    for path, value in changes.items():
+        *parents, key = path.split("__")
+        node = d
+        for k in parents:
+            node = node.setdefault(k, {})
+        node[key] = value
+    return d
+
+
+def _one_error_line(err: str) -> str:
+    lines = [ln for ln in err.splitlines() if not ln.startswith("optcycle: warning: ")]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_a_failed_first_rung_is_explained_with_its_own_nlp(tmp_path, capsys):
+    """Every start fails (2 IPOPT iterations): the best failure is the ladder's first rung, a point of the simpler
+    open-loop NLP. It used to be explained with the problem's own NLP (other constraint rows): `zero-size array to
+    reduction operation maximum`, exit 1. Now exit 4, what the point violates by key, no cycle.json."""
+    path = _file(tmp_path, issue18_disk(design__max_iter=2, design__multistarts=1))
+    code = main(["solve", str(path), "--nominal", "--no-plots", "--out", str(tmp_path / "out")])
+    line = _one_error_line(capsys.readouterr().err)
+    assert code == 4, line
+    assert line.startswith("optcycle: error: solve: no stable cycle: ") and "limits.accel" in line, line
+    assert not (tmp_path / "out" / "cycle.json").exists()
+
+
+def test_explaining_a_point_of_another_nlp_is_refused_clearly(paper_problem):
+    """explain.active / violations check the point belongs to the NLP instead of broadcasting rows of another one;
+    summary (part of an error message) leaves such a point out."""
+    import numpy as np
+
+    from optcycle.optimize import explain
+    from optcycle.optimize.nlp import CycleNLP, Solution
+
+    nlp = CycleNLP(paper_problem, robust=False)
+    other = Solution("x", False, 0, 0.0, {}, np.eye(3), np.zeros((3, 2)), np.eye(2), np.zeros(3), np.zeros(33),
+                     np.zeros(33), np.zeros(3))
+    with pytest.raises(ValueError, match="another NLP"):
+        explain.active(nlp, other)
+    with pytest.raises(ValueError, match="another NLP"):
+        explain.violations(nlp, other)
+    assert explain.summary(nlp, other, other, 5.0) == ""
+
+
+def test_a_design_error_crosses_processes_without_its_nlp():
+    import pickle
+
+    from optcycle.optimize.homotopy import DesignError
+
+    err = DesignError("target not reached", 0.5, None, 0.2, None, nlp=object(), why="active: x [limits.accel]", tried=3)
+    back = pickle.loads(pickle.dumps(err))
+    assert back.nlp is None and str(back) == str(err) == ("target not reached (3 starting point(s) tried). "
+                                                          "active: x [limits.accel]")

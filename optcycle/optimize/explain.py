@@ -62,8 +62,20 @@ def _family_what(name: str, key: str) -> str:
     return name
 
 
+def belongs(nlp: CycleNLP, sol: Solution) -> bool:
+    """Is ``sol`` a point of ``nlp`` (its unknowns and constraints)? A simpler rung's NLP has others."""
+    return sol.x.size == nlp.lbx.size and sol.g.size == sol.lam_g.size == nlp.lbg.size
+
+
+def _check(nlp: CycleNLP, sol: Solution) -> None:
+    if not belongs(nlp, sol):
+        raise ValueError(f"a point of another NLP ({sol.x.size} unknowns, {sol.g.size} constraints) explained with "
+                         f"one of {nlp.lbx.size} unknowns and {nlp.lbg.size} constraints")
+
+
 def active(nlp: CycleNLP, sol: Solution) -> list[Binding]:
     """Inequality families and variable bounds active at the solution (nonzero multiplier, at the bound)."""
+    _check(nlp, sol)
     out: list[Binding] = []
     scale = max(1.0, float(np.max(np.abs(sol.lam_g))) if sol.lam_g.size else 1.0) * LAM_TOL
     for fam in nlp.families:
@@ -133,6 +145,7 @@ def _limit_text(seg: str, q: str, value: float, limit: float) -> str:
 def violations(nlp: CycleNLP, sol: Solution, tol: float = 1e-6) -> list[str]:
     """What the point ``sol`` violates, in physical terms where they are known, with the key to change: the
     limits and physics first; the cycle's own equations (shooting, periodicity, stability) in one phrase."""
+    _check(nlp, sol)
     pb: Problem = nlp.problem
     out, structural = [], []
     for fam in nlp.families:
@@ -171,18 +184,18 @@ def violations(nlp: CycleNLP, sol: Solution, tol: float = 1e-6) -> list[str]:
 def summary(nlp: CycleNLP, sol: Solution | None, reached: Solution | None = None,
             reached_deg: float | None = None) -> str:
     """One phrase for a failed design: what binds at the nearest target reached, what the best point
-    violates."""
+    violates. A point that is not one of ``nlp``'s is left out (the phrase is part of an error message)."""
     parts = []
-    if reached is not None:
+    if reached is not None and belongs(nlp, reached):
         binding = [b.text() for b in active(nlp, reached) if b.key]
         if binding:
             at = f" at the nearest target reached ({reached_deg:.4g} deg)" if reached_deg is not None else ""
             parts.append(f"active{at}: " + "; ".join(binding))
-    if sol is not None:
+    if sol is not None and belongs(nlp, sol):
         v = violations(nlp, sol)
         if v:
             parts.append("the best point violates: " + "; ".join(v))
     return ". ".join(parts)
 
 
-__all__ = ["Binding", "active", "violations"]
+__all__ = ["Binding", "active", "belongs", "summary", "violations"]

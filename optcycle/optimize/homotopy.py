@@ -19,15 +19,32 @@ class DesignError(RuntimeError):
     """No stable cycle found: the solver failed or the target cannot be reached.
 
     ``progress`` (0..1) says how far a homotopy got towards the target (to report the best try);
-    ``solution`` is the best point IPOPT returned (for explaining what it violates)."""
+    ``solution`` is the best point IPOPT returned (for explaining what it violates); ``nlp`` the NLP that
+    ``solution`` and ``reached_solution`` are points of (a simpler rung's NLP, :mod:`.ladder`, has other
+    constraints than the problem's, so its points are explained with their own NLP); ``why`` what binds and
+    what the best point violates, by problem-file key; ``tried`` the starting points tried."""
 
     def __init__(self, message: str, progress: float = 0.0, solution: Solution | None = None,
-                 reached: float | None = None, reached_solution: Solution | None = None) -> None:
+                 reached: float | None = None, reached_solution: Solution | None = None,
+                 nlp: CycleNLP | None = None, why: str = "", tried: int | None = None) -> None:
         super().__init__(message)
+        self.message = message
         self.progress = progress
         self.solution = solution
         self.reached = reached
         self.reached_solution = reached_solution
+        self.nlp = nlp
+        self.why = why
+        self.tried = tried
+
+    def __str__(self) -> str:
+        tried = f" ({self.tried} starting point(s) tried)" if self.tried is not None else ""
+        return self.message + tried + (f". {self.why}" if self.why else "")
+
+    def __reduce__(self):
+        """Pickled (to another process) without the NLP: its compiled functions stay where they were built."""
+        return (DesignError, (self.message, self.progress, self.solution, self.reached, self.reached_solution,
+                              None, self.why, self.tried))
 
 
 def status_text(status: str) -> str:
@@ -60,7 +77,7 @@ def homotopy(nlp: CycleNLP, start: Start, theta0: float, theta: float,
     sol = nlp.solve(start, theta0, weights=weak(nlp))
     if not sol.success:
         raise DesignError(f"IPOPT failed at the starting orbit (theta = {math.degrees(theta0):.3g} deg): "
-                          f"{status_text(sol.status)}", 0.0, sol, None)
+                          f"{status_text(sol.status)}", 0.0, sol, None, nlp=nlp)
     reached, step = theta0, math.copysign(STEP, theta - theta0)
     while reached != theta:
         nxt = theta if abs(theta - reached) <= abs(step) else reached + step
@@ -73,9 +90,10 @@ def homotopy(nlp: CycleNLP, start: Start, theta0: float, theta: float,
             step /= 2
             if abs(step) < MIN_STEP:
                 raise DesignError(
-                    f"target theta = {math.degrees(theta):.4g} deg not reached ({status_text(trial.status)}); "
+                    f"target theta = {math.degrees(theta):.4g} deg (target.theta_deg) not reached "
+                    f"({status_text(trial.status)}); "
                     f"nearest target reached: theta = {math.degrees(reached):.4g} deg",
-                    1.0 - abs(theta - reached) / max(abs(theta - theta0), 1e-12), trial, reached, sol)
+                    1.0 - abs(theta - reached) / max(abs(theta - theta0), 1e-12), trial, reached, sol, nlp=nlp)
     return sol, f"{start.how}, then a homotopy in theta from {math.degrees(theta0):.3g} deg"
 
 
@@ -92,7 +110,7 @@ def solve_from(nlp: CycleNLP, start: Start, theta0: float, theta: float,
     if sol.success:
         return polish(nlp, sol, start.how + " (weak regularisation first)", theta)
     if abs(theta0 - theta) < MIN_STEP:
-        raise DesignError(f"IPOPT failed from {start.how}: {status_text(sol.status)}", 0.0, sol, None)
+        raise DesignError(f"IPOPT failed from {start.how}: {status_text(sol.status)}", 0.0, sol, None, nlp=nlp)
     sol, how = homotopy(nlp, start, theta0, theta, say)
     return polish(nlp, sol, how, theta)
 

@@ -71,7 +71,8 @@ class Designer:
             if sol.success:
                 return sol, "warm start"
             if not fallback:
-                raise DesignError(f"the warm-started solve failed: {status_text(sol.status)}", 0.0, sol, None)
+                raise DesignError(f"the warm-started solve failed: {status_text(sol.status)}", 0.0, sol, None,
+                                  nlp=self.nlp)
         failures: list[DesignError] = []
         for rung, open_loop in rungs(self.problem):
             try:
@@ -90,10 +91,11 @@ class Designer:
             raise DesignError("no starting orbit: neither the problem's plate parameters nor random ones inside the "
                               "bounds have a fixed point near the target")
         best = max(failures, key=lambda e: e.progress)
-        why = explain.summary(self.nlp, best.solution, best.reached_solution,
-                              None if best.reached is None else math.degrees(best.reached))
-        raise DesignError(f"{best} ({len(failures)} starting point(s) tried)" + (f". {why}" if why else ""),
-                          best.progress, best.solution, best.reached, best.reached_solution)
+        nlp = self.nlp if best.nlp is None else best.nlp          # a rung's point is explained by the rung's NLP
+        why = best.why or explain.summary(nlp, best.solution, best.reached_solution,
+                                          None if best.reached is None else math.degrees(best.reached))
+        raise DesignError(best.message, best.progress, best.solution, best.reached, best.reached_solution, nlp, why,
+                          tried=sum(e.tried or 1 for e in failures))
 
     def _from_rung(self, rung: Problem, open_loop: bool, theta: float) -> tuple[Solution, str]:
         """Solve a simpler problem first (:mod:`.ladder`) and start this one from its solution."""
