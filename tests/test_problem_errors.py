@@ -175,3 +175,93 @@ def test_a_misspelt_key_is_reported_as_unknown_not_missing():
     text = "name: x\nobject:\n  mass: 0.3\n  r: 0.05\n  rc: 0.03\nplate: {dt1: 0.1, dx1: 0.03, dt2: 0.03, dx2: 0, dy2: 0.05}\ntarget: {theta_deg: 5}\n"
     with pytest.raises(ProblemError, match=r"\(line 3\): unknown key 'object.mass'; allowed here: m, r, rc, I, mu, g"):
         parse_problem(text, "p.yaml")
+
+
+# --- issue 18: the tool's own wording for every range error; a misspelt key hides nothing ------------------------
+
+def _range_cases() -> list[tuple[str, float]]:
+    """Every bounded number of the problem file, with a value just outside its range (key path, value)."""
+    from pydantic import BaseModel
+
+    from optcycle.problem import Problem
+    from optcycle.problem.schema import PLATE_MODELS
+
+    cases: list[tuple[str, float]] = []
+
+    def walk(model: type[BaseModel], prefix: str) -> None:
+        for name, field in model.model_fields.items():
+            ann = field.annotation
+            sub = next((a for a in getattr(ann, "__args__", (ann,)) if isinstance(a, type) and issubclass(a, BaseModel)),
+                       None)
+            if sub is not None and name != "plate":
+                walk(sub, f"{prefix}{name}.")
+                continue
+            meta = {k: getattr(m, k) for m in field.metadata for k in ("gt", "ge", "lt", "le")
+                    if getattr(m, k, None) is not None}
+            integer = "int" in str(ann).lower()
+            step = 1 if integer else 0.5
+            if "gt" in meta or "ge" in meta:
+                low = meta.get("gt", meta.get("ge"))
+                cases.append((prefix + name, low - step if "ge" in meta else low - (step if integer else 0.0)))
+            elif "lt" in meta or "le" in meta:
+                high = meta.get("lt", meta.get("le"))
+                cases.append((prefix + name, high + step))
+
+    walk(Problem, "")
+    walk(PLATE_MODELS["quintic"], "plate.")
+    return cases
+
+
+RANGE_CASES = _range_cases()
+
+
+def test_the_range_walk_finds_the_bounded_numbers():
+    keys = {k for k, _ in RANGE_CASES}
+    assert {"object.m", "object.mu", "limits.n_min", "target.theta_deg", "uncertainty.monte_carlo.runs",
+            "plate.dt1", "design.margin"} <= keys and len(keys) > 40
+
+
+@pytest.mark.parametrize("key, value", RANGE_CASES, ids=[k for k, _ in RANGE_CASES])
+def test_every_range_error_is_in_the_tools_words(key, value, paper_dict):
+    """key = value: must be <the whole allowed range> (what it is), at the key's line; never pydantic's
+    'Input should be ...' (issue 18: a negative mass got pydantic's wording)."""
+    *parents, last = key.split(".")
+    node = paper_dict
+    for k in parents:
+        node = node.setdefault(k, {})
+    node[last] = value
+    text = yaml.safe_dump(paper_dict)
+    with pytest.raises(ProblemError) as exc:
+        parse_problem(text, "bad.yaml")
+    msg = str(exc.value)
+    assert msg.startswith(f"bad.yaml (line {_line_of_key(text, key)}): {key} = {value!r}: must be "), msg
+    assert "Input should" not in msg and "\n" not in msg
+
+
+def test_a_negative_mass_says_what_is_allowed_and_the_unit(paper_dict):
+    _set("object.m", -0.3)(paper_dict)
+    with pytest.raises(ProblemError, match=r"object\.m = -0\.3: must be greater than 0 \(mass, kg\)$"):
+        parse_problem(yaml.safe_dump(paper_dict), "bad.yaml")
+
+
+def test_a_range_with_two_ends_names_both(paper_dict):
+    _set("limits.n_min", 1.5)(paper_dict)
+    with pytest.raises(ProblemError, match=r"limits\.n_min = 1\.5: must be greater than 0 and less than 1 "):
+        parse_problem(yaml.safe_dump(paper_dict), "bad.yaml")
+
+
+def test_a_misspelt_required_key_lists_every_allowed_key_and_nothing_that_looks_hidden(paper_dict):
+    """`rr:` for `r:` is two pydantic errors (unknown rr, missing r): one mistake. The list of allowed keys is
+    followed by no '[and 1 more]' (read as a hidden seventh key); the closest key is suggested."""
+    paper_dict["object"]["rr"] = paper_dict["object"].pop("r")
+    with pytest.raises(ProblemError) as exc:
+        parse_problem(yaml.safe_dump(paper_dict), "bad.yaml")
+    msg = str(exc.value)
+    assert msg.endswith("unknown key 'object.rr' (did you mean 'r'?); allowed here: m, r, rc, I, mu, g"), msg
+
+
+def test_other_errors_are_counted_as_errors_not_as_keys(paper_dict):
+    paper_dict["object"]["rr"] = paper_dict["object"].pop("r")
+    paper_dict["limits"]["sped"] = paper_dict["limits"].pop("speed")
+    with pytest.raises(ProblemError, match=r"allowed here: m, r, rc, I, mu, g; the file has 1 more error$"):
+        parse_problem(yaml.safe_dump(paper_dict), "bad.yaml")
