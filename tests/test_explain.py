@@ -95,8 +95,11 @@ VALIDATE = [
     ("accel-5", {"limits__accel": 5.0}, 2, r"limits\.accel = 5 m/s\^2 cannot lift the disk off"),
     ("shipped-plate-accel-250", {}, 0, r"warning: the starting plate motion \(plate:\) breaks limits\.accel: its hop "
                                        r"peaks at 319\.2 m/s\^2 > 250"),
-    ("radius-in-cm", {"object__r": 4.0}, 0, r"warning: object\.r = 4 m is outside the plausible range .* if you meant "
-                                            r"4 cm, write 0\.04"),
+    ("radius-in-cm", {"object__r": 4.0}, 2, r"error: .*\(line \d+\): object\.r = 4 m is outside the plausible range .* "
+                                            r"if you meant 4 cm, write 0\.04; if the value is meant, add "
+                                            r"`confirm_unusual: \[object\.r\]` to the file\n$"),
+    ("radius-confirmed", {"object__r": 4.0, "confirm_unusual": ["object.r"]}, 0,
+     r"\A(optcycle: warning: the starting plate motion[^\n]*\n)*\Z"),
 ]
 
 

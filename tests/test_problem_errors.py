@@ -265,3 +265,30 @@ def test_other_errors_are_counted_as_errors_not_as_keys(paper_dict):
     paper_dict["limits"]["sped"] = paper_dict["limits"].pop("speed")
     with pytest.raises(ProblemError, match=r"allowed here: m, r, rc, I, mu, g; the file has 1 more error$"):
         parse_problem(yaml.safe_dump(paper_dict), "bad.yaml")
+
+
+def test_a_radius_in_centimetres_stops_solve_at_once(paper_dict, tmp_path, capsys):
+    """`r: 6` (6 cm written as m) used to pass with a warning and solve then ran 91 s to exit 3 (issue 18): now
+    exit 2 before any NLP, one line naming the key, the value, the likely unit and how to confirm it."""
+    import time
+
+    paper_dict["object"].update(r=6.0)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(paper_dict))
+    t0 = time.perf_counter()
+    code = main(["solve", str(bad), "--nominal", "--no-plots", "--out", str(tmp_path / "out")])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert "object.r = 6 m is outside the plausible range" in err and "if you meant 6 cm, write 0.06" in err
+    assert "`confirm_unusual: [object.r]`" in err
+    assert time.perf_counter() - t0 < 5.0 and not (tmp_path / "out").exists()
+
+
+def test_confirm_unusual_lets_a_meant_size_through_and_names_only_checked_keys(paper_dict):
+    paper_dict["object"].update(r=2.0, rc=0.5)                   # a 2 m disk, meant
+    paper_dict["confirm_unusual"] = ["object.r"]
+    assert parse_problem(yaml.safe_dump(paper_dict)).object.r == 2.0
+    paper_dict["confirm_unusual"] = ["object.radius"]
+    with pytest.raises(ProblemError, match=r"confirm_unusual names 'object\.radius', not a key whose size is "
+                                           r"checked; allowed: object\.m, object\.r, "):
+        parse_problem(yaml.safe_dump(paper_dict))

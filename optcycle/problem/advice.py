@@ -1,5 +1,6 @@
-"""What ``validate`` catches before any NLP (beyond the schema): errors that would make every solve fail,
-and warnings about numbers that are probably not meant (a radius typed in centimetres, a starting plate
+"""What ``validate`` catches before any NLP (beyond the schema): errors that would make every solve fail
+(among them sizes that are implausible in SI units, a radius typed in centimetres, unless the file confirms
+them under ``confirm_unusual``), and warnings about what is allowed but probably not meant (a starting plate
 motion that breaks the stage's limits). Each message names the problem-file key."""
 
 from __future__ import annotations
@@ -42,28 +43,48 @@ def _hint(value: float, unit: str, low: float, high: float) -> str:
     return ""
 
 
-def plausibility(problem: Problem) -> Iterator[str]:
-    """Values outside the plausible range for SI units, with the likely unit mistake named."""
+def plausibility(problem: Problem) -> Iterator[tuple[str, str]]:
+    """Values outside the plausible range for SI units, as (key, message) with the likely unit mistake named."""
     for key, (low, high, unit, what) in PLAUSIBLE.items():
         v = _value(problem, key)
         if not low <= v <= high:
             u = f" {unit}" if unit else ""
-            yield (f"{key} = {v:g}{u} is outside the plausible range of {what} ({low:g} to {high:g}{u}; the file is "
-                   f"in SI units){_hint(v, unit, low, high)}")
+            yield key, (f"{key} = {v:g}{u} is outside the plausible range of {what} ({low:g} to {high:g}{u}; the file "
+                        f"is in SI units){_hint(v, unit, low, high)}")
     ob = problem.object
     if ob.I is not None:
         ratio = ob.I / (ob.m * ob.r**2)
         if not 0.05 <= ratio <= 2.0:
-            yield (f"object.I = {ob.I:g} kg m^2 is {ratio:.3g} m r^2; a disk about its centre of mass has about 0.5 m r^2 "
-                   "(check the unit: kg m^2)")
+            yield "object.I", (f"object.I = {ob.I:g} kg m^2 is {ratio:.3g} m r^2; a disk about its centre of mass has "
+                               "about 0.5 m r^2 (check the unit: kg m^2)")
     fam = problem.plate_family
     units = fam.units()
     for k, v in problem.plate.values().items():
         if units[k] == "s" and not DURATION_RANGE[0] <= v <= DURATION_RANGE[1]:
-            yield (f"plate.{k} = {v:g} s is outside the plausible range of a plate motion's duration "
-                   f"({DURATION_RANGE[0]:g} to {DURATION_RANGE[1]:g} s){_hint(v, 's', *DURATION_RANGE)}")
+            yield f"plate.{k}", (f"plate.{k} = {v:g} s is outside the plausible range of a plate motion's duration "
+                                 f"({DURATION_RANGE[0]:g} to {DURATION_RANGE[1]:g} s){_hint(v, 's', *DURATION_RANGE)}")
         elif units[k] == "m" and abs(v) > STROKE_MAX:
-            yield (f"plate.{k} = {v:g} m is a stroke of more than {STROKE_MAX:g} m{_hint(abs(v), 'm', 0.0, STROKE_MAX)}")
+            yield f"plate.{k}", (f"plate.{k} = {v:g} m is a stroke of more than {STROKE_MAX:g} m"
+                                 f"{_hint(abs(v), 'm', 0.0, STROKE_MAX)}")
+
+
+def checked_keys(problem: Problem) -> list[str]:
+    """The keys :func:`plausibility` judges: those ``confirm_unusual`` may name."""
+    return list(PLAUSIBLE) + ["object.I"] + [f"plate.{k}" for k in problem.plate_family.names]
+
+
+def unit_errors(problem: Problem) -> Iterator[tuple[tuple[str, ...], str]]:
+    """Implausible SI sizes (probably a unit mistake: ``r: 6`` meaning 6 cm) are errors unless the file lists
+    the key under ``confirm_unusual``: a solve of a 6 m disk runs minutes and fails."""
+    allowed = checked_keys(problem)
+    for i, key in enumerate(problem.confirm_unusual):
+        if key not in allowed:
+            yield ("confirm_unusual", str(i)), (f"confirm_unusual names '{key}', not a key whose size is checked; "
+                                                f"allowed: {', '.join(allowed)}")
+    for key, message in plausibility(problem):
+        if key not in problem.confirm_unusual:
+            yield tuple(key.split(".")), (f"{message}; if the value is meant, add `confirm_unusual: [{key}]` to "
+                                          "the file")
 
 
 def starting_plate(problem: Problem) -> Iterator[str]:
@@ -113,12 +134,13 @@ def target_errors(problem: Problem) -> Iterator[tuple[tuple[str, str], str]]:
 
 def errors(problem: Problem) -> list[tuple[tuple[str, str], str]]:
     """Why every solve of this problem would fail, as (key path, message); empty when none is known."""
-    return list(target_errors(problem)) + list(liftoff_errors(problem))
+    return list(unit_errors(problem)) + list(target_errors(problem)) + list(liftoff_errors(problem))
 
 
 def warnings(problem: Problem) -> list[str]:
-    """Numbers that are probably not meant, and a starting plate outside the limits."""
-    return list(plausibility(problem)) + list(starting_plate(problem))
+    """What is allowed but probably not meant: a starting plate outside the limits. (An implausible size is an
+    error unless the file confirms it, :func:`unit_errors`.)"""
+    return list(starting_plate(problem))
 
 
-__all__ = ["errors", "plausibility", "starting_plate", "warnings"]
+__all__ = ["checked_keys", "errors", "plausibility", "starting_plate", "unit_errors", "warnings"]

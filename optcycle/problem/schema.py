@@ -329,6 +329,10 @@ class Problem(Frozen):
     design: DesignSpec = DesignSpec()
     discretisation: DiscretisationSpec = DiscretisationSpec()
     simulation: SimulationSpec = SimulationSpec()
+    confirm_unusual: tuple[str, ...] = Field(
+        default=(), description="keys whose values lie outside the plausible range of SI sizes on purpose (e.g. "
+                                "[object.r] for a 2 m disk); any other implausible size is an error, most often a "
+                                "unit mistake (r: 6 meaning 6 cm)")
 
     @model_validator(mode="before")
     @classmethod
