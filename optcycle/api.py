@@ -51,7 +51,13 @@ def design(problem: Problem | str | Path | Mapping[str, Any] | None = None, thet
     cycle per scenario) and the Monte-Carlo in its verdict (``result.robustness``); ``nominal=True``
     designs for the nominal model only and skips the Monte-Carlo. Raises
     :class:`~optcycle.optimize.homotopy.DesignError` when no stable cycle is found. ``result.passed`` says
-    whether the simulator agreed (and the Monte-Carlo met its goals)."""
+    whether the simulator agreed (and the Monte-Carlo met its goals).
+
+    Units: angles in degrees in (as in the problem file and on the command line). The returned
+    :class:`~optcycle.result.Result` stores what ``cycle.json`` stores, in rad, rad/s and m
+    (``result.fixed_point["theta"]`` rad); its accessors named ``_deg`` give degrees back:
+    ``result.theta_deg``, ``result.fixed_point_deg`` (``theta_deg``, ``dtheta_degps``, ``X``) and
+    ``result.target_deg`` (``theta_deg``, ``X``)."""
     from .optimize.solve import Designer
 
     pb = with_target(_problem(problem), theta_deg, X, model, open_loop)

@@ -174,7 +174,12 @@ class Verification(Strict):
 
 
 class Result(Strict):
-    """A designed, verified cycle (``cycle.json``)."""
+    """A designed, verified cycle (``cycle.json``).
+
+    The stored fields keep the file's units (``units``): ``fixed_point`` and ``target`` are in rad, rad/s and m,
+    the problem file and the command line in degrees. For degrees use the accessors named for them:
+    :attr:`theta_deg`, :attr:`fixed_point_deg` (``theta_deg``, ``dtheta_degps``, ``X``, the keys of the problem
+    file's ``initial:``) and :attr:`target_deg` (``theta_deg``, ``X``, those of its ``target:``)."""
 
     version: Literal[2] = VERSION
     units: dict[str, str] = Field(default_factory=lambda: dict(UNITS))
@@ -256,6 +261,25 @@ class Result(Strict):
                                                         f"feedback.max_correction / scale = {kmax / scales[j]:.4g}")
 
     # --- accessors -------------------------------------------------------------------------
+    @property
+    def theta_deg(self) -> float:
+        """The designed landing inclination theta* at the fixed point, deg (the target's, to the solver's
+        tolerance); ``fixed_point["theta"]`` is the same in rad."""
+        return math.degrees(self.fixed_point["theta"])
+
+    @property
+    def fixed_point_deg(self) -> dict[str, float]:
+        """The fixed point in the problem file's units: ``theta_deg`` (deg), ``dtheta_degps`` (deg/s), ``X`` (m,
+        world coordinates); ``fixed_point`` holds it in rad, rad/s, m."""
+        fp = self.fixed_point
+        return {"theta_deg": math.degrees(fp["theta"]), "dtheta_degps": math.degrees(fp["dtheta"]), "X": fp["X"]}
+
+    @property
+    def target_deg(self) -> dict[str, float]:
+        """The commanded target as the problem file's ``target:`` says it: ``theta_deg`` (deg), ``X`` (m);
+        ``target`` holds ``theta`` in rad."""
+        return {"theta_deg": math.degrees(self.target["theta"]), "X": self.target["X"]}
+
     @property
     def origin(self) -> float:
         """The target position: the origin of the section coordinates the internals use, m."""

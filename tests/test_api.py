@@ -45,6 +45,22 @@ def test_units_are_those_of_the_files(at_zero):
     assert at_zero.units["theta"] == "rad" and at_zero.units["dtheta"] == "rad/s"
 
 
+def test_degrees_in_degrees_out_by_name_and_the_file_unchanged():
+    """design() takes degrees; the Result keeps cycle.json's radians and names its degree accessors (issue 18:
+    `design()` takes degrees and returns radians)."""
+    r = optcycle.load_result(ROOT / "results" / "paper" / "cycle.json")
+    assert r.target_deg == {"theta_deg": pytest.approx(r.problem.target.theta_deg, abs=1e-12), "X": r.target["X"]}
+    assert r.theta_deg == pytest.approx(5.0, abs=1e-6)
+    fp = r.fixed_point_deg
+    assert set(fp) == {"theta_deg", "dtheta_degps", "X"}
+    assert fp["dtheta_degps"] == pytest.approx(math.degrees(r.fixed_point["dtheta"]), rel=1e-15)
+    assert fp["X"] == r.fixed_point["X"]
+    assert r.fixed_point["theta"] == pytest.approx(math.radians(5.0), abs=1e-8)     # the stored field stays in rad
+    d = r.to_dict()
+    assert "theta_deg" not in d and "fixed_point_deg" not in d and "target_deg" not in d
+    assert "theta_deg" in optcycle.design.__doc__ and "fixed_point_deg" in optcycle.design.__doc__
+
+
 def test_load_problem_from_a_mapping():
     import yaml
 
