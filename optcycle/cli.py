@@ -401,11 +401,20 @@ def _dispatch(args: argparse.Namespace) -> int:
                      EXIT_INTERNAL)
 
 
+def _shutdown_executors() -> None:
+    """Close the Dask clusters a verb opened (their worker processes and semaphores), if any was."""
+    parallel = sys.modules.get(f"{__package__}.parallel")
+    if parallel is not None:
+        parallel.shutdown()
+
+
 def _interrupted(args: argparse.Namespace) -> int:
     from .files import discard_partial
 
+    if _interactive(args):               # a progress line may be open (it ends in \r, not \n): leave it whole
+        sys.stderr.write("\n")
     discard_partial()
-    for hook in list(ON_INTERRUPT):
+    for hook in [_shutdown_executors] + list(ON_INTERRUPT):
         try:
             hook()
         except Exception:  # noqa: BLE001 - best effort while leaving

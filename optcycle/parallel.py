@@ -153,14 +153,43 @@ def _run_dask(client, fn, tasks, name, topic, on_done) -> list[Any]:
     return results
 
 
+_open: "set[_client]" = set()
+"""The clients (and local clusters) open now: :func:`shutdown` closes them from another thread."""
+_open_lock = threading.Lock()
+
+
+def shutdown() -> None:
+    """Close every open client and local cluster now (the user interrupted: the run's thread is still waiting
+    on them). The worker processes stop and their semaphores are released, instead of being left to the
+    interpreter's exit (``resource_tracker: ... leaked semaphore objects``). Best effort, never raises."""
+    with _open_lock:
+        clients = list(_open)
+    for c in clients:
+        try:
+            c.close()
+        except Exception:  # noqa: BLE001 - leaving anyway
+            pass
+
+
 class _client:
     """A Dask client on a fresh local cluster (closed afterwards) or on an existing scheduler."""
 
     def __init__(self, workers: int, scheduler: str | None) -> None:
         self.workers, self.scheduler = workers, scheduler
         self.cluster = self.client = None
+        self._closing = threading.Lock()
+        self._shut = False
 
     def __enter__(self):
+        with _open_lock:
+            _open.add(self)
+        try:
+            return self._connect()
+        except BaseException:
+            self.close()
+            raise
+
+    def _connect(self):
         try:
             from distributed import Client, LocalCluster
         except ImportError:            # pragma: no cover - a dependency
@@ -170,6 +199,9 @@ class _client:
         if self.scheduler is None:
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                         dashboard_address=None, silence_logs=quiet, scheduler_port=0)
+            if self._shut:                     # shut down (interrupted) while the cluster was starting
+                self.close()
+                raise ExecutorError("the local Dask cluster was shut down while it started")
             self.client = Client(self.cluster)
             return self.client
         logging.getLogger("distributed").setLevel(quiet)
@@ -191,12 +223,16 @@ class _client:
         return self.client
 
     def close(self) -> None:
-        if self.client is not None:
-            self.client.close()
-            self.client = None
-        if self.cluster is not None:
-            self.cluster.close()
-            self.cluster = None
+        """Close the client, then the local cluster (its worker processes); once, from whichever thread."""
+        with self._closing:
+            self._shut = True
+            with _open_lock:
+                _open.discard(self)
+            client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
 
     def __exit__(self, *exc) -> None:
         self.close()
@@ -207,4 +243,4 @@ def _first_line(exc: BaseException) -> str:
     return text[0] if text else type(exc).__name__
 
 
-__all__ = ["ExecutorError", "SCHEDULER_TIMEOUT_S", "TaskError", "cached", "clear_cache", "emit", "run"]
+__all__ = ["ExecutorError", "SCHEDULER_TIMEOUT_S", "TaskError", "cached", "clear_cache", "emit", "run", "shutdown"]

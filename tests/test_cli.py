@@ -138,3 +138,52 @@ def test_analyze_without_a_cycle_exits_4(capsys, tmp_path, paper_dict):
     code, out, err = _run(capsys, ["analyze", str(bad)])
     assert code == 4
     assert out == "" and err.startswith("optcycle: error: analyze:") and err.count("\n") == 1
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not hasattr(__import__("os"), "openpty"), reason="needs a pseudo-terminal")
+def test_an_interrupted_range_ends_its_progress_line_and_shuts_its_cluster_down(tmp_path):
+    """Ctrl-C (to the whole process group, as a terminal sends it) while `optcycle range` shows its progress line
+    on a terminal: 'optcycle: interrupted' on a line of its own (it was glued to the progress line), exit 130,
+    and the local Dask cluster closed (it left 'resource_tracker: ... leaked semaphore objects')."""
+    import os
+    import select
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    master, slave = os.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "optcycle", "range", str(root / "problems" / "paper_nominal.yaml"),
+                             "--theta", "0:20:1", "--nominal", "--workers", "1", "--no-plots", "--out",
+                             str(tmp_path / "out")], stdin=slave, stdout=subprocess.DEVNULL, stderr=slave,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    os.close(slave)
+    out, sent, t0 = b"", False, time.perf_counter()
+    try:
+        while time.perf_counter() - t0 < 240:
+            if select.select([master], [], [], 0.2)[0]:
+                try:
+                    chunk = os.read(master, 4096)
+                except OSError:                  # every holder of the terminal (the tracker too) has gone
+                    break
+                if not chunk:
+                    break
+                out += chunk
+            if not sent and b"designed" in out:
+                os.killpg(proc.pid, signal.SIGINT)
+                sent = True
+        code = proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        os.close(master)
+    text = out.decode(errors="replace")
+    assert sent, text
+    assert code == 130, text
+    assert "\r\noptcycle: interrupted\r\n" in text and "\x1b[Koptcycle" not in text, text
+    assert "leaked semaphore" not in text and "Traceback" not in text, text
+    assert not (tmp_path / "out" / "range.json").exists()
