@@ -174,12 +174,12 @@ class Verification(Strict):
 
 
 class Result(Strict):
-    """A designed, verified cycle (``cycle.json``).
-
-    The stored fields keep the file's units (``units``): ``fixed_point`` and ``target`` are in rad, rad/s and m,
-    the problem file and the command line in degrees. For degrees use the accessors named for them:
-    :attr:`theta_deg`, :attr:`fixed_point_deg` (``theta_deg``, ``dtheta_degps``, ``X``, the keys of the problem
-    file's ``initial:``) and :attr:`target_deg` (``theta_deg``, ``X``, those of its ``target:``)."""
+    """A designed, verified cycle (``cycle.json``)."""
+    # Units (the docstring above is the JSON Schema's description, so they are said here): the stored fields
+    # keep the file's units (``units``), ``fixed_point`` and ``target`` in rad, rad/s and m, while the problem
+    # file and the command line use degrees. The accessors named ``_deg`` give degrees: ``theta_deg``,
+    # ``fixed_point_deg`` (``theta_deg``, ``dtheta_degps``, ``X``: the keys of the problem file's ``initial:``)
+    # and ``target_deg`` (``theta_deg``, ``X``: those of its ``target:``).
 
     version: Literal[2] = VERSION
     units: dict[str, str] = Field(default_factory=lambda: dict(UNITS))
