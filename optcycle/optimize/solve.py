@@ -88,8 +88,8 @@ class Designer:
             except (DesignError, StartError) as exc:
                 failures.append(exc if isinstance(exc, DesignError) else DesignError(f"from {start.how}: {exc}"))
         if not failures:
-            raise DesignError("no starting orbit: neither the problem's plate parameters nor random ones inside the "
-                              "bounds have a fixed point near the target")
+            raise DesignError("no starting orbit: neither the problem's plate parameters (plate) nor random ones "
+                              "inside its bounds (bounds) have a fixed point near the target (target.theta_deg)")
         best = max(failures, key=lambda e: e.progress)
         nlp = self.nlp if best.nlp is None else best.nlp          # a rung's point is explained by the rung's NLP
         why = best.why or explain.summary(nlp, best.solution, best.reached_solution,
