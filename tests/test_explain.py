@@ -192,8 +192,9 @@ def issue18_disk(**changes) -> dict:
 
 
 def _one_error_line(err: str) -> str:
-    lines = [ln for ln in err.splitlines() if not ln.startswith("optcycle: warning: ")]
-    assert len(lines) == 1, err
+    """The one failure line among warnings and progress lines; never a traceback."""
+    lines = [ln for ln in err.splitlines() if ln.startswith(("optcycle: error", "optcycle: internal error"))]
+    assert len(lines) == 1 and "Traceback" not in err, err
     return lines[0]
 
 
