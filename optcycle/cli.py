@@ -1,7 +1,8 @@
 """The ``optcycle`` command: parse, call, print. No physics here.
 
 Exit codes: 0 success; 2 bad input; 3 solved but verification failed; 4 no cycle found or the
-solver failed; 1 an internal error (reported in one line; ``--debug`` shows the traceback).
+solver failed; 1 an internal error (reported in one line; ``--debug`` shows the traceback); 130
+interrupted (Ctrl-C: partial files removed, local Dask workers shut down, one line).
 """
 
 from __future__ import annotations
