@@ -1,7 +1,8 @@
 """The ``optcycle`` command: parse, call, print. No physics here.
 
 Exit codes: 0 success; 2 bad input; 3 solved but verification failed; 4 no cycle found or the
-solver failed; 1 an internal error (reported in one line; ``--debug`` shows the traceback).
+solver failed; 1 an internal error (reported in one line; ``--debug`` shows the traceback); 130
+interrupted (Ctrl-C: partial files removed, local Dask workers shut down, one line).
 """
 
 from __future__ import annotations
@@ -431,11 +432,20 @@ def _dispatch(args: argparse.Namespace) -> int:
                      EXIT_INTERNAL)
 
 
+def _shutdown_executors() -> None:
+    """Close the Dask clusters a verb opened (their worker processes and semaphores), if any was."""
+    parallel = sys.modules.get(f"{__package__}.parallel")
+    if parallel is not None:
+        parallel.shutdown()
+
+
 def _interrupted(args: argparse.Namespace) -> int:
     from .files import discard_partial
 
+    if _interactive(args):               # a progress line may be open (it ends in \r, not \n): leave it whole
+        sys.stderr.write("\n")
     discard_partial()
-    for hook in list(ON_INTERRUPT):
+    for hook in [_shutdown_executors] + list(ON_INTERRUPT):
         try:
             hook()
         except Exception:  # noqa: BLE001 - best effort while leaving

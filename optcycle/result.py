@@ -181,6 +181,11 @@ class Verification(Strict):
 
 class Result(Strict):
     """A designed, verified cycle (``cycle.json``)."""
+    # Units (the docstring above is the JSON Schema's description, so they are said here): the stored fields
+    # keep the file's units (``units``), ``fixed_point`` and ``target`` in rad, rad/s and m, while the problem
+    # file and the command line use degrees. The accessors named ``_deg`` give degrees: ``theta_deg``,
+    # ``fixed_point_deg`` (``theta_deg``, ``dtheta_degps``, ``X``: the keys of the problem file's ``initial:``)
+    # and ``target_deg`` (``theta_deg``, ``X``: those of its ``target:``).
 
     version: Literal[2] = VERSION
     units: dict[str, str] = Field(default_factory=lambda: dict(UNITS))
@@ -262,6 +267,25 @@ class Result(Strict):
                                                         f"feedback.max_correction / scale = {kmax / scales[j]:.4g}")
 
     # --- accessors -------------------------------------------------------------------------
+    @property
+    def theta_deg(self) -> float:
+        """The designed landing inclination theta* at the fixed point, deg (the target's, to the solver's
+        tolerance); ``fixed_point["theta"]`` is the same in rad."""
+        return math.degrees(self.fixed_point["theta"])
+
+    @property
+    def fixed_point_deg(self) -> dict[str, float]:
+        """The fixed point in the problem file's units: ``theta_deg`` (deg), ``dtheta_degps`` (deg/s), ``X`` (m,
+        world coordinates); ``fixed_point`` holds it in rad, rad/s, m."""
+        fp = self.fixed_point
+        return {"theta_deg": math.degrees(fp["theta"]), "dtheta_degps": math.degrees(fp["dtheta"]), "X": fp["X"]}
+
+    @property
+    def target_deg(self) -> dict[str, float]:
+        """The commanded target as the problem file's ``target:`` says it: ``theta_deg`` (deg), ``X`` (m);
+        ``target`` holds ``theta`` in rad."""
+        return {"theta_deg": math.degrees(self.target["theta"]), "X": self.target["X"]}
+
     @property
     def origin(self) -> float:
         """The target position: the origin of the section coordinates the internals use, m."""
