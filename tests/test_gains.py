@@ -85,7 +85,24 @@ def test_the_same_data_give_the_same_gains():
     assert np.array_equal(K1, K2)
 
 
-def test_no_stabilising_start_is_said():
+def test_an_unstable_start_is_certified_first(monkeypatch):
+    """No start stabilises (k = 0 leaves the pole at 3): the certifying phase moves the bound down from above the
+    start's radius until the loop is below rho_max, then the spreads are minimised (the pole at 1/a again)."""
     gp = _scalar_problem(3.0, 0.5, 0.01)
     K, _, info = G.design(gp, [(np.zeros((1, 3)), np.zeros((1, 0)))])
+    assert info["status"] == "Solve_Succeeded" and "certified below rho_max first" in info["note"]
+    assert max(info["radii"]) < gp.rho_max
+    monkeypatch.setattr(G, "BETA", 0.0)
+    K, _, info = G.design(gp, [(np.zeros((1, 3)), np.zeros((1, 0)))])
+    assert 3.0 + 0.5 * K[0, 0] == pytest.approx(1 / 3, rel=1e-6)
+
+
+def test_a_mode_on_the_unit_circle_has_no_covariance_and_no_gain_is_claimed():
+    """A map with a multiplier at 1 that the gain cannot reach (as at 0 deg with dx1, dy2): the Lyapunov
+    equation has no solution, so the stack gives NaN there (not an exception), and the design says it found none."""
+    A = np.stack([np.diag([0.5, 0.5]), np.diag([1.0, 0.5])])
+    P = G.lyapunov(A, np.stack([np.eye(2)] * 2))
+    assert np.allclose(P[0], np.diag([1 / 0.75, 1 / 0.75])) and np.isnan(P[1]).all()
+    gp = _scalar_problem(1.0, 0.0, 0.01)                  # b = 0: the unit mode is out of reach
+    _, _, info = G.design(gp, [(np.array([[0.1, 0.0, 0.0]]), np.zeros((1, 0)))])
     assert info["status"] == "no stabilising gain found"

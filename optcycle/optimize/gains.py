@@ -49,6 +49,10 @@ BETA = 0.1
 EPS = 1e-3
 """The barrier's Lyapunov equation adds ``EPS`` times the squared typical state sizes (a positive definite
 right-hand side, so that its solution exists exactly when the slowed loop is stable)."""
+MU_BOUND = 1e-3
+"""Weight of the barrier (log tr S) beside the bound in the certifying phase."""
+CERTIFY = 0.97
+"""The certifying phase lowers the bound to this fraction of ``rho_max``, not further."""
 W_ELASTIC = 100.0
 """Penalty per unit of a chance constraint's violation (relative to its limit)."""
 SIGMAS = 3.0
@@ -135,10 +139,22 @@ def closed_map(A: np.ndarray, B: np.ndarray, K: np.ndarray, Ki: np.ndarray | Non
 
 
 def lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
-    """``P = A P A^T + Q`` for a stack of small maps (``A``: (..., n, n)), by the Kronecker form."""
+    """``P = A P A^T + Q`` for a stack of small maps (``A``: (..., n, n)), by the Kronecker form; NaN where a
+    map has a pair of multipliers whose product is 1 (a mode on the unit circle: no solution)."""
     n = A.shape[-1]
+    Q = np.broadcast_to(Q, np.broadcast_shapes(A.shape, Q.shape))
     kron = np.einsum("...ij,...kl->...ikjl", A, A).reshape(*A.shape[:-2], n * n, n * n)
-    vec = np.linalg.solve(np.eye(n * n) - kron, Q.reshape(*Q.shape[:-2], n * n, 1))
+    lhs, rhs = np.eye(n * n) - kron, Q.reshape(*Q.shape[:-2], n * n, 1)
+    try:
+        vec = np.linalg.solve(lhs, rhs)
+    except np.linalg.LinAlgError:                       # one singular map in the stack: solve them one by one
+        flat_l, flat_r = lhs.reshape(-1, n * n, n * n), rhs.reshape(-1, n * n, 1)
+        vec = np.full(flat_r.shape, np.nan, dtype=np.result_type(lhs, rhs))
+        for i in range(flat_l.shape[0]):
+            try:
+                vec[i] = np.linalg.solve(flat_l[i], flat_r[i])
+            except np.linalg.LinAlgError:
+                pass
     return vec.reshape(Q.shape)
 
 
@@ -146,9 +162,9 @@ class _Batch:
     """The NLP's functions of a batch of gain vectors (real, or complex for the complex step), all copies at
     once. ``values(Y)`` gives the cost ``(b,)`` and the chance constraints ``(b, ng)`` (without slacks)."""
 
-    def __init__(self, gp: GainProblem, true_weight: float = 1.0) -> None:
+    def __init__(self, gp: GainProblem, certify: bool = False) -> None:
         self.gp = gp
-        self.true_weight = true_weight
+        self.certify = certify                 # the certifying phase: the bound is the last variable, minimised
         c = gp.copies
         self.A = np.stack([x.A for x in c])
         self.B = np.stack([x.B for x in c])
@@ -159,7 +175,7 @@ class _Batch:
         typ = np.concatenate([gp.scales, np.asarray(gp.scales)[gp.err_idx]])
         self.E = EPS * np.diag(typ ** 2)
         self.fric = [x.rows.pick(FRICTION_ROWS) for x in c]
-        self.ng = sum(len(x.rows.names) for x in c) if gp.chance else 0
+        self.ng = sum(len(x.rows.names) for x in c) if gp.chance and not certify else 0
 
     def loops(self, Y: np.ndarray):
         """Per batch row and copy: the closed loop, the noise's and the jitter's covariance in it, the gains."""
@@ -192,6 +208,8 @@ class _Batch:
 
     def _values(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         gp, sz = self.gp, self.gp.sizes
+        if self.certify:
+            return self._bound(Y)
         Acl, W, K, Ki = self.loops(Y)
         radius = np.max(np.abs(np.linalg.eigvals(Acl.real)), axis=-1)        # (b, nc)
         bad = ~np.all(radius < gp.rho_max, axis=1)
@@ -200,13 +218,11 @@ class _Batch:
         f = np.zeros(Y.shape[0], dtype=P.dtype)
         gs = []
         for j, c in enumerate(gp.copies):
-            for M, w in ((P[:, j], self.true_weight), (S[:, j], BETA)):
-                if w == 0:
-                    continue
+            for M, w in ((P[:, j], 1.0), (S[:, j], BETA)):
                 v = self.row_variances(j, M, K[:, 0], Ki[:, 0])
                 f = f + w * (M[:, 0, 0] / sz["theta"] ** 2 + M[:, 2, 2] / sz["X"] ** 2
                              + np.sum(v[:, self.fric[j]], axis=1) / sz["ratio"] ** 2)
-            if gp.chance:
+            if self.ng:
                 v = self.row_variances(j, P[:, j], K[:, 0], Ki[:, 0])
                 floor = (1e-6 * c.rows.limits) ** 2              # keeps the square root smooth at zero spread
                 gs.append((c.rows.values + SIGMAS * np.sqrt(v + floor) - c.rows.limits) / np.abs(c.rows.limits))
@@ -215,6 +231,18 @@ class _Batch:
         f = np.where(bad, np.nan, f)
         g = np.where(bad[:, None], np.nan, g)
         return f, g
+
+    def _bound(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The certifying phase's cost: the bound ``rho`` (the last column) plus ``MU_BOUND log tr S`` of the loops
+        slowed by it (scaled by the typical state sizes); NaN where a copy's loop is not below ``rho``."""
+        rho = Y[:, -1]
+        Acl, W, _, _ = self.loops(Y[:, :-1])
+        radius = np.max(np.abs(np.linalg.eigvals(Acl.real)), axis=-1)
+        bad = ~np.all(radius < rho.real[:, None], axis=1)
+        S = lyapunov(Acl / rho[:, None, None, None], W + self.E)
+        tr = np.einsum("bcii->b", S / np.diag(self.E)[None, None, None, :]) * EPS / len(self.gp.copies)
+        f = rho + MU_BOUND * np.log(tr)
+        return np.where(bad | ~(tr.real > 0), np.nan, f), np.zeros((Y.shape[0], 0))
 
     def jacobian(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exact first derivatives by the complex step: (nx,) and (ng, nx)."""
@@ -292,10 +320,10 @@ class _Fn(ca.Callback):
         return self._jac
 
 
-def _solve(gp: GainProblem, y0: np.ndarray, max_iter: int, spreads: bool = True) -> tuple[np.ndarray, dict]:
-    """One IPOPT solve of the gain NLP from ``y0`` (certified below ``gp.rho_max``). ``spreads=False`` is the
-    certifying phase: the barrier's cost alone, no chance constraints (the true covariance need not exist)."""
-    batch = _Batch(gp if spreads else replace(gp, chance=False), true_weight=1.0 if spreads else 0.0)
+def _solve(gp: GainProblem, y0: np.ndarray, max_iter: int, certify: bool = False) -> tuple[np.ndarray, dict]:
+    """One IPOPT solve of the gain NLP from ``y0`` (certified below ``gp.rho_max``). ``certify``: the certifying
+    phase, ``y0`` ends with a bound its loops are below, and the bound is minimised (no chance constraints)."""
+    batch = _Batch(gp, certify=certify)
     nx, ng = y0.size, batch.ng
     typ = np.maximum(np.abs(y0), TYPICAL_MIN)          # the start's own sizes: gains differ by decades
     fn = _Fn(batch, nx)
@@ -304,12 +332,15 @@ def _solve(gp: GainProblem, y0: np.ndarray, max_iter: int, spreads: bool = True)
     f, g = fn(u * typ)
     _, g0 = batch.values(y0[None])
     x0 = np.concatenate([y0 / typ, np.maximum(g0[0], 0.0) + 1e-3])
+    lo, hi = -np.ones(nx), np.ones(nx)
+    if certify:                                        # no lower than needed: the bound rests on CERTIFY x rho_max
+        lo[-1], hi[-1] = CERTIFY * gp.rho_max, np.inf
     opts = {"ipopt.print_level": PRINT, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
             "ipopt.max_iter": max_iter, "show_eval_warnings": False, **ipopt_progress()}
     solver = ca.nlpsol("gains", "ipopt", {"x": ca.vertcat(u, slack), "f": f + W_ELASTIC * ca.sum1(slack),
                                           "g": g - slack}, opts)
-    sol = solver(x0=x0, lbx=np.concatenate([-1 / typ, np.zeros(ng)]),
-                 ubx=np.concatenate([1 / typ, np.full(ng, np.inf)]), lbg=-np.inf, ubg=0.0)
+    sol = solver(x0=x0, lbx=np.concatenate([lo / typ, np.zeros(ng)]),
+                 ubx=np.concatenate([hi / typ, np.full(ng, np.inf)]), lbg=-np.inf, ubg=0.0)
     st = solver.stats()
     y = np.asarray(sol["x"]).ravel()[:nx] * typ
     return y, {"status": st["return_status"], "iterations": int(st["iter_count"]), "cost": float(sol["f"])}
@@ -320,14 +351,13 @@ def _worst_radius(gp: GainProblem, y: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(Acl[0]))))
 
 
-def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max_iter: int = 200,
-           rounds: int = 8):
+def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max_iter: int = 200):
     """``K`` and ``K_i`` minimising the predicted spreads with every copy's radius below ``rho_max`` (IPOPT from
     the best certified of ``starts``); returns ``(K, K_i, info)``.
 
     When no start certifies every copy below ``rho_max``, a certifying phase comes first: from the start with
-    the smallest worst radius, the barrier alone at a bound just above it (which that start meets, above 1
-    too), then the bound moved halfway to the radius the solve reached, until it is below ``rho_max``."""
+    the smallest worst radius, the bound itself is minimised (a variable, started just above that radius, above
+    1 too), with the loops slowed by it as the barrier; the spreads are minimised from where it ends."""
     Y0 = np.clip(np.array([gp.pack(K, Ki) for K, Ki in starts]), -1, 1)
     f0, _ = _Batch(gp).values(Y0)
     ok = np.isfinite(f0)
@@ -336,23 +366,17 @@ def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max
         y0 = Y0[int(np.nanargmin(np.where(ok, f0, np.nan)))]
     else:
         radii = [_worst_radius(gp, y) for y in Y0]
-        y0 = Y0[int(np.argmin(radii))]
-        r = min(radii)
-        for _ in range(rounds):
-            bound = max(gp.rho_max, r + 0.02 * max(r, 0.1))
-            if bound <= gp.rho_max:
-                break
-            y0, info0 = _solve(replace(gp, rho_max=bound), y0, max_iter, spreads=False)
-            iterations += info0["iterations"]
-            r_new = _worst_radius(gp, y0)
-            if not r_new < r - 1e-6:
-                break
-            r = r_new
+        y0, r0 = Y0[int(np.argmin(radii))], min(radii)
+        yb, info0 = _solve(gp, np.append(y0, 1.02 * r0 + 0.01), max_iter, certify=True)
+        iterations += info0["iterations"]
+        r = _worst_radius(gp, yb[:-1])
         if not r < gp.rho_max:
-            K, Ki = gp.unpack(y0)
-            why = "no stabilising gain found" if r >= 1 else f"no gain found with every radius below design.rho_max"
+            K, Ki = gp.unpack(yb[:-1] if r < r0 else y0)
+            why = "no stabilising gain found" if min(r, r0) >= 1 else "no gain found with every radius below design.rho_max"
             return K, Ki, {"status": why, "iterations": iterations, "cost": math.inf, "rho": gp.rho_max,
-                           "note": f"the certifying phase reached a worst radius of {r:.4g}", **predicted(gp, K, Ki)}
+                           "note": f"the smallest worst radius the certifying phase found is {min(r, r0):.4g}",
+                           **predicted(gp, K, Ki)}
+        y0 = yb[:-1]
         notes.append(f"certified below rho_max first ({iterations} iterations)")
     y, info = _solve(gp, y0, max_iter)
     K, Ki = gp.unpack(y)
