@@ -106,3 +106,46 @@ def test_a_mode_on_the_unit_circle_has_no_covariance_and_no_gain_is_claimed():
     gp = _scalar_problem(1.0, 0.0, 0.01)                  # b = 0: the unit mode is out of reach
     _, _, info = G.design(gp, [(np.array([[0.1, 0.0, 0.0]]), np.zeros((1, 0)))])
     assert info["status"] == "no stabilising gain found"
+
+
+def test_the_start_up_cost_is_the_summed_squared_error_of_the_transient():
+    """x0^T X x0 with the observability Gramian against the brute-force sum over the cycles of x_k = A^k x0."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(3, 3)) * 0.3
+    B = rng.normal(size=(3, 2))
+    rows = G.Rows(names=[], keys=[], values=np.zeros(0), limits=np.zeros(0), Rs=np.zeros((0, 3)),
+                  Rp=np.zeros((0, 2)), Rj=np.zeros((0, 0)))
+    copy = G.CopyLin(A=A, B=B, B_jit=np.zeros((3, 0)), rows=rows, ds0=np.array([0.01, -0.1, 0.002]),
+                     dq=np.array([0.003, -0.001]))
+    gp = G.GainProblem(copies=[copy], sigma_noise=np.ones(3) * 1e-3, sigma_jitter=np.zeros(0), err_idx=[0, 2],
+                       scales=np.ones(3), kmax=1.0, rho_max=0.99, transient=30)
+    batch = G._Batch(gp)
+    for _ in range(200):                                  # gains whose closed loop is stable (fixed seed)
+        K, Ki = rng.normal(size=(2, 3)) * 0.1, rng.normal(size=(2, 2)) * 0.1
+        Acl, _, Kb, Kib = batch.loops(gp.pack(K, Ki)[None])
+        if max(np.abs(np.linalg.eigvals(Acl[0, 0]))) < 0.95:
+            break
+    cost = batch.startup(0, Acl[:, 0], Kb[:, 0], Kib[:, 0])[0]
+    z = np.linalg.solve(Ki, copy.dq + K @ copy.ds0)          # the copy holds its target with K_i z* = dq + K ds0
+    x, total = np.concatenate([copy.ds0, -z]), 0.0
+    for _ in range(20000):
+        total += x[0] ** 2 / G.SIZES["theta"] ** 2 + x[2] ** 2 / G.SIZES["X"] ** 2
+        x = Acl[0, 0] @ x
+    assert max(np.abs(np.linalg.eigvals(Acl[0, 0]))) < 1
+    assert cost == pytest.approx(total, rel=1e-9)
+
+
+def test_backed_off_limits_leave_room_for_the_predicted_spread():
+    import optcycle
+    from optcycle.optimize.robust import backed_off
+
+    pb = optcycle.load_problem()
+    info = {"rows": [{"copy": "sc1", "quantity": "hop_accel", "key": "limits.accel", "value": 390.0, "sd": 10.0,
+                      "limit": pb.limits.accel},
+                     {"copy": "sc2", "quantity": "hop_speed", "key": "limits.speed", "value": 1.0, "sd": 0.1,
+                      "limit": pb.limits.speed}]}
+    tighter = backed_off(pb, info)
+    # 390 + 3 x 10 = 420 is 20 beyond 400: the NLP's limit moves down by 1.05 x 20; the speed row holds
+    assert tighter.limits.accel == pytest.approx(pb.limits.accel - 21.0)
+    assert tighter.limits.speed == pb.limits.speed
+    assert backed_off(pb, {"rows": info["rows"][1:]}) is None

@@ -90,6 +90,8 @@ class CopyLin:
     B_jit: np.ndarray              # 3 x nj
     rows: Rows
     name: str = ""
+    ds0: np.ndarray | None = None  # (3,) the nominal fixed point less this copy's: where a run on it starts
+    dq: np.ndarray | None = None   # (nfb,) this copy's corrected parameters less the nominal ones
 
 
 @dataclass
@@ -104,6 +106,7 @@ class GainProblem:
     w_gain: float = 1e-6
     sizes: dict[str, float] = field(default_factory=lambda: dict(SIZES))
     chance: bool = True
+    transient: int = 0             # the start-up's weight: its summed squared errors over this many cycles
 
     @property
     def nfb(self) -> int:
@@ -193,6 +196,21 @@ class _Batch:
         W = Gv @ self.Sv @ np.swapaxes(Gv, -1, -2) + Gj @ self.Sj @ np.swapaxes(Gj, -1, -2)
         return Acl, W, K, Ki
 
+    def startup(self, j: int, Acl: np.ndarray, K: np.ndarray, Ki: np.ndarray) -> np.ndarray:
+        """The start-up on copy ``j``: a run starts at the nominal fixed point with the integrators at zero, while
+        this copy holds its target with ``K_i z* = dq + K ds0``; the summed squared errors of theta and X (over
+        their typical sizes) of ``x_k = A_cl^k x_0``, ``x_0 = (ds0, -z*)``, are ``x_0^T X x_0`` with the
+        observability Gramian ``X = A_cl^T X A_cl + Q``."""
+        c, sz = self.gp.copies[j], self.gp.sizes
+        r = c.dq[None, :, None] + K @ c.ds0[None, :, None]                        # (b, nfb, 1)
+        KiT = np.swapaxes(Ki, -1, -2)
+        z = np.linalg.solve(KiT @ Ki, KiT @ r)                                    # least squares, analytic
+        x0 = np.concatenate([np.broadcast_to(c.ds0[None, :, None], (len(z), 3, 1)).astype(z.dtype), -z], axis=1)
+        q = np.zeros(3 + self.ne)
+        q[0], q[2] = 1 / sz["theta"] ** 2, 1 / sz["X"] ** 2
+        X = lyapunov(np.swapaxes(Acl, -1, -2), np.diag(q)[None])
+        return (np.swapaxes(x0, -1, -2) @ X @ x0)[:, 0, 0]
+
     def row_variances(self, j: int, P: np.ndarray, K: np.ndarray, Ki: np.ndarray) -> np.ndarray:
         """Variances of copy ``j``'s rows: the state's spread through them, the noise through the corrections,
         the jitter. ``P``, ``K``, ``Ki``: (b, ...) for this copy."""
@@ -222,6 +240,8 @@ class _Batch:
                 v = self.row_variances(j, M, K[:, 0], Ki[:, 0])
                 f = f + w * (M[:, 0, 0] / sz["theta"] ** 2 + M[:, 2, 2] / sz["X"] ** 2
                              + np.sum(v[:, self.fric[j]], axis=1) / sz["ratio"] ** 2)
+            if gp.transient and c.ds0 is not None and self.ne:
+                f = f + self.startup(j, Acl[:, j], K[:, 0], Ki[:, 0]) / gp.transient
             if self.ng:
                 v = self.row_variances(j, P[:, j], K[:, 0], Ki[:, 0])
                 floor = (1e-6 * c.rows.limits) ** 2              # keeps the square root smooth at zero spread

@@ -90,16 +90,21 @@ def gain_problem(nlp: CycleNLP, sol: Solution) -> GainProblem:
     ev = nlp.outputs.call({"x": sol.x, "par": nlp._par0})
     jitter = tuple(k for k in JITTER if unc is not None and getattr(unc.jitter, k) > 0 and k in sol.plate)
     copies = []
+    s0 = np.asarray(sol.values["s"], float)
+    q0 = np.array([sol.plate[k] for k in nlp.fb_params])
     for j, sc in enumerate(nlp.scenarios):
         s_j = np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float)
         A = np.asarray(ev["M" if j == 0 else f"M{j}"])
         B = np.asarray(ev["B" if j == 0 else f"B{j}"])
-        copies.append(linearise_copy(Simulator(nlp.cycles[j]), s_j, nlp.copy_plate(sol, j), nlp.fb_params, jitter,
-                                     A, B, "nominal" if j == 0 else f"sc{j}"))
+        p_j = nlp.copy_plate(sol, j)
+        lin = linearise_copy(Simulator(nlp.cycles[j]), s_j, p_j, nlp.fb_params, jitter, A, B,
+                             "nominal" if j == 0 else f"sc{j}")
+        lin.ds0, lin.dq = s0 - s_j, np.array([p_j[k] for k in nlp.fb_params]) - q0
+        copies.append(lin)
     return GainProblem(copies=copies, sigma_noise=np.array(unc.noise.vector()),
                        sigma_jitter=np.array([getattr(unc.jitter, k) for k in jitter]), err_idx=nlp.err_idx,
                        scales=np.array(pb.design.scales.vector()), kmax=pb.feedback.max_correction,
-                       rho_max=pb.design.rho_max)
+                       rho_max=pb.design.rho_max, transient=unc.monte_carlo.transient)
 
 
 def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | None, dict]:
@@ -114,6 +119,33 @@ def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | No
             starts.append((K, np.zeros((len(nlp.fb_params), 0)) if Ki is None else Ki))
     K, Ki, info = design_gains(gp, starts)
     return K, (Ki if nlp.err_idx else None), info
+
+
+BACKOFF_ROUNDS = 2
+"""Plate NLP re-solves with limits backed off by the predicted spreads, at most."""
+
+
+def backed_off(problem: Problem, info: dict) -> Problem | None:
+    """The problem whose limits leave room for the spreads the gains predict (the back-off of robust MPC): each
+    ``limits.*`` key the chance constraints break lowered by the largest ``value + 3 sd - limit`` among its
+    rows, the friction margin raised likewise; ``None`` when no row is broken. The NLP applies one limit per key
+    to every segment, so the back-off is the worst row's."""
+    from .gains import SIGMAS, broken
+
+    rows = broken(info)
+    if not rows:
+        return None
+    lim, design = problem.limits.model_dump(), problem.design.model_dump()
+    for r in rows:
+        excess = r["value"] + SIGMAS * r["sd"] - r["limit"]
+        if r["key"] == "object.mu":
+            mu = problem.object.mu
+            design["friction_margin"] = min(0.9, max(design["friction_margin"], 1 - (r["value"] - excess) / mu))
+        elif r["key"].startswith("limits."):
+            k = r["key"].split(".", 1)[1]
+            base = getattr(problem.limits, k)
+            lim[k] = min(lim[k], base - 1.05 * excess) if base - 1.05 * excess > 0 else lim[k]
+    return problem.with_changes(limits=lim, design=design)
 
 
 def law_of(nlp: CycleNLP, sol: Solution, K: np.ndarray, Ki: np.ndarray | None) -> FeedbackLaw:
@@ -133,4 +165,4 @@ def gain_text(info: dict) -> str:
             f"iterations; worst closed-loop radius {worst:.3g}, predicted sd(theta) up to {sd:.3g} deg; {chance})")
 
 
-__all__ = ["gain_problem", "gain_text", "gains_for", "law_of", "limited_quantities", "linearise_copy"]
+__all__ = ["BACKOFF_ROUNDS", "backed_off", "gain_problem", "gain_text", "gains_for", "law_of", "limited_quantities", "linearise_copy"]

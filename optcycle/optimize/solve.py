@@ -146,9 +146,7 @@ class Designer:
         sol, how = self._refine(sol, how, theta)
         gains = None
         if self.nlp.plate_only:
-            self._say("gains: the H2 NLP on every copy's Lyapunov equation")
-            K, Ki, info = robust.gains_for(self.nlp, sol)
-            gains, how = (K, Ki), f"{how}; {robust.gain_text(info)}"
+            sol, gains, how = self._gains(sol, how, theta)
         self._say("verifying by simulation")
         result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
                              initial_run)
@@ -161,6 +159,30 @@ class Designer:
                 self.on_monte_carlo(mc)
             result = result.model_copy(update={"robustness": verdict(pb, mc)})
         return result, sol
+
+    def _gains(self, sol: Solution, how: str, theta: float):
+        """The gains of a robust plate (the H2 NLP); where their predicted spreads break a limit's chance
+        constraint, the plate is solved again with that limit backed off by the spread (warm, the same NLP with
+        other limit parameters) and the gains designed again, at most :data:`robust.BACKOFF_ROUNDS` times."""
+        self._say("gains: the H2 NLP on every copy's Lyapunov equation")
+        K, Ki, info = robust.gains_for(self.nlp, sol)
+        tight, rounds = self.problem, 0
+        while rounds < robust.BACKOFF_ROUNDS:
+            tighter = robust.backed_off(tight, info)
+            if tighter is None:
+                break
+            rounds += 1
+            self._say(f"back-off {rounds}: the plate again with room for the predicted spreads")
+            trial = self.nlp.view(tighter).solve(sol.x, theta, lam=(sol.lam_x, sol.lam_g))
+            if not trial.success:
+                how += f"; back-off {rounds} failed ({status_text(trial.status)})"
+                break
+            K2, Ki2, info2 = robust.gains_for(self.nlp, trial)
+            if len(gains_broken(info2)) > len(gains_broken(info)) or not np.isfinite(info2["cost"]):
+                break
+            sol, K, Ki, info, tight = trial, K2, Ki2, info2, tighter
+            how += f"; plate backed off ({_backoff_text(self.problem, tighter)})"
+        return sol, (K, Ki), f"{how}; {robust.gain_text(info)}"
 
     def _refine(self, sol: Solution, how: str, theta: float) -> tuple[Solution, str]:
         """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less
@@ -235,6 +257,19 @@ class Designer:
             problem=pb.model_copy(update={"model": nlp.cycle.model, "feedback": pb.feedback if law is not None else None,
                                           "target": pb.target.model_copy(update={"theta_deg": theta_deg})}),
         )
+
+
+def gains_broken(info: dict) -> list[dict]:
+    from .gains import broken
+    return broken(info)
+
+
+def _backoff_text(problem: Problem, tighter: Problem) -> str:
+    out = [f"limits.{k} {getattr(tighter.limits, k):.4g}" for k in ("speed", "accel", "stroke", "apex")
+           if getattr(tighter.limits, k) < getattr(problem.limits, k)]
+    if tighter.design.friction_margin > problem.design.friction_margin:
+        out.append(f"friction margin {tighter.design.friction_margin:.3g}")
+    return ", ".join(out) or "unchanged"
 
 
 def _sorted(ev: np.ndarray) -> np.ndarray:
