@@ -149,3 +149,17 @@ def test_backed_off_limits_leave_room_for_the_predicted_spread():
     assert tighter.limits.accel == pytest.approx(pb.limits.accel - 21.0)
     assert tighter.limits.speed == pb.limits.speed
     assert backed_off(pb, {"rows": info["rows"][1:]}) is None
+
+
+def test_the_rank_test_finds_a_multiplier_no_declared_parameter_reaches():
+    """As at 0 deg with dx1, dy2: the position is neutral, two integrators sit at 1, and one corrected parameter
+    has no effect (a null column): [I - A, B] loses rank at z = 1; a parameter that moves the state restores it.
+    Each input is a column of its own size: normalising columns one by one would blow a null column up."""
+    from optcycle.optimize.robust import _rank_deficient
+
+    A = np.array([[-1.56, 0.91, 0, 0, 0], [-0.35, -0.44, 0, 0, 0], [-2.2, 0.8, 1, 0, 0], [1, 0, 0, 1, 0],
+                  [0, 0, 1, 0, 1.0]])
+    B = np.array([[175.0, 1e-50], [54.0, 0.0], [652.0, 0.0], [0, 0], [0, 0]])
+    assert _rank_deficient(A, B, 1.0)
+    assert not _rank_deficient(A, np.hstack([B, [[1.0], [-3.0], [0.5], [0], [0]]]), 1.0)
+    assert not _rank_deficient(A, B, -1.0)

@@ -204,7 +204,10 @@ class _Batch:
         c, sz = self.gp.copies[j], self.gp.sizes
         r = c.dq[None, :, None] + K @ c.ds0[None, :, None]                        # (b, nfb, 1)
         KiT = np.swapaxes(Ki, -1, -2)
-        z = np.linalg.solve(KiT @ Ki, KiT @ r)                                    # least squares, analytic
+        try:
+            z = np.linalg.solve(KiT @ Ki, KiT @ r)                                # least squares, analytic
+        except np.linalg.LinAlgError:                   # integral gains that cannot hold the target: no start-up
+            return np.full(len(r), np.nan)
         x0 = np.concatenate([np.broadcast_to(c.ds0[None, :, None], (len(z), 3, 1)).astype(z.dtype), -z], axis=1)
         q = np.zeros(3 + self.ne)
         q[0], q[2] = 1 / sz["theta"] ** 2, 1 / sz["X"] ** 2

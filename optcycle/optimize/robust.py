@@ -25,7 +25,7 @@ from ..feedback import FeedbackLaw, Integral
 from ..plates import Plate
 from ..problem import Problem
 from ..simulator import Simulator
-from .gains import FRICTION_ROWS, CopyLin, GainProblem, Rows, design as design_gains
+from .gains import FRICTION_ROWS, CopyLin, GainProblem, Rows, design as design_gains, selector as gains_selector
 from .nlp import CycleNLP, Solution, lqr_gains
 
 FD_STATE = np.array([1e-5, 1e-4, 1e-5])
@@ -118,7 +118,57 @@ def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | No
             K, Ki = lqr_gains(nlp.problem, nlp.err_idx, c.A, c.B, rho=f * gp.rho_max if f < 1 else 1.0)
             starts.append((K, np.zeros((len(nlp.fb_params), 0)) if Ki is None else Ki))
     K, Ki, info = design_gains(gp, starts)
+    if not max(info["radii"]) < gp.rho_max:
+        info["unreachable"] = unreachable(nlp, sol, gp)
     return K, (Ki if nlp.err_idx else None), info
+
+
+PBH_TOL = 1e-6
+"""A mode is out of the corrected parameters' reach when ``[z I - A, B]`` (scaled coordinates, the input scaled
+by its largest column) loses rank: its smallest singular value below this (the Popov-Belevitch-Hautus test; a rank test, so
+that repeated multipliers, as the neutral position and the integrators at 1, are judged right)."""
+
+
+def _rank_deficient(Aa: np.ndarray, Ba: np.ndarray, lam: complex) -> bool:
+    cols = Ba / max(float(np.max(np.linalg.norm(Ba, axis=0))), 1e-300)      # one scale: a null column stays null
+    M = np.hstack([lam * np.eye(Aa.shape[0]) - Aa, cols])
+    return bool(np.linalg.svd(M, compute_uv=False)[-1] < PBH_TOL)
+
+
+def unreachable(nlp: CycleNLP, sol: Solution, gp: GainProblem) -> list[str]:
+    """The slow modes (``|z| >= rho_max``) of each copy's augmented map that no gain on the declared feedback
+    parameters can move (PBH rank test), and which other plate parameters with design bounds would reach them
+    (their ``dP/dp`` by central differences of the simulator)."""
+    out = []
+    ne = len(nlp.err_idx)
+    sc = np.concatenate([gp.scales, np.asarray(gp.scales)[nlp.err_idx]])
+    for j, c in enumerate(gp.copies):
+        Aa = np.block([[c.A, np.zeros((3, ne))], [gains_selector(nlp.err_idx), np.eye(ne)]]) * sc[None, :] / sc[:, None]
+        Ba = np.vstack([c.B, np.zeros((ne, c.B.shape[1]))]) / sc[:, None]
+        seen: list[complex] = []
+        for lam in np.linalg.eigvals(Aa):
+            if abs(lam) < gp.rho_max or any(abs(lam - z) < 1e-6 for z in seen) or not _rank_deficient(Aa, Ba, lam):
+                continue
+            seen.append(lam)
+            sim, p_j = Simulator(nlp.cycles[j]), nlp.copy_plate(sol, j)
+            s_j = np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float)
+            reach = []
+            for k in nlp.problem.free_parameters():
+                if k in nlp.fb_params:
+                    continue
+                b = (sim.cycle_map(s_j, p_j.replace(**{k: p_j[k] + FD_PARAM})).s1
+                     - sim.cycle_map(s_j, p_j.replace(**{k: p_j[k] - FD_PARAM})).s1) / (2 * FD_PARAM)
+                if not _rank_deficient(Aa, np.hstack([Ba, np.concatenate([b, np.zeros(ne)])[:, None] / sc[:, None]]), lam):
+                    reach.append(k)
+            z = f"{lam.real:+.4g}" + (f"{lam.imag:+.3g}j" if abs(lam.imag) > 1e-9 else "")
+            out.append((c.name or str(j), f"the multiplier {z} (|z| = {abs(lam):.4g}) is out of reach of feedback on "
+                        f"{', '.join(nlp.fb_params)} (feedback.parameters)"
+                        + (f"; feedback on {', '.join(reach)} would reach it" if reach else
+                           "; no other plate parameter with bounds reaches it either")))
+    grouped: dict[str, list[str]] = {}
+    for name, what in out:
+        grouped.setdefault(what, []).append(name)
+    return [f"cop{'ies' if len(names) > 1 else 'y'} {', '.join(names)}: {what}" for what, names in grouped.items()]
 
 
 BACKOFF_ROUNDS = 2
@@ -161,8 +211,11 @@ def gain_text(info: dict) -> str:
     held = broken(info)
     chance = ("every limit held at mean + 3 sd" if not held else
               "mean + 3 sd beyond " + ", ".join(f"{r['key']} ({r['quantity']}, copy {r['copy']})" for r in held[:3]))
-    return (f"gains by the H2 NLP on {n} cop{'ies' if n > 1 else 'y'} ({info['status']}, {info['iterations']} "
+    if not info["status"].startswith("Solve"):
+        chance = info.get("note") or "no prediction"
+    text = (f"gains by the H2 NLP on {n} cop{'ies' if n > 1 else 'y'} ({info['status']}, {info['iterations']} "
             f"iterations; worst closed-loop radius {worst:.3g}, predicted sd(theta) up to {sd:.3g} deg; {chance})")
+    return text + "".join(f"; {u}" for u in info.get("unreachable", []))
 
 
-__all__ = ["BACKOFF_ROUNDS", "backed_off", "gain_problem", "gain_text", "gains_for", "law_of", "limited_quantities", "linearise_copy"]
+__all__ = ["BACKOFF_ROUNDS", "PBH_TOL", "backed_off", "unreachable", "gain_problem", "gain_text", "gains_for", "law_of", "limited_quantities", "linearise_copy"]
