@@ -109,3 +109,16 @@ def test_a_real_solve_counts_ipopt_iterations_into_its_stage_lines(tmp_path):
     assert int(final.group(1)) > iterations > 0
     times = [float(m.group(1)) for m in stages]
     assert times == sorted(times) and times[-1] > 0
+
+
+def test_open_loop_on_a_robust_problem_says_at_once_why_not():
+    """A blind plate cannot hold X: one line naming the goal, exit 4, within seconds (it ran minutes before
+    ending with a page of violated scenario constraints)."""
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "optcycle", "solve", "--open-loop", "--no-plots", "--quiet"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 4
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "uncertainty.goals.X_err" in lines[0] and "--open-loop --nominal" in lines[0]

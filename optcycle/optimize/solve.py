@@ -52,6 +52,12 @@ class Designer:
         if not problem.free_parameters():
             raise DesignError("no plate parameter has design bounds: add `bounds:` to the problem file")
         robust = not nominal and problem.uncertainty is not None
+        if robust and (open_loop or problem.feedback is None) and problem.uncertainty.goals is not None:
+            raise DesignError(
+                "a robust blind (open-loop) design cannot meet the uncertainty set's goals: without feedback the "
+                "position mode is neutral (docs/model.md section 5), so X drifts under the set's parameter errors and "
+                "random-walks under its timing jitter, and uncertainty.goals.X_err cannot hold; --open-loop --nominal designs the "
+                "nominal blind cycle, and feedback: in the problem file the robust one")
         plate_only = problem.uncertainty is not None and problem.feedback is not None and not open_loop
         nlp = CycleNLP(problem, model, open_loop, robust=robust, plate_only=plate_only)
         return cls(problem, nlp, Simulator(nlp.cycle), monte_carlo=not nominal)
