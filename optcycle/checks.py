@@ -1,4 +1,4 @@
-"""One table of validity checks (MODEL.md sections 4, 6): contact forces, friction, flight, the
+"""One table of validity checks (docs/model.md sections 4, 6): contact forces, friction, flight, the
 stage's limits; one table of tolerances. The simulator, the verifier and the report all call
 :func:`cycle_checks`; each check names the problem-file key that sets its limit.
 """

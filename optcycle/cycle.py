@@ -1,5 +1,5 @@
 """One cycle as data: an ordered list of phases with their plate law, vector field, guard and reset
-(MODEL.md section 3). The transcription, the simulator, the checks and the plots iterate over
+(docs/model.md section 3). The transcription, the simulator, the checks and the plots iterate over
 :data:`PHASES`; nothing else spells the phase sequence out.
 
 A cycle starts just after a landing, the plate at rest at height ``y1``, on the section state
@@ -16,7 +16,7 @@ phase       kind       plate segment    ends at (event)              friction   
 ==========  =========  ===============  ===========================  =========  ========
 
 then the model's collision map puts the cycle back on the section. The friction cone is enforced
-only where ``N >= n_min`` (MODEL.md section 4): the ``tail`` is where it is released, and the
+only where ``N >= n_min`` (docs/model.md section 4): the ``tail`` is where it is released, and the
 slip window is measured there. Times in a contact phase are measured from its segment's start.
 
 The flight law (the article's Eqs. 34-35, generalised): the plate finishes its hop, then returns
@@ -178,7 +178,7 @@ class Cycle:
         return self.dyn.f_liftoff(q_lo, centre, ca.vertcat(vx, vy))
 
     def flight_law(self, y_lo: Any, t_lo: Any, t_fl: Any, p: Plate) -> tuple[Any, Any]:
-        """``(dt3, dx3)``: the plate's return duration and sideways travel (MODEL.md section 3)."""
+        """``(dt3, dx3)``: the plate's return duration and sideways travel (docs/model.md section 3)."""
         dt3 = t_lo + t_fl - p.segment("hop").T
         cv = self.centre_rates(y_lo)[1]
         return dt3, cv[0] * dt3 + p["alpha"]

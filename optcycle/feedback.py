@@ -1,4 +1,4 @@
-"""Event feedback (MODEL.md sections 5, 8): after each landing the section state is measured and the
+"""Event feedback (docs/model.md sections 5, 8): after each landing the section state is measured and the
 next cycle's plate parameters are corrected,
 
     p_k = p* + K (m_k - s*) + K_i z_k,        z_0 = 0,   z_{k+1} = z_k + e_k,

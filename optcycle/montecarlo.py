@@ -1,4 +1,4 @@
-"""Monte-Carlo verification: what a robot would see (MODEL.md section 8).
+"""Monte-Carlo verification: what a robot would see (docs/model.md section 8).
 
 Each run draws the object's parameters within the problem's uncertainty set (``rc``, ``I``, ``r``
 uniform within their relative errors, ``mu`` uniform within its range) and simulates cycles from the

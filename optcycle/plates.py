@@ -1,4 +1,4 @@
-"""Plate-motion families: the plate law of a cycle's contact phases, as data (MODEL.md sections 2-3).
+"""Plate-motion families: the plate law of a cycle's contact phases, as data (docs/model.md sections 2-3).
 
 A family names its parameters (units, physical domain) and gives each contact segment of a
 cycle (``roll``, ``hop``) as a polynomial in ``s = t / T`` per axis. Everything else follows

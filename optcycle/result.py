@@ -138,7 +138,7 @@ class RobustnessStats(Strict):
 
 
 class Robustness(Strict):
-    """The Monte-Carlo verification against the problem's uncertainty set (MODEL.md section 8)."""
+    """The Monte-Carlo verification against the problem's uncertainty set (docs/model.md section 8)."""
 
     runs: int
     cycles: int
@@ -151,7 +151,7 @@ class Robustness(Strict):
 
 
 class Verification(Strict):
-    """The simulator's verdict on a design (MODEL.md section 6, "verified"); ``None`` where a quantity
+    """The simulator's verdict on a design (docs/model.md section 6, "verified"); ``None`` where a quantity
     could not be computed (the verdict's failures say why)."""
 
     passed: StrictBool

@@ -1,4 +1,4 @@
-"""The verdict on a design, from the independent simulator (MODEL.md section 6, "verified").
+"""The verdict on a design, from the independent simulator (docs/model.md section 6, "verified").
 
 A stability claim is believed only when the event-located simulator agrees with the NLP: the designed
 ``s*`` is a fixed point of the simulated map, the simulator's finite-difference monodromy matches the

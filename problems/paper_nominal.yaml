@@ -1,9 +1,9 @@
 # The article's disk as the controllable-range maps take it: the nominal model, proportional event feedback
 # on dx1, dx2 designed with the orbit in one NLP, the stage closed. No uncertainty set: a map point is a
 # nominal design of seconds (the robust `paper.yaml` costs a couple of minutes a point with its Monte-Carlo;
-# results/paper/range_robust/ is its coarse map). MODEL.md section 1.
+# results/paper/range_robust/ is its coarse map). docs/model.md section 1.
 name: paper_nominal
-model: paper                 # paper | rigid (MODEL.md section 4)
+model: paper                 # paper | rigid (docs/model.md section 4)
 
 object:
   m: 0.3                     # kg
@@ -47,7 +47,7 @@ target:
   theta_deg: 5.0
   X: 0.0                     # m
 
-feedback:                    # event feedback p_k = p* + K (s_k - s*) (MODEL.md section 6)
+feedback:                    # event feedback p_k = p* + K (s_k - s*) (docs/model.md section 6)
   parameters: [dx1, dx2]
   max_correction: 0.02       # m per unit scaled state error (bounds K)
 

@@ -1,10 +1,10 @@
 # The article's case designed blind (open loop): the plate repeats one motion every cycle.
 # Stability is designed on the (theta, dtheta) modes; in the `paper` model their spectral radius
-# cannot go below |cos theta*| (det M = cos^2 theta*, MODEL.md section 5), and the position mode
+# cannot go below |cos theta*| (det M = cos^2 theta*, docs/model.md section 5), and the position mode
 # is exactly neutral (translation invariance): X is where the orbit sits, not a converging state.
 # Units: SI (kg, m, s); angles in degrees where the key says _deg / _degps.
 name: paper_open_loop
-model: paper                 # paper | rigid (MODEL.md section 4)
+model: paper                 # paper | rigid (docs/model.md section 4)
 
 object:
   m: 0.3                     # kg

@@ -3,7 +3,7 @@
 # Everything else as problems/paper.yaml (Aoyama, Gu, Takaki, Ishii, ROBOMECH J. 2017).
 # Units: SI (kg, m, s); angles in degrees where the key says _deg / _degps.
 name: paper_via
-model: paper                 # paper | rigid (MODEL.md section 4)
+model: paper                 # paper | rigid (docs/model.md section 4)
 
 object:
   m: 0.3                     # kg
@@ -50,7 +50,7 @@ target:
   theta_deg: 5.0
   X: 0.0                     # m
 
-feedback:                    # event feedback p_k = p* + K (m_k - s*) + K_i z_k, z_{k+1} = z_k + e_k (MODEL.md 8)
+feedback:                    # event feedback p_k = p* + K (m_k - s*) + K_i z_k, z_{k+1} = z_k + e_k (docs/model.md section 8)
   parameters: [dx1, dy2]     # the roll's stroke and the hop's rise: correcting dx2 would push sensing noise
                              # straight into the hop's friction near lift-off (|f|/N ~ 14 |dx2/dy2|)
   max_correction: 0.05       # m per unit scaled state error (bounds K and K_i)

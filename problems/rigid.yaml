@@ -1,10 +1,10 @@
-# The article's disk and plate in the exact rigid-body model (MODEL.md section 4, `rigid`):
+# The article's disk and plate in the exact rigid-body model (docs/model.md section 4, `rigid`):
 # inertia about the contact point, centripetal term, vertical plate acceleration as effective
 # gravity, angular-momentum impact. The article's own plate motion has no cycle in this model
 # (the disk leaves the hop spinning fast); the design starts from one simulated cycle.
 # Units: SI (kg, m, s); angles in degrees where the key says _deg / _degps.
 name: rigid
-model: rigid                 # paper | rigid (MODEL.md section 4)
+model: rigid                 # paper | rigid (docs/model.md section 4)
 
 object:
   m: 0.3                     # kg
@@ -48,7 +48,7 @@ target:
   theta_deg: 10.0
   X: 0.0                     # m
 
-feedback:                    # event feedback p_k = p* + K (m_k - s*) + K_i z_k, z_{k+1} = z_k + e_k (MODEL.md 8)
+feedback:                    # event feedback p_k = p* + K (m_k - s*) + K_i z_k, z_{k+1} = z_k + e_k (docs/model.md section 8)
   parameters: [dx1, dy2]     # the roll's stroke and the hop's rise: correcting dx2 would push sensing noise
                              # straight into the hop's friction near lift-off (|f|/N ~ 14 |dx2/dy2|)
   max_correction: 0.05       # m per unit scaled state error (bounds K and K_i)

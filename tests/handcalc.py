@@ -1,4 +1,4 @@
-"""The article's and MODEL.md's formulas typed in plain Python: the references the tests compare to.
+"""The article's and docs/model.md's formulas typed in plain Python: the references the tests compare to.
 
 Nothing here calls optcycle. Functions that return ``(value, scale)`` give with the value the sum of
 the absolute values of its terms, the honest scale for a relative rounding tolerance.
@@ -13,7 +13,7 @@ from scipy.optimize import brentq
 
 
 def p_pos(t, T, D):
-    """The plate primitive p(t, T, D) = D (10 s^3 - 15 s^4 + 6 s^5), s = t / T (MODEL.md section 2)."""
+    """The plate primitive p(t, T, D) = D (10 s^3 - 15 s^4 + 6 s^5), s = t / T (docs/model.md section 2)."""
     s = t / T
     return D * (10 * s**3 - 15 * s**4 + 6 * s**5)
 
@@ -41,7 +41,7 @@ def eq18(th, a, phi, m, r, rc, I, g):
 
 
 def rigid_thdd(th, w, Xdd, Ydd, m, r, rc, I, g):
-    """Lagrangian of the rolling disk (MODEL.md section 4), solved for theta''."""
+    """Lagrangian of the rolling disk (docs/model.md section 4), solved for theta''."""
     J = I + m * (r**2 + rc**2 - 2 * r * rc * math.cos(th))
     terms = (-m * (g + Ydd) * rc * math.sin(th), m * Xdd * (rc * math.cos(th) - r), -m * r * rc * math.sin(th) * w**2)
     return sum(terms) / J, sum(abs(x) for x in terms) / J

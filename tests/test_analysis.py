@@ -1,5 +1,5 @@
 """Fixed points, monodromy (AD vs finite differences), multipliers and the structural facts of
-MODEL.md section 5: the neutral position mode and det M = cos^2(theta*) in the paper model,
+docs/model.md section 5: the neutral position mode and det M = cos^2(theta*) in the paper model,
 event-time sensitivities (saltation) in the rigid model."""
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ def _split(mults: np.ndarray) -> tuple[complex, np.ndarray]:
 # --- the paper's own plate motion ----------------------------------------------------------------
 
 def test_paper_fixed_point(paper_analysis):
-    """MODEL.md section 7: theta* = 4.89 deg, a real fixed point of the simulator's map."""
+    """docs/model.md section 7: theta* = 4.89 deg, a real fixed point of the simulator's map."""
     fp = paper_analysis.fixed_point
     assert math.degrees(fp.s[0]) == pytest.approx(4.89, abs=0.01)
     assert fp.residual < 1e-10

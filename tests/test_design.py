@@ -165,7 +165,7 @@ def test_rigid_feedback_design_is_verified():
 
 @pytest.mark.slow
 def test_rigid_open_loop_reports_the_determinant_bound():
-    """MODEL.md section 5: open loop, rigid, rho >= sqrt|det A|; a stable cycle may not exist."""
+    """docs/model.md section 5: open loop, rigid, rho >= sqrt|det A|; a stable cycle may not exist."""
     pb = classic(load_problem("problems/rigid.yaml"))
     r = Designer.build(pb, open_loop=True).design()
     M = np.array(r.monodromy)

@@ -1,6 +1,6 @@
 """The physics, written out by hand and compared with optcycle's CasADi expressions.
 
-Every reference expression here is the article's (Aoyama et al. 2017) or MODEL.md's, typed in
+Every reference expression here is the article's (Aoyama et al. 2017) or docs/model.md's, typed in
 plain Python; optcycle is only called to evaluate the expression under test.
 """
 
@@ -185,7 +185,7 @@ def test_rigid_minus_paper_is_inertia_and_centripetal_only(rng, objects):
             rhs = (I + m * r**2) * float(pap.f_contact([th, w], acc)[1])
             scale = m * rc * (obj.g + abs(acc[1])) + m * abs(acc[0]) * (r + rc) + m * r * rc * w**2
             assert close(lhs, rhs, scale)
-            # the inertia difference is exactly MODEL.md's m rc^2 - 2 m r rc cos(theta)
+            # the inertia difference is exactly docs/model.md's m rc^2 - 2 m r rc cos(theta)
             assert close(float(rig.contact_inertia(th)) - (I + m * r**2), m * rc**2 - 2 * m * r * rc * math.cos(th),
                          I + m * r**2)
 
@@ -199,7 +199,7 @@ def test_inertia_ratio_at_upright_for_the_paper_disk(paper_problem):
     assert J0 == pytest.approx(I + m * (r - rc) ** 2, rel=1e-14)
     ratio = (I + m * r**2) / J0
     assert ratio == pytest.approx(1.5 / (0.5 + (1 - rc / r) ** 2), rel=1e-14)
-    assert ratio == pytest.approx(2.2727, abs=1e-4)          # MODEL.md: "a factor of about 2.3"
+    assert ratio == pytest.approx(2.2727, abs=1e-4)          # docs/model.md section 4: about 2.27 times
 
 
 def test_rigid_contact_forces_are_newton_on_G(rng, objects):
@@ -314,7 +314,7 @@ def test_quintic_boundary_values_and_peaks():
 
 
 def test_plate_peaks_of_the_paper_motion(paper_plate):
-    """Closed-form peaks of the paper's roll and hop (MODEL.md: the hop peaks near 320 m/s^2, 3.1 m/s)."""
+    """Closed-form peaks of the paper's roll and hop (docs/model.md section 7: the hop near 320 m/s^2, 3.1 m/s)."""
     p = paper_plate
     hop, roll = peaks(p.segment("hop")), peaks(p.segment("roll"))
     D = math.hypot(p.dx2, p.dy2)

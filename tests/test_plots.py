@@ -182,7 +182,7 @@ def test_panels_round_trip_and_draw_without_the_simulator(panels, tmp_path):
 
 
 def test_hand_tuned_comparison_is_the_articles_unstable_point(panels):
-    """The multipliers figure compares with the article's plate: theta* 4.89 deg, -14.4 (MODEL.md section 7)."""
+    """The multipliers figure compares with the article's plate: theta* 4.89 deg, -14.4 (docs/model.md section 7)."""
     z = panels.hand.z
     assert z is not None
     assert math.degrees(panels.hand.theta_star) == pytest.approx(4.89, abs=0.01)

@@ -1,5 +1,5 @@
 """Cycles that survive a real machine: a closed plate motion, integral action, the uncertainty set, the
-Monte-Carlo judge and its figures (MODEL.md section 8)."""
+Monte-Carlo judge and its figures (docs/model.md section 8)."""
 
 from __future__ import annotations
 

@@ -30,7 +30,7 @@ def test_liftoff_is_root_of_normal_force(which, paper_first_cycle, fixed_record,
     rec = paper_first_cycle if which == "first" else fixed_record
     t_lo = liftoff_time(paper_problem.object.g, paper_plate.dt2, paper_plate.dy2)
     assert abs(rec.t_liftoff - t_lo) < 1e-9
-    assert t_lo == pytest.approx(0.0152, abs=5e-5)             # MODEL.md: 0.0152 s into the hop
+    assert t_lo == pytest.approx(0.0152, abs=5e-5)             # docs/model.md section 7: 0.0152 s into the hop
     assert paper_plate.dt2 / 2 < t_lo < paper_plate.dt2
 
 
@@ -42,7 +42,7 @@ def test_landing_is_closed_form_ballistic(which, paper_first_cycle, fixed_record
     t_lo = liftoff_time(g, p.dt2, p.dy2)
     t_fl = ballistic_landing_time(g, t_lo, p.dt2, p.dy2)
     assert abs(rec.t_flight - t_fl) < 1e-9
-    assert t_fl == pytest.approx(0.639, abs=5e-4)              # MODEL.md: a flight of about 0.639 s
+    assert t_fl == pytest.approx(0.639, abs=5e-4)              # docs/model.md section 7: a flight of about 0.639 s
     assert rec.dt3 == pytest.approx(t_lo + t_fl - p.dt2, abs=1e-9)
     assert rec.dt3 > 0
 
@@ -97,7 +97,7 @@ def test_contact_and_clearance_checks(fixed_record, paper_problem):
         {"clearance": True, "liftoff_gap_accel": True, "normal_force": True}
     # paper model: at lift-off the plate decelerates at exactly g, like the ballistic centre
     assert abs(rec.liftoff_gap_accel) < 1e-9 * paper_problem.object.g
-    assert rec.apex == pytest.approx(0.51, abs=0.01)            # MODEL.md: about 0.5 m
+    assert rec.apex == pytest.approx(0.51, abs=0.01)            # docs/model.md section 7: about 0.5 m
 
 
 # --- phase errors ------------------------------------------------------------------------------------

@@ -52,7 +52,7 @@ def test_initial_w_closes_the_gaps_at_the_simulated_orbit(paper_analysis, paper_
 
 
 def test_the_phases_are_one_list():
-    """Phase order, kinds and events as the spec (MODEL.md section 3) gives them."""
+    """Phase order, kinds and events as the spec (docs/model.md section 3) gives them."""
     assert [p.name for p in PHASES] == ["roll", "hop", "tail", "flight"]
     assert [p.kind for p in PHASES] == ["contact", "contact", "contact", "flight"]
     assert EVENTS == ("t_nmin", "t_liftoff", "t_flight")

@@ -26,7 +26,7 @@ from .starts import StartError, periodic_orbit
 def rungs(problem: Problem) -> list[tuple[Problem, bool]]:
     """The simpler problems to solve first, as (problem, open loop), simplest first; empty when the problem
     is simple already. A robust design starts from the blind (open-loop) optimum: a plate motion that is
-    nearly stable by itself needs little gain, and little gain amplifies little noise (MODEL.md section 8)."""
+    nearly stable by itself needs little gain, and little gain amplifies little noise (docs/model.md section 8)."""
     fb = problem.feedback
     if problem.uncertainty is None and (fb is None or fb.integral is None):
         return []

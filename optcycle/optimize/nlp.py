@@ -1,4 +1,4 @@
-"""The design NLP (MODEL.md sections 6, 8): the cycle by multiple shooting, the fixed point as a
+"""The design NLP (docs/model.md sections 6, 8): the cycle by multiple shooting, the fixed point as a
 constraint, the largest Floquet multiplier minimised through a smooth reformulation.
 
 Decision variables are named blocks of a :class:`~optcycle.layout.Layout`: the plate parameters ``p``

@@ -1,4 +1,4 @@
-"""Smooth stability objectives on a monodromy matrix (MODEL.md section 6).
+"""Smooth stability objectives on a monodromy matrix (docs/model.md section 6).
 
 - :func:`charpoly`: coefficients of ``det(zI - M)`` (Faddeev-LeVerrier, any dimension).
 - :func:`schur_cohn`: the Schur-Cohn recursion, in a strict and lifted form. All roots of a monic

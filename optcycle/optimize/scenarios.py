@@ -1,4 +1,4 @@
-"""The copies of the cycle a design NLP holds (MODEL.md section 8, robust design).
+"""The copies of the cycle a design NLP holds (docs/model.md section 8, robust design).
 
 The nominal cycle always; for a robust design of a problem with an uncertainty set, also the corners of
 the declared relative errors of ``rc``, ``I`` (and ``r``) and the other models that must hold. Every copy

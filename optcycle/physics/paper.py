@@ -1,4 +1,4 @@
-"""The article's equations, exactly (MODEL.md section 4, model ``paper``).
+"""The article's equations, exactly (docs/model.md section 4, model ``paper``).
 
 Eq. 7 / 18 (roll and hop; Eq. 18 with ``a cos(phi) = Xs''`` and ``a sin(phi) = Ys''``)::
 

@@ -1,4 +1,4 @@
-"""The exact planar rigid-body counterpart of the article's model (MODEL.md section 4, ``rigid``).
+"""The exact planar rigid-body counterpart of the article's model (docs/model.md section 4, ``rigid``).
 
 Rolling without slip on a plate that accelerates in both axes, from the Lagrangian with the
 inertia about the contact point ``J(theta) = I + m (r^2 + rc^2 - 2 r rc cos theta)``::

@@ -1,7 +1,7 @@
 """Figures of a controllable-range map (``range.json``): they read the map only, never the NLP.
 
 - ``range.png``: the spectral radius against the target inclination, one curve per limit value, with the
-  open-loop floor ``|cos theta|`` (MODEL.md section 5: no open-loop design of the paper model can go below
+  open-loop floor ``|cos theta|`` (docs/model.md section 5: no open-loop design of the paper model can go below
   it; event feedback can) and the design's ``rho_floor``; below, every point's status, failures marked by
   reason.
 - ``range_map.png``: target inclination against the limit's value, each point coloured by its radius,

@@ -1,4 +1,4 @@
-"""The problem-file schema: frozen pydantic models, one per section (MODEL.md sections 1, 6).
+"""The problem-file schema: frozen pydantic models, one per section (docs/model.md sections 1, 6).
 
 Units are SI (kg, m, s, N) except angles, which are in degrees in the file (keys ending in
 ``_deg`` / ``_degps``); the ``theta`` / ``vector()`` accessors give radians for the internals.
@@ -93,7 +93,7 @@ Interval = tuple[StrictFloat, StrictFloat]
 
 
 class LimitsSpec(Frozen):
-    """What the plate and the orbit may do (MODEL.md section 6). SI units."""
+    """What the plate and the orbit may do (docs/model.md section 6). SI units."""
 
     stroke: StrictFloat = Field(default=0.3, gt=0, description="largest horizontal travel of one plate motion, m")
     speed: StrictFloat = Field(default=4.0, gt=0, description="largest plate speed, m/s")
@@ -211,7 +211,7 @@ class MonteCarloSpec(Frozen):
 
 
 class GoalsSpec(Frozen):
-    """What a robust design must show in its Monte-Carlo (MODEL.md section 8)."""
+    """What a robust design must show in its Monte-Carlo (docs/model.md section 8)."""
 
     survival: StrictFloat = Field(default=0.975, ge=0, le=1, description="share of runs surviving every cycle")
     slip: StrictFloat = Field(default=0.01, ge=0, le=1, description="largest share of cycles that slip")
@@ -259,7 +259,7 @@ class ScalesSpec(Frozen):
 
 
 class DesignSpec(Frozen):
-    """The stability objective and the solver (MODEL.md section 6)."""
+    """The stability objective and the solver (docs/model.md section 6)."""
 
     objective: str = Field(default="jury", description="stability objective: jury | smoothed | bound")
     margin: StrictFloat = Field(default=1e-3, gt=0, lt=0.5, description="strictness of the Jury / Schur-Cohn inequalities")
