@@ -1,4 +1,4 @@
-"""Gains that filter the noise (MODEL.md sections 8, 9): ``K`` and ``K_i`` designed together, by IPOPT, on the
+"""Gains that filter the noise (docs/model.md sections 8, 9): ``K`` and ``K_i`` designed together, by IPOPT, on the
 augmented map ``(s, z)`` of every scenario copy of a robust plate motion.
 
 Each copy ``j`` contributes its linear data at its own orbit: ``A_j = dP/ds`` and ``B_j = dP/dp`` (the design

@@ -1,4 +1,4 @@
-"""Robust design for a problem with an uncertainty set (MODEL.md section 8), in three steps:
+"""Robust design for a problem with an uncertainty set (docs/model.md section 8), in three steps:
 
 1. the blind (open-loop) optimum at the target, nominal model: a plate motion nearly stable by itself;
 2. the robust plate NLP (:class:`~optcycle.optimize.nlp.CycleNLP` with ``plate_only``): the nominal cycle and
