@@ -11,7 +11,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "model.md"
 OLD = "MODEL" + ".md"                      # spelled so that this file does not match itself
-PENDING = {"optcycle/optimize/gains.py", "optcycle/optimize/robust.py", "optcycle/optimize/solve.py"}
+PENDING: set[str] = set()
+"""Files still allowed to say MODEL.md (none: every reference points at docs/model.md)."""
 """Files being edited elsewhere: they may still say the old name until their author changes it."""
 TEXT = {".py", ".md", ".yaml", ".yml", ".json", ".toml", ".txt", ".cfg", ".ini"}
 SKIP = {".git", ".venv", "venv", "build", "dist", "__pycache__", ".pytest_cache", ".mypy_cache", "node_modules"}

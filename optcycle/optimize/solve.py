@@ -16,7 +16,7 @@ from ..result import BindingOut, FeedbackOut, IntegralOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
 from ..verification import RESIDUAL_TOL, Design, verify
 from . import explain, robust
-from .gains import closed_map
+from .gains import broken as gains_broken, closed_map
 from .homotopy import DesignError, solve_from, status_text
 from .nlp import CycleNLP, Solution
 from .ladder import rungs, start_from
@@ -263,11 +263,6 @@ class Designer:
             problem=pb.model_copy(update={"model": nlp.cycle.model, "feedback": pb.feedback if law is not None else None,
                                           "target": pb.target.model_copy(update={"theta_deg": theta_deg})}),
         )
-
-
-def gains_broken(info: dict) -> list[dict]:
-    from .gains import broken
-    return broken(info)
 
 
 def _backoff_text(problem: Problem, tighter: Problem) -> str:
