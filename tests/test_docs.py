@@ -12,8 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "model.md"
 OLD = "MODEL" + ".md"                      # spelled so that this file does not match itself
 PENDING: set[str] = set()
-"""Files still allowed to say MODEL.md (none: every reference points at docs/model.md)."""
-"""Files being edited elsewhere: they may still say the old name until their author changes it."""
+"""Files still allowed to say the old name (none now: every reference points at docs/model.md)."""
 TEXT = {".py", ".md", ".yaml", ".yml", ".json", ".toml", ".txt", ".cfg", ".ini"}
 SKIP = {".git", ".venv", "venv", "build", "dist", "__pycache__", ".pytest_cache", ".mypy_cache", "node_modules"}
 
