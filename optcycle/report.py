@@ -201,7 +201,7 @@ def verification_rows(v, mu: float) -> str:
     if v.initial is not None:
         ini = v.initial
         state = ("converged" if ini.converged else f"FALLS ({ini.stopped})" if ini.stopped else
-                 "still converging at the designed rate" if ini.reaches else "does NOT reach the cycle")
+                 "closing in on the cycle" if ini.reaches else "does NOT reach the cycle")
         end = (f"ends at theta {math.degrees(ini.final_state[0]):.4g} deg, X {ini.final_state[2]:.4g} m"
                if ini.final_state else "")
         rows.append(["from the initial state", f"{ini.cycles} cycles", f"{state}; {end}".rstrip("; ")])

@@ -114,8 +114,9 @@ class InitialRun(Strict):
     final_distance: float | None = Field(default=None, description="scaled distance to the fixed point at the end")
     reaches: StrictBool | None = Field(
         default=None, description="whether the disk gets from the initial state to the designed cycle: it survives "
-                                  "and has settled, or still contracts at about the designed rate (a start-up a user "
-                                  "must run); null in files written before this field")
+                                  "and has settled, or is closing in when the cycles end (within 1 % of its farthest "
+                                  "distance, still shrinking quarter by quarter; a start-up a user must run); null in "
+                                  "files written before this field")
 
 
 class RobustnessStats(Strict):

@@ -123,10 +123,10 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
         k, c = transient[0]
         warnings.append(f"perturbed start, {len({k for k, _ in transient})} cycle(s) violate a check, first "
                         f"cycle {k}: {c.text()}")
-    initial = _initial_run(problem, sim, d, cycles, scales, rho_fd) if initial_run else None
+    initial = _initial_run(problem, sim, d, cycles, scales) if initial_run else None
     if initial is not None and not initial.reaches:
         where = (f"it ends at theta {math.degrees(initial.final_state[0]):.3g} deg, X {1e3 * initial.final_state[2]:.4g} mm, "
-                 "not contracting at the designed rate" if initial.final_state else "no cycle completed")
+                 "not closing in" if initial.final_state else "no cycle completed")
         warnings.append(f"start-up: the disk does not get from the problem's initial state (initial:) to the designed "
                         f"cycle within {initial.cycles} cycles ({initial.stopped or where})")
     q = rec.quantities
@@ -142,13 +142,10 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
                                             unit=c.unit, key=c.key, ok=c.ok, binding=c.binding()) for c in checks])
 
 
-def _initial_run(problem: Problem, sim: Simulator, d: Design, cycles: int, scales: np.ndarray,
-                 rho: float) -> InitialRun:
+def _initial_run(problem: Problem, sim: Simulator, d: Design, cycles: int, scales: np.ndarray) -> InitialRun:
     """What the run from the problem file's initial state does (the convergence figure shows it): whether it
-    settles, and whether it reaches the cycle at all (settled, or still contracting at about the designed rate
-    ``rho`` when the cycles end: a slow loop on purpose)."""
-    from .montecarlo import contracting
-
+    settles, and whether it reaches the cycle at all (settled, or closing in when the cycles end: a slow loop
+    on purpose, :func:`_closing_in`)."""
     s0 = np.array(problem.initial.vector()) - np.array([0.0, 0.0, problem.target.X])
     run = sim.run(s0, d.plate, cycles, feedback=d.law)
     errs = distances(run, d, scales)
@@ -156,9 +153,25 @@ def _initial_run(problem: Problem, sim: Simulator, d: Design, cycles: int, scale
     final = (S[-1] + np.array([0.0, 0.0, problem.target.X])).tolist() if len(S) else []
     dist = float(errs[-1]) if errs.size and np.isfinite(errs[-1]) else None
     settled = run.stopped is None and dist is not None and dist < SETTLED
-    reaches = settled or (run.stopped is None and dist is not None and contracting(errs, rho))
+    reaches = settled or (run.stopped is None and dist is not None and _closing_in(errs))
     return InitialRun(converged=settled, cycles=len(run.records), stopped=run.stopped, final_state=final,
                       final_distance=dist, reaches=bool(reaches))
+
+
+REACHED = 1e-2
+"""A run that has not settled still reaches the cycle when it has come this close, relative to its farthest point,
+and its last quarter stays below the quarter before."""
+
+
+def _closing_in(errs: np.ndarray) -> bool:
+    """Whether a run that has not settled is on its way: ``REACHED`` of its largest distance at its end, and still
+    shrinking quarter by quarter (a slowly turning pair of multipliers makes the last few cycles' envelope a poor
+    judge: 0.92 per cycle with a 90-cycle period)."""
+    e = np.asarray(errs, float)
+    q = len(e) // 4
+    if q < 2 or not np.all(np.isfinite(e)):
+        return False
+    return bool(e[-1] < REACHED * np.max(e) and np.max(e[-q:]) < np.max(e[-2 * q:-q]))
 
 
 def _finite(x: float) -> float | None:

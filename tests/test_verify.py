@@ -37,3 +37,19 @@ def test_the_verdict_says_whether_the_disk_gets_from_the_initial_state_to_the_cy
     v = optcycle.design(far, nominal=True).verification
     assert v.passed and v.initial is not None and not v.initial.reaches and "collision" in v.initial.stopped
     assert any(w.startswith("start-up:") and "initial:" in w for w in v.warnings)
+
+
+def test_a_slowly_turning_loop_is_closing_in_though_its_last_cycles_barely_shrink():
+    """The shipped design's slowest pair, 0.92 per cycle turning 0.069 rad a cycle (a 90-cycle period): over its
+    last 8 cycles the error shrinks by only 0.986 a cycle, yet it has come 99.9 % of the way. A run that stays
+    away, or one that grows again, is not closing in."""
+    import numpy as np
+
+    from optcycle.verification import _closing_in
+
+    k = np.arange(101)
+    turning = 8.0 * 0.9224 ** k * (1.02 + np.sin(0.069 * k))          # two components turning against each other
+    assert (turning[-4:].max() / turning[-12:-8].max()) ** (1 / 8) > 0.96
+    assert _closing_in(turning)
+    assert not _closing_in(np.full(101, 0.5))                          # stays away
+    assert not _closing_in(np.concatenate([8.0 * 0.9 ** k[:80], 0.01 * 1.2 ** k[:21]]))   # grows again
