@@ -33,7 +33,7 @@ def design(problem: Problem) -> Result:
 
 RANGES = {"paper_nominal": (("range", "-60:60:1", "accel=100,200,400", False),
                            ("range_weak_stage", "-30:30:1", "accel=60,70,80", False)),
-          "paper": (("range_robust", "0:10:5", None, False),)}
+          "paper": (("range_robust", "0:20:5", None, False),)}
 """Controllable-range maps of the gallery: problem name -> (folder, ``--theta``, ``--limit``, nominal) each,
 into ``<name>/<folder>/``. The paper's disk with the nominal model (``paper_nominal``): the issue's map and
 weaker stages where the reachable range ends inside the grid; the robust ``paper`` problem: a coarse map of
