@@ -211,7 +211,7 @@ def readme(results: list[Result], out: str | Path = "results") -> str:
              "```", "",
              "`tests/test_gallery.py` re-designs each nominal problem and checks the committed `cycle.json` still "
              "matches what the code produces; the robust ones (two minutes each) it re-verifies from their files, "
-             "and the README's quick start reproduces `paper/` byte for byte in a fresh clone.", ""]
+             "and the README's quick start reproduces `paper/cycle.json` byte for byte in a fresh clone (its figures to within 0.5 % of their pixels).", ""]
     for r in results:
         v = r.verification
         mode = "open loop (blind)" if r.feedback is None else "event feedback on " + ", ".join(r.feedback.parameters)
