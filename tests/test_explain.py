@@ -33,7 +33,11 @@ USER_DISK = {
 
 
 def _with(**changes) -> dict:
-    d = json.loads(json.dumps(USER_DISK))
+    return _changed(json.loads(json.dumps(USER_DISK)), changes)
+
+
+def _changed(d: dict, changes: dict) -> dict:
+    """``d`` with ``a__b=value`` set at ``d[a][b]`` (in place; returned)."""
     for path, value in changes.items():
         *parents, key = path.split("__")
         node = d
@@ -183,13 +187,7 @@ def issue18_disk(**changes) -> dict:
     d["name"] = "mydisk"
     d["object"].update(m=0.5, r=0.06, rc=0.02, mu=0.6)
     d["limits"].update(accel=150.0, speed=2.0, stroke=0.1)
-    for path, value in changes.items():
-        *parents, key = path.split("__")
-        node = d
-        for k in parents:
-            node = node.setdefault(k, {})
-        node[key] = value
-    return d
+    return _changed(d, changes)
 
 
 def _one_error_line(err: str) -> str:
