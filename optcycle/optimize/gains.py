@@ -32,13 +32,14 @@ deterministic: the same data give the same gains to the last digit.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import casadi as ca
 import numpy as np
 
 from ..progress import ipopt_options as ipopt_progress
+from .numeric import NumericFunction
 
 SIZES = {"theta": math.radians(0.7), "X": 0.003, "ratio": 0.03}
 """Typical sizes the variances are measured in: rad, m, and the friction ratio."""
@@ -289,67 +290,13 @@ class _Batch:
         return 0.5 * (Hf + Hf.T), 0.5 * (Hg + np.swapaxes(Hg, 1, 2))
 
 
-class _Fn(ca.Callback):
-    """``y -> (f, g)`` for IPOPT, with its Jacobian and that Jacobian's Jacobian (the Hessians)."""
-
-    def __init__(self, batch: _Batch, nx: int, level: int = 0, name: str = "gain_cost") -> None:
-        ca.Callback.__init__(self)
-        self.batch, self.nx, self.level = batch, nx, level
-        self.construct(name, {})
-
-    def _outs(self) -> list[tuple[int, int]]:
-        nx, ng = self.nx, self.batch.ng
-        return [[(1, 1), (ng, 1)], [(1, nx), (ng, nx)], [(nx, nx), (nx, 1), (nx, ng), (ng * nx, nx), (ng * nx, 1),
-                                                          (ng * nx, ng)]][self.level]
-
-    def get_n_in(self) -> int:
-        return [1, 3][min(self.level, 1)] if self.level < 2 else 5
-
-    def get_n_out(self) -> int:
-        return len(self._outs())
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        nx, ng = self.nx, self.batch.ng
-        shapes = [(nx, 1), (1, 1), (ng, 1), (1, nx), (ng, nx)]
-        if i == 0:
-            return ca.Sparsity.dense(nx, 1)
-        return ca.Sparsity(*shapes[i])                      # nominal outputs: not needed
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        r, c = self._outs()[i]
-        if self.level == 2 and i not in (0, 3):
-            return ca.Sparsity(r, c)                        # derivatives with respect to nominal outputs: zero
-        return ca.Sparsity.dense(r, c)
-
-    def eval(self, arg):
-        y = np.asarray(arg[0], float).ravel()
-        if self.level == 0:
-            f, g = self.batch.values(y[None])
-            return [f[0], g[0]]
-        if self.level == 1:
-            df, dg = self.batch.jacobian(y)
-            return [df[None], dg]
-        Hf, Hg = self.batch.hessians(y)
-        ng, nx = self.batch.ng, self.nx
-        # d vec(dg)/dy: vec is column-major, entry (i, k) of dg at row i + k ng
-        Hg_vec = np.transpose(Hg, (1, 0, 2)).reshape(nx * ng, nx) if ng else np.zeros((0, nx))
-        return [Hf, ca.DM(nx, 1), ca.DM(nx, ng), Hg_vec, ca.DM(ng * nx, 1), ca.DM(ng * nx, ng)]
-
-    def has_jacobian(self) -> bool:
-        return self.level < 2
-
-    def get_jacobian(self, name, inames, onames, opts):
-        self._jac = _Fn(self.batch, self.nx, self.level + 1, name)
-        return self._jac
-
-
 def _solve(gp: GainProblem, y0: np.ndarray, max_iter: int, certify: bool = False) -> tuple[np.ndarray, dict]:
     """One IPOPT solve of the gain NLP from ``y0`` (certified below ``gp.rho_max``). ``certify``: the certifying
     phase, ``y0`` ends with a bound its loops are below, and the bound is minimised (no chance constraints)."""
     batch = _Batch(gp, certify=certify)
     nx, ng = y0.size, batch.ng
     typ = np.maximum(np.abs(y0), TYPICAL_MIN)          # the start's own sizes: gains differ by decades
-    fn = _Fn(batch, nx)
+    fn = NumericFunction(batch, nx)
     u = ca.MX.sym("u", nx)
     slack = ca.MX.sym("slack", ng)
     f, g = fn(u * typ)

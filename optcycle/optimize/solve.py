@@ -10,7 +10,6 @@ from typing import Callable
 import numpy as np
 
 from ..feedback import FeedbackLaw, Integral
-from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
 from ..result import BindingOut, FeedbackOut, IntegralOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
