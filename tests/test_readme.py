@@ -52,8 +52,8 @@ def test_first_command_in_a_fresh_clone_leaves_it_clean(tmp_path):
     status = subprocess.run(["git", "status", "--porcelain"], cwd=src, capture_output=True, text=True, check=True)
     changed = [line[3:] for line in status.stdout.splitlines()]
     # cycle.json and every other file byte for byte; a figure of simulated traces may differ in the antialiasing
-    # of its lines (the console script and `python -m optcycle` draw plate.png's traces a few pixels apart: the
-    # simulations agree to the last bits, not always to the last bit), never in more than 0.5 % of its pixels
+    # of its lines (plate.png's traces come out in one of two variants 0.06 % of its pixels apart from one process
+    # to another, the cause not yet found), never in more than 0.5 % of its pixels
     assert all(c.endswith(".png") and c.startswith("results/paper/") for c in changed), \
         "the quick start left the clone dirty:\n" + status.stdout
     for c in changed:

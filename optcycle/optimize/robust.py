@@ -1,4 +1,4 @@
-"""Robust design for a problem with an uncertainty set (docs/model.md section 8), in three steps:
+"""Robust design for a problem with an uncertainty set (docs/model.md sections 8, 9), in three steps:
 
 1. the blind (open-loop) optimum at the target, nominal model: a plate motion nearly stable by itself;
 2. the robust plate NLP (:class:`~optcycle.optimize.nlp.CycleNLP` with ``plate_only``): the nominal cycle and
@@ -6,12 +6,12 @@
    the plate motion, each with its own orbit and fixed point at the target (its own corrected parameters,
    as the integral action will hold them), the worst copy's open-loop radius minimised (an epigraph), every
    copy valid with the friction margin and within the limits;
-3. the gains (:mod:`.gains`): ``K`` and ``K_i`` together on every copy's augmented map, radius below
-   ``design.rho_max``, the H2 cost of the declared noise and jitter.
+3. the gains (:mod:`.gains`): ``K`` and ``K_i`` together by the gain NLP on every copy's linear data
+   (:func:`gain_problem`), every radius certified below ``design.rho_max``; where the predicted spreads break a
+   limit, the plate again with that limit backed off (:func:`backed_off`); where no gain reaches a mode, the
+   mode and the parameters that would reach it named (:func:`unreachable`).
 
-One NLP with the gains inside did not converge (the prototype's finding and ours: IPOPT leaves the shooting
-equations and slides the integral gains to zero); the plate NLP with the copies, then the gains on their
-exact linear maps, does.
+The plate and the gains are designed one after the other, not in one NLP (docs/model.md section 9).
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ import math
 import numpy as np
 
 from ..checks import CHECKS
-from ..feedback import FeedbackLaw, Integral
 from ..plates import Plate
 from ..problem import Problem
 from ..simulator import Simulator
-from .gains import FRICTION_ROWS, CopyLin, GainProblem, Rows, design as design_gains, selector as gains_selector
+from .gains import (FRICTION_ROWS, SIGMAS, CopyLin, GainProblem, Rows, broken, design as design_gains,
+                    selector as gains_selector)
 from .nlp import CycleNLP, Solution, lqr_gains
 
 FD_STATE = np.array([1e-5, 1e-4, 1e-5])
@@ -49,6 +49,13 @@ def limited_quantities(problem: Problem) -> list[tuple[str, str, float]]:
     return out
 
 
+def _param_column(sim: Simulator, s: np.ndarray, p: Plate, k: str, names: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """``d s1 / d p_k`` and the named quantities' ``d q / d p_k`` at ``(s, p)``, by central differences."""
+    hi, lo = (sim.cycle_map(s, p.replace(**{k: p[k] + sgn * FD_PARAM})) for sgn in (1.0, -1.0))
+    return ((hi.s1 - lo.s1) / (2 * FD_PARAM),
+            np.array([hi.quantities[n] - lo.quantities[n] for n in names]) / (2 * FD_PARAM))
+
+
 def linearise_copy(sim: Simulator, s: np.ndarray, p: Plate, params: tuple[str, ...], jitter: tuple[str, ...],
                    A: np.ndarray, B: np.ndarray, name: str = "") -> CopyLin:
     """A copy's linear data: ``A``, ``B`` from the NLP; how jitter moves the state and how every limited
@@ -57,9 +64,8 @@ def linearise_copy(sim: Simulator, s: np.ndarray, p: Plate, params: tuple[str, .
     rows = limited_quantities(sim.cycle.problem)
     names = [r[0] for r in rows]
 
-    def at(ds=None, dp=None):
-        pp = p.replace(**dp) if dp else p
-        rec = sim.cycle_map(s + (0 if ds is None else ds), pp)
+    def at(ds=None):
+        rec = sim.cycle_map(s + (0 if ds is None else ds), p)
         return rec.s1, np.array([rec.quantities[n] for n in names])
 
     values = at()[1]
@@ -72,9 +78,7 @@ def linearise_copy(sim: Simulator, s: np.ndarray, p: Plate, params: tuple[str, .
     def param_cols(keys):
         Bs, Rr = np.zeros((3, len(keys))), np.zeros((len(names), len(keys)))
         for i, k in enumerate(keys):
-            hi, lo = at(dp={k: p[k] + FD_PARAM}), at(dp={k: p[k] - FD_PARAM})
-            Bs[:, i] = (hi[0] - lo[0]) / (2 * FD_PARAM)
-            Rr[:, i] = (hi[1] - lo[1]) / (2 * FD_PARAM)
+            Bs[:, i], Rr[:, i] = _param_column(sim, s, p, k, names)
         return Bs, Rr
     _, Rp = param_cols(params)
     B_jit, Rj = param_cols(jitter)
@@ -111,8 +115,8 @@ def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | No
     """``K`` and ``K_i`` for the robust plate of ``sol`` (a solution of the plate NLP)."""
     gp = gain_problem(nlp, sol)
     starts = []
-    mean = type(gp.copies[0])(A=np.mean([c.A for c in gp.copies], axis=0), B=np.mean([c.B for c in gp.copies], axis=0),
-                              B_jit=gp.copies[0].B_jit, rows=gp.copies[0].rows)
+    mean = CopyLin(A=np.mean([c.A for c in gp.copies], axis=0), B=np.mean([c.B for c in gp.copies], axis=0),
+                   B_jit=gp.copies[0].B_jit, rows=gp.copies[0].rows)
     for c in [mean, *gp.copies]:
         for f in LQR_SLOWDOWN:
             K, Ki = lqr_gains(nlp.problem, nlp.err_idx, c.A, c.B, rho=f * gp.rho_max if f < 1 else 1.0)
@@ -156,8 +160,7 @@ def unreachable(nlp: CycleNLP, sol: Solution, gp: GainProblem) -> list[str]:
             for k in nlp.problem.free_parameters():
                 if k in nlp.fb_params:
                     continue
-                b = (sim.cycle_map(s_j, p_j.replace(**{k: p_j[k] + FD_PARAM})).s1
-                     - sim.cycle_map(s_j, p_j.replace(**{k: p_j[k] - FD_PARAM})).s1) / (2 * FD_PARAM)
+                b, _ = _param_column(sim, s_j, p_j, k, [])
                 if not _rank_deficient(Aa, np.hstack([Ba, np.concatenate([b, np.zeros(ne)])[:, None] / sc[:, None]]), lam):
                     reach.append(k)
             z = f"{lam.real:+.4g}" + (f"{lam.imag:+.3g}j" if abs(lam.imag) > 1e-9 else "")
@@ -180,8 +183,6 @@ def backed_off(problem: Problem, info: dict) -> Problem | None:
     ``limits.*`` key the chance constraints break lowered by the largest ``value + 3 sd - limit`` among its
     rows, the friction margin raised likewise; ``None`` when no row is broken. The NLP applies one limit per key
     to every segment, so the back-off is the worst row's."""
-    from .gains import SIGMAS, broken
-
     rows = broken(info)
     if not rows:
         return None
@@ -194,20 +195,15 @@ def backed_off(problem: Problem, info: dict) -> Problem | None:
         elif r["key"].startswith("limits."):
             k = r["key"].split(".", 1)[1]
             base = getattr(problem.limits, k)
-            lim[k] = min(lim[k], base - 1.05 * excess) if base - 1.05 * excess > 0 else lim[k]
+            if base - 1.05 * excess > 0:                # a limit the spread alone exceeds is left as it is
+                lim[k] = min(lim[k], base - 1.05 * excess)
     return problem.with_changes(limits=lim, design=design)
-
-
-def law_of(nlp: CycleNLP, sol: Solution, K: np.ndarray, Ki: np.ndarray | None) -> FeedbackLaw:
-    integral = None if Ki is None else Integral(tuple(nlp.integral.errors), Ki)
-    return FeedbackLaw(nlp.fb_params, K, np.asarray(sol.values["s"], float), sol.plate, integral)
 
 
 def gain_text(info: dict) -> str:
     worst = max(info["radii"]) if info["radii"] else math.nan
     sd = max(info["sd_theta_deg"]) if info["sd_theta_deg"] else math.nan
     n = len(info["radii"])
-    from .gains import broken
     held = broken(info)
     chance = ("every limit held at mean + 3 sd" if not held else
               "mean + 3 sd beyond " + ", ".join(f"{r['key']} ({r['quantity']}, copy {r['copy']})" for r in held[:3]))
@@ -218,4 +214,5 @@ def gain_text(info: dict) -> str:
     return text + "".join(f"; {u}" for u in info.get("unreachable", []))
 
 
-__all__ = ["BACKOFF_ROUNDS", "PBH_TOL", "backed_off", "unreachable", "gain_problem", "gain_text", "gains_for", "law_of", "limited_quantities", "linearise_copy"]
+__all__ = ["BACKOFF_ROUNDS", "PBH_TOL", "backed_off", "gain_problem", "gain_text", "gains_for", "limited_quantities",
+           "linearise_copy", "unreachable"]
