@@ -117,9 +117,10 @@ def dynamics(C: Constraints, out: dict[str, ca.SX], s: ca.SX, theta_target: ca.S
 def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX], model: str,
              pre: str = "") -> None:
     """N >= 0 in contact, the friction cone (with its margin) where checked, the disk above the plate and
-    below the apex limit in flight, the plate's return not too short, the events inside the hop."""
-    mu = par["mu"]
+    below the apex limit in flight, the plate's return not too short, the events inside the hop. ``par`` may
+    hold a phase's own friction coefficient as ``mu_<phase>`` (a chance constraint's, :mod:`.joint`)."""
     for ph in CONTACT:
+        mu = par.get(f"mu_{ph.name}", par["mu"])
         N, f = out[f"N_{ph.name}"], out[f"f_{ph.name}"]
         if ph.friction:
             C.ineq(f"{pre}normal_{ph.name}", N, 0.0, ca.inf)
@@ -135,12 +136,25 @@ def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.
         C.ineq(f"{pre}liftoff_gap_accel", out["gap_accel"], 0.0, ca.inf)
 
 
+def stage(C: Constraints, out: dict[str, ca.SX], p: Plate, problem: Problem, nominal: bool, pre: str = ""
+          ) -> dict[str, ca.SX]:
+    """The stage's closure (the nominal copy's net travel zero) and re-centring (each return brings the stage
+    back: the return's stroke is minus the cycle's travel); returns the cycle's outputs with that return."""
+    if problem.stage.recentre or (nominal and problem.stage.closed):
+        if nominal and problem.stage.closed:
+            C.eq(f"{pre}stage_closed", p.travel() + out["dx3"], "stage.closed")
+        out = {**out, "dx3": -p.travel()}
+    return out
+
+
 def limits(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX], pre: str = "") -> None:
     """The stage's speed, acceleration and stroke in every plate motion of the cycle: the family's roll
-    and hop, and the flight law's return (a straight quintic)."""
-    lim = (par["speed"], par["accel"], par["stroke"])
-    rows = {seg: p.family.limits(seg, p, *lim) for seg in ("roll", "hop")}
-    rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, *lim)
+    and hop, and the flight law's return (a straight quintic). ``par`` may hold a segment's own limit as
+    ``<segment>_<quantity>`` (a chance constraint's, :mod:`.joint`)."""
+    def lim(seg):
+        return tuple(par.get(f"{seg}_{q}", par[q]) for q in ("speed", "accel", "stroke"))
+    rows = {seg: p.family.limits(seg, p, *lim(seg)) for seg in ("roll", "hop")}
+    rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, *lim("return"))
     for seg in SEGMENT_LIMITS:
         for q in ("speed", "accel", "stroke"):
             C.ineq(f"{pre}{seg}_{q}", ca.vertcat(*[e for name, e in rows[seg] if name == q]), -ca.inf, 0.0,

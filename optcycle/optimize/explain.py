@@ -23,8 +23,10 @@ AT_BOUND = 1e-6
 """Relative distance to a bound that counts as 'at the bound'."""
 
 WHAT = {
-    "friction_roll": ("the friction cone in the roll, |f| <= (1 - design.friction_margin) mu N", "object.mu"),
-    "friction_hop": ("the friction cone in the hop, |f| <= (1 - design.friction_margin) mu N", "object.mu"),
+    "friction_roll": ("the friction cone in the roll, |f| <= mu N less its margin (design.friction_margin; the joint NLP: "
+                      "3 predicted sd)", "object.mu"),
+    "friction_hop": ("the friction cone in the hop, |f| <= mu N less its margin (design.friction_margin; the joint NLP: "
+                     "3 predicted sd)", "object.mu"),
     "normal_roll": ("N >= 0 in the roll", ""),
     "normal_hop": ("N >= 0 in the hop", ""),
     "normal_tail": ("N >= 0 before lift-off", ""),
@@ -34,7 +36,7 @@ WHAT = {
     "event_order": ("lift-off inside the hop", ""),
     "liftoff_gap_accel": ("no re-contact at lift-off (rigid)", ""),
 }
-STRUCTURAL = ("shooting", "periodicity", "target", "stability")
+STRUCTURAL = ("shooting", "periodicity", "target", "stability", "covariance", "gramian", "certificate", "startup_state")
 """Equality families that always hold at a solution: never reported as 'active'."""
 
 
@@ -56,6 +58,10 @@ def _family_what(name: str, key: str) -> str:
         return f"{_family_what(name, key)} (scenario copy {copy})"
     if name in WHAT:
         return WHAT[name][0]
+    if name.startswith("chance_"):
+        return f"mean + 3 predicted sd of {name.removeprefix('chance_').replace('_', ' ')} within its limit"
+    if name == "landing":
+        return "the landing angle within limits.max_landing_deg (mean + 3 predicted sd)"
     seg, _, q = name.partition("_")
     if q in ("speed", "accel", "stroke"):
         return f"the plate's {seg} peak {'acceleration' if q == 'accel' else q}"
@@ -128,7 +134,7 @@ def _active_bounds(nlp: CycleNLP, sol: Solution, scale: float) -> list[Binding]:
             r, c = i % nfb, i // nfb
             out.append(Binding(block, "feedback.max_correction",
                                f"the gain {block}[{nlp.fb_params[r]}, {cols[c]}] at its {side} bound"))
-    if nlp.objective.minimises_gamma and hit("gamma"):
+    if "gamma" in V and nlp.objective.minimises_gamma and hit("gamma"):
         out.append(Binding("gamma", "design.rho_floor", f"the radius held at its floor design.rho_floor = "
                                                          f"{pb.design.rho_floor:g} (the rest goes to normality and small gains)"))
     return out

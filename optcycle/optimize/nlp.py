@@ -33,7 +33,8 @@ from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
 from .builders import (PARAMETERS, WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, dynamics,
-                       gain_variables, ipopt_options, limits, parameter_values, plate_variables, stability, validity)
+                       gain_variables, ipopt_options, limits, parameter_values, plate_variables, stability, stage,
+                       validity)
 from .objectives import OBJECTIVES
 from .scenarios import Scenario, scenarios
 
@@ -143,10 +144,7 @@ class CycleNLP:
             at_target = j == 0 or self.integral is not None
             dynamics(C, out, s_j, par["theta_target"] if at_target else None, pre)
             validity(C, out, plate_j, par, sc.model, pre)
-            if problem.stage.recentre or (j == 0 and problem.stage.closed):
-                if j == 0 and problem.stage.closed:
-                    C.eq("stage_closed", plate_j.travel() + out["dx3"], "stage.closed")
-                out = {**out, "dx3": -plate_j.travel()}           # the return brings the stage back
+            out = stage(C, out, plate_j, problem, j == 0)
             limits(C, out, plate_j, par, pre)
             Md = self._designed(out)
             Ms = ca.mtimes([np.linalg.inv(self.S), Md, self.S])
@@ -360,10 +358,12 @@ class CycleNLP:
     def copy_plate(self, sol: Solution, j: int) -> Plate:
         """Scenario copy ``j``'s plate at a solution (its corrected parameters at its fixed point)."""
         p = sol.plate
-        if j == 0 or self.K is None:
+        if j == 0:
             return p
-        if f"sc{j}.q" in sol.values:
+        if f"sc{j}.q" in sol.values:                 # integral action: the copy's own corrected parameters
             q = sol.values[f"sc{j}.q"]
+        elif self.K is None:
+            return p
         else:
             K, _ = self.gains(sol)
             q = np.array([p[k] for k in self.fb_params]) + K @ (sol.values[f"sc{j}.s"] - sol.values["s"])

@@ -11,7 +11,7 @@
    limit, the plate again with that limit backed off (:func:`backed_off`); where no gain reaches a mode, the
    mode and the parameters that would reach it named (:func:`unreachable`).
 
-The plate and the gains are designed one after the other, not in one NLP (docs/model.md section 9).
+The joint NLP (:mod:`.joint`) then chooses plate and gains together, started from these (docs/model.md section 9).
 """
 
 from __future__ import annotations
@@ -87,19 +87,23 @@ def linearise_copy(sim: Simulator, s: np.ndarray, p: Plate, params: tuple[str, .
     return CopyLin(A=A, B=B, B_jit=B_jit, rows=lin, name=name)
 
 
-def gain_problem(nlp: CycleNLP, sol: Solution) -> GainProblem:
-    """The gain NLP's data for the robust plate of ``sol`` (a solution of the plate NLP)."""
+def gain_problem(nlp: CycleNLP, sol: Solution, maps: list[tuple[np.ndarray, np.ndarray]] | None = None
+                 ) -> GainProblem:
+    """The gain NLP's data for the robust plate of ``sol`` (a solution of the plate NLP; or of the joint NLP,
+    :mod:`.joint`, whose copies' ``(A_j, B_j)`` are ``maps``)."""
     pb = nlp.problem
     unc = pb.uncertainty
-    ev = nlp.outputs.call({"x": sol.x, "par": nlp._par0})
+    if maps is None:
+        ev = nlp.outputs.call({"x": sol.x, "par": nlp._par0})
+        maps = [(np.asarray(ev["M" if j == 0 else f"M{j}"]), np.asarray(ev["B" if j == 0 else f"B{j}"]))
+                for j in range(len(nlp.scenarios))]
     jitter = tuple(k for k in JITTER if unc is not None and getattr(unc.jitter, k) > 0 and k in sol.plate)
     copies = []
     s0 = np.asarray(sol.values["s"], float)
     q0 = np.array([sol.plate[k] for k in nlp.fb_params])
     for j, sc in enumerate(nlp.scenarios):
         s_j = np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float)
-        A = np.asarray(ev["M" if j == 0 else f"M{j}"])
-        B = np.asarray(ev["B" if j == 0 else f"B{j}"])
+        A, B = maps[j]
         p_j = nlp.copy_plate(sol, j)
         lin = linearise_copy(Simulator(nlp.cycles[j]), s_j, p_j, nlp.fb_params, jitter, A, B,
                              "nominal" if j == 0 else f"sc{j}")

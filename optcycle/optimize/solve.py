@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -15,13 +15,20 @@ from ..result import BindingOut, FeedbackOut, IntegralOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
 from ..verification import RESIDUAL_TOL, Design, verify
 from . import explain, robust
-from .gains import broken as gains_broken, closed_map
+from .gains import broken as gains_broken, closed_map, predicted
+from .joint import Rounds
 from .homotopy import DesignError, solve_from, status_text
 from .nlp import CycleNLP, Solution
 from .ladder import rungs, start_from
 from .starts import StartError, multistart
 
 MAX_REFINEMENTS = 2
+JOINT_ROUNDS = 8
+"""Joint NLP solves at most: each inside a trust region on the plate, with the rows' sensitivities re-linearised
+at the previous solution; the last one ends inside its region (a local optimum) or the rounds end."""
+JOINT_BOX = 0.25
+"""The trust region's half-width after a failed solve without one, as a fraction of each plate parameter's
+bounds' width; quartered after a failed solve, doubled after one that ends on its edge."""
 
 
 @dataclass
@@ -36,6 +43,7 @@ class Designer:
     mapper: Callable | None = None                # runs the Monte-Carlo's runs (default: here, in order)
     mc_progress: Callable[[int, int], None] | None = None       # runs done of all, when run here
     on_monte_carlo: Callable[[dict], None] | None = None        # given the Monte-Carlo's data (its figures want it)
+    joint: Any = None                             # the joint NLP (built on first use); False: the sequential design
 
     def _say(self, msg: str) -> None:
         if self.say is not None:
@@ -149,12 +157,15 @@ class Designer:
         theta = math.radians(theta_deg)
         sol, how = self.solve(theta, warm, fallback)
         sol, how = self._refine(sol, how, theta)
-        gains = None
+        gains, final, final_nlp = None, sol, self.nlp
         if self.nlp.plate_only:
             sol, gains, how = self._gains(sol, how, theta)
+            final = sol
+            if self.joint is not False and pb.feedback.integral is not None and len(self.nlp.scenarios) > 1:
+                final, final_nlp, gains, how = self._joint(sol, gains, how, theta)
         self._say("verifying by simulation")
-        result = self.result(sol, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
-                             initial_run)
+        result = self.result(final, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
+                             initial_run, nlp=final_nlp)
         if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
             from ..montecarlo import monte_carlo, verdict
 
@@ -189,6 +200,61 @@ class Designer:
             how += f"; plate backed off ({_backoff_text(self.problem, tighter)})"
         return sol, (K, Ki), f"{how}; {robust.gain_text(info)}"
 
+    def _joint(self, sol: Solution, gains, how: str, theta: float):
+        """Plate and gains together (:mod:`.joint`), started from the plate NLP's design and the gain NLP's
+        gains; the rows' sensitivities re-linearised at its solution and the NLP solved again, warm, up to
+        :data:`JOINT_ROUNDS` times. Returns the solution, its NLP, the gains and the text; the sequential
+        design where the joint NLP does not solve (said in the text)."""
+        from .joint import JointNLP
+
+        if self.joint is None or self.joint.problem is not self.problem:
+            self._say("building the joint NLP (plate, gains and every copy's covariances)")
+            self.joint = JointNLP(self.problem, self.nlp.model)
+        J, nlp = self.joint, self.nlp
+        K, Ki = gains
+        gp = robust.gain_problem(nlp, sol)
+        states = [np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(nlp.scenarios))]
+        qs = [np.array([nlp.copy_plate(sol, j)[k] for k in nlp.fb_params]) for j in range(len(nlp.scenarios))]
+        try:
+            x0, rows = J.start(gp, sol.plate, states, qs, K, Ki)
+        except (PhaseError, np.linalg.LinAlgError) as exc:
+            return sol, nlp, gains, how + f"; the joint NLP had no start ({exc})"
+        self._say("plate and gains together: the joint NLP")
+        best, iterations, box, x, inside, rounds = None, 0, None, x0, False, 0
+        for rounds in range(1, JOINT_ROUNDS + 1):
+            centre = x
+            js = J.solve(centre, theta, rows, box)
+            iterations += js.iterations
+            if not js.success:                            # a smaller step from the last good point
+                box = JOINT_BOX if box is None else box / 4
+                if box < JOINT_BOX / 16:
+                    break
+                continue
+            best, x = js, js.x
+            try:
+                gp = robust.gain_problem(J, js, J.maps(js))
+            except PhaseError:
+                break
+            rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies],
+                          [c.rows.Rj for c in gp.copies])
+            if box is None or not J.at_box(js, box, centre):
+                inside = True
+                break                                     # a local optimum (inside the trust region)
+            box = min(2 * box, 1.0)                       # a step that solved on the edge: a larger region
+        if best is None:
+            return sol, nlp, gains, how + f"; the joint NLP did not solve ({status_text(js.status)}: kept the sequential design)"
+        best.iterations = iterations
+        K, Ki = J.gains_of(best.values)
+        info = predicted(gp, K, Ki)
+        info.update(status=best.status, iterations=iterations)
+        broke = J.slacks(best)
+        region = "" if inside else f", still on its trust region's edge after {rounds} rounds"
+        text = (f"; plate and gains together by the joint NLP ({best.status}{region}, {iterations} iterations; worst closed-loop "
+                f"radius {max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} deg; "
+                + ("every limit held at mean + 3 sd)" if not broke else
+                   "mean + 3 sd beyond " + ", ".join(sorted(broke, key=lambda k: -broke[k])[:3]) + ")"))
+        return best, J, (K, Ki), how + text
+
     def _refine(self, sol: Solution, how: str, theta: float) -> tuple[Solution, str]:
         """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less
         exact than the verification asks: the NLP's integration error is what it sees."""
@@ -216,10 +282,12 @@ class Designer:
 
     # --- result -----------------------------------------------------------------------------
     def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None,
-               gains: tuple[np.ndarray, np.ndarray | None] | None = None, initial_run: bool = True) -> Result:
+               gains: tuple[np.ndarray, np.ndarray | None] | None = None, initial_run: bool = True,
+               nlp: Any = None) -> Result:
         """The result of a solution: verified, with its checks, what binds, its multipliers. ``gains`` (K, K_i)
-        designed after the NLP (the robust plate's) replace the NLP's own."""
-        pb, nlp = self.problem, self.nlp
+        designed after the NLP (the robust plate's) replace the NLP's own; ``nlp`` the NLP ``sol`` is a point of
+        (default: the designer's own; the joint NLP's)."""
+        pb, nlp = self.problem, (self.nlp if nlp is None else nlp)
         p = sol.plate
         s = np.asarray(sol.values["s"], float)
         K, K_i = nlp.gains(sol) if gains is None else gains

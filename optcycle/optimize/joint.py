@@ -1,0 +1,413 @@
+"""The robust design as one NLP (docs/model.md section 9): the plate ``p*``, the gains ``K``, ``K_i``, every
+scenario copy's orbit and corrected parameters, and each copy's covariances, solved together by IPOPT.
+
+Per copy ``j`` (the nominal cycle and the set's corners, :mod:`.scenarios`), with ``A_j = dP/ds``, ``B_j = dP/dp``
+on the corrected parameters and ``B_jit`` on the jittered durations (the transcription's exact derivatives,
+functions of the copy's own orbit and of ``p*``), the closed loop on the error ``x = (s - s*, z)`` is::
+
+    x+ = A_cl x + G_n n + G_j d,   A_cl = [[A + B K, B K_i], [C, I]],  G_n = [[B K], [C]],  G_j = [[B_jit], [0]]
+
+and the NLP holds, as equality constraints with their own variables (each a symmetric 5 x 5 matrix in scaled
+coordinates):
+
+- the covariance ``P_j = A_cl P_j A_cl^T + W_j`` (``W_j`` from the set's noise and jitter): the spreads the
+  Monte-Carlo measures, with exact derivatives;
+- the certificate: the strict lifted Schur-Cohn conditions (:func:`.objectives.schur_cohn`: the characteristic
+  polynomial's coefficients and its reflection coefficients as variables, ``|k| <= 1 - design.margin``) on
+  ``A_cl / rho_max``: every copy's radius below ``design.rho_max``. (A Stein-equation certificate with a Cholesky
+  factor, tried first, is quartic in its variables and sent IPOPT's steps far off at 10 deg; this one solved.)
+- the start-up's Gramian ``G_j = A_cl^T G_j A_cl + Q_e``: a run starts at the nominal fixed point with the
+  integrators at zero, while copy ``j`` holds its target at ``K_i z_j = dq_j + K ds0_j``; its summed squared
+  errors are ``x0^T G_j x0``, ``x0 = (ds0_j, -z_j)``.
+
+Chance constraints: every limited quantity (:func:`.robust.limited_quantities`: the friction ratios, the plate's
+peaks in roll, hop and return, the apex, the landing angle) keeps its mean plus three predicted standard
+deviations within its limit, on every copy. The mean is the NLP's own expression (the friction cone with
+``mu - 3 sd``, the segment limits with ``limit - 3 sd``); the spread is ``H P H^T`` with the quantity's
+sensitivities to the state, the corrections and the jitter (:class:`.gains.Rows`, central differences of the
+simulator at the copy's orbit, parameters of the NLP, refreshed between rounds) and the gains and ``P``
+variables. Each is elastic (a slack with an exact L1 penalty), so the NLP is feasible wherever the nominal
+design is and a set that cannot be held gives the design that breaks it least, by row.
+
+The cost is what :mod:`.gains` minimises, now over the plate too: per copy the variances of ``theta``, ``X`` and
+the friction ratios over their typical sizes, plus the start-up over ``uncertainty.monte_carlo.transient``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..cycle import Cycle
+from ..layout import Layout
+from ..problem import STATE_NAMES, Problem
+from ..progress import ipopt_options as ipopt_progress
+from ..simulator import Simulator
+from ..transcription import Transcription, grids
+from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables, ipopt_options, limits,
+                       plate_variables, stage, validity)
+from .gains import FRICTION_ROWS, SIGMAS, SIZES, W_ELASTIC, GainProblem, lyapunov, selector
+from .nlp import CycleNLP, Solution
+from .objectives import schur_cohn, schur_cohn_start
+from .scenarios import scenarios
+
+JITTER = ("dt1", "dt2")
+PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu")
+"""The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient. The rows'
+sensitivities follow them."""
+SLACK0 = 1e-4
+"""Each chance constraint's slack starts here (relative to its limit): a slack on its bound would make the barrier's
+gradient ``mu / slack`` huge."""
+TOL = 1e-8
+"""IPOPT's own default tolerance (the problem's ``design.tol`` is for the plate NLP; covariances sum round-off over
+hundreds of terms)."""
+MU_INIT = 1e-4
+"""The initial barrier: the start is a certified design near the optimum, not a cold guess."""
+MAX_ITER = 300
+
+
+def _sym(V: Layout, name: str, n: int, diag_lb: float = -ca.inf) -> ca.SX:
+    """A symmetric ``n x n`` matrix of variables (its lower triangle)."""
+    rows = [[None] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            rows[i][j] = rows[j][i] = V.add(f"{name}{i}{j}", ca.SX.sym(f"{name}{i}{j}"), diag_lb if i == j else -ca.inf)
+    return ca.vertcat(*[ca.horzcat(*r) for r in rows])
+
+
+def _tri(M: ca.SX) -> ca.SX:
+    n = M.shape[0]
+    return ca.vertcat(*[M[i, j] for i in range(n) for j in range(i + 1)])
+
+
+def _tri_values(M: np.ndarray) -> list[float]:
+    n = M.shape[0]
+    return [float(M[i, j]) for i in range(n) for j in range(i + 1)]
+
+
+@dataclass
+class Rounds:
+    """The rows' linear data of every copy (:class:`.gains.Rows`), as the NLP's parameters take them."""
+
+    Rs: list[np.ndarray]
+    Rp: list[np.ndarray]
+    Rj: list[np.ndarray]
+
+
+class JointNLP:
+    """The joint robust NLP of one problem (with feedback, integral action and an uncertainty set)."""
+
+    bounds = CycleNLP.bounds
+    gains = CycleNLP.gains
+    copy_plate = CycleNLP.copy_plate
+    violated = CycleNLP.violated
+
+    def __init__(self, problem: Problem, model: str | None = None) -> None:
+        from .robust import limited_quantities
+
+        self.problem = pb = problem
+        self.model = model or problem.model
+        fb, unc, des = pb.feedback, pb.uncertainty, pb.design
+        if fb is None or fb.integral is None or unc is None:
+            raise ValueError("the joint robust NLP needs feedback with integral action and an uncertainty set")
+        self.fb_params = tuple(fb.parameters)
+        self.integral = fb.integral
+        self.err_idx = [STATE_NAMES.index(e) for e in fb.integral.errors]
+        self.plate_only, self.open_loop = False, False
+        names = pb.plate.values().keys()
+        self.jitter = tuple(k for k in JITTER if getattr(unc.jitter, k) > 0 and k in names)
+        dirs = self.fb_params + tuple(k for k in self.jitter if k not in self.fb_params)
+        jcol = [dirs.index(k) for k in self.jitter]
+        nfb, ne = len(self.fb_params), len(self.err_idx)
+        n = 3 + ne
+        self.scenarios = scenarios(pb, self.model, True)
+        grid = grids(pb.discretisation)
+        self.cycles = [Cycle(pb, sc.model, sc.obj) for sc in self.scenarios]
+        self.trs = [Transcription(c, grid, dirs) for c in self.cycles]
+        self.cycle, self.tr = self.cycles[0], self.trs[0]
+        self.rows = limited_quantities(pb)
+        m = len(self.rows)
+        scales = np.array(des.scales.vector())
+        self.typ = np.concatenate([scales, scales[self.err_idx]])
+        # the covariances' and Gramians' coordinates: the typical sizes the cost measures in
+        size = np.array([SIZES["theta"], SIZES["theta"] * scales[1] / scales[0], SIZES["X"]])
+        self.T = np.concatenate([size, size[self.err_idx]])
+        Ti, Sc = np.diag(1 / self.T), np.diag(self.typ)
+        Sv = np.diag(np.asarray(unc.noise.vector(), float) ** 2)
+        Sj = np.diag([getattr(unc.jitter, k) ** 2 for k in self.jitter])
+        Csel = selector(self.err_idx)
+        th_max = math.radians(pb.limits.max_landing_deg)
+        qe = np.zeros(n)
+        qe[0], qe[2] = 1 / SIZES["theta"] ** 2, 1 / SIZES["X"] ** 2
+        Qe = np.diag(self.T) @ np.diag(qe) @ np.diag(self.T)
+
+        V = self.vars = Layout()
+        par = {k: ca.SX.sym(k) for k in PARAMS}
+        R = [{k: ca.SX.sym(f"{k}{j}", m, w) for k, w in (("Rs", 3), ("Rp", nfb), ("Rj", len(self.jitter)))}
+             for j in range(len(self.scenarios))]
+        pv = plate_variables(V, pb)
+        s0 = V.add("s", ca.SX.sym("s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
+        w0 = cycle_variables(V, self.tr, "cycle")
+        K = gain_variables(V, "K", pb, nfb, scales)
+        Ki = gain_variables(V, "K_i", pb, nfb, scales[self.err_idx])
+        self.K, self.K_i = K, Ki
+        fam_names = self.cycle.family.names
+        idx = [fam_names.index(k) for k in self.fb_params]
+        C = Constraints()
+        cost, slacks, self._lifted, named = 0, [], [], {}
+        q0 = pv[idx]
+        nc = len(self.scenarios)
+        for j, (sc, tr) in enumerate(zip(self.scenarios, self.trs)):
+            pre = "" if j == 0 else f"sc{j}."
+            if j == 0:
+                s_j, w_j, p_j, q_j = s0, w0, pv, q0
+            else:
+                s_j = V.add(f"{pre}s", ca.SX.sym(f"{pre}s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
+                w_j = cycle_variables(V, tr, f"{pre}cycle")
+                q_j = V.add(f"{pre}q", ca.SX.sym(f"{pre}q", nfb))
+                entries = ca.vertsplit(pv)
+                for k, i in enumerate(idx):
+                    entries[i] = q_j[k]
+                p_j = ca.vertcat(*entries)
+            out = tr.function().call({"s": s_j, "p": p_j, "w": w_j})
+            plate_j = self.cycles[j].plate(p_j)
+            dynamics(C, out, s_j, par["theta_target"], pre)
+            out = stage(C, out, plate_j, pb, j == 0, pre)
+            A, B, Bj = out["M"], out["B"][:, :nfb], out["B"][:, jcol]
+            Acl = closed_loop(A, B, K, Ki, self.err_idx)
+            Gn = ca.vertcat(ca.mtimes(B, K), ca.DM(Csel))
+            Gj = ca.vertcat(Bj, ca.DM.zeros(ne, len(self.jitter)))
+            W = ca.mtimes([Gn, Sv, Gn.T]) + ca.mtimes([Gj, Sj, Gj.T])
+            As = ca.mtimes([Ti, Acl, np.diag(self.T)])
+            Ps = _sym(V, f"{pre}P", n)
+            C.eq(f"{pre}covariance", _tri(Ps - ca.mtimes([As, Ps, As.T]) - ca.mtimes([Ti, W, Ti])), "uncertainty")
+            Gs = _sym(V, f"{pre}G", n)
+            C.eq(f"{pre}gramian", _tri(Gs - ca.mtimes([As.T, Gs, As]) - Qe), "uncertainty")
+            # the certificate: the strict lifted Schur-Cohn conditions on the scaled loop, |z| < rho_max
+            lifted = schur_cohn(ca.mtimes([np.linalg.inv(Sc), Acl, Sc]), des.rho_max, des.margin, f"{pre}cert_")
+            for name, sym, lo, hi in lifted.variables:
+                V.add(name, sym, lo, hi)
+            C.eq(f"{pre}certificate", ca.vertcat(*lifted.equalities), "design.rho_max")
+            for e, lo, hi in lifted.inequalities:
+                C.ineq(f"{pre}certificate_trace", e, lo, hi, "design.rho_max")
+            self._lifted.append(lifted)
+            P = ca.mtimes([np.diag(self.T), Ps, np.diag(self.T)])
+            # the start-up: the integrators' state that holds this copy's target
+            ds0 = s0 - s_j
+            z = V.add(f"{pre}z", ca.SX.sym(f"{pre}z", ne))
+            C.eq(f"{pre}startup_state", ca.mtimes(Ki.T, ca.mtimes(Ki, z) - (q_j - q0) - ca.mtimes(K, ds0)))
+            x0 = ca.vertcat(ds0, -z) / self.T
+            startup = ca.mtimes([x0.T, Gs, x0])
+            # the rows' spreads
+            RpK = ca.mtimes(R[j]["Rp"], K)
+            H = ca.horzcat(R[j]["Rs"] + RpK, ca.mtimes(R[j]["Rp"], Ki))
+            var = ca.diag(ca.mtimes([H, P, H.T]) + ca.mtimes([RpK, Sv, RpK.T])
+                          + ca.mtimes([R[j]["Rj"], Sj, R[j]["Rj"].T]))
+            eff, fric = {}, 0
+            for i, (name, key, _) in enumerate(self.rows):
+                lim = self._limit(par, name)
+                sd = ca.sqrt(var[i] + (1e-6 * lim) ** 2)
+                sl = V.add(f"{pre}slack_{name}", ca.SX.sym(f"{pre}slack_{name}"), 0.0, ca.inf)
+                slacks.append(sl)
+                eff[name] = lim - SIGMAS * sd + sl * lim
+                C.ineq(f"{pre}chance_{name}", eff[name], 0.0, ca.inf, key)
+                if name in FRICTION_ROWS:
+                    fric = fric + var[i] / SIZES["ratio"] ** 2
+            par_j = {**par, "apex": eff["apex"], **{f"mu_{r.split('_')[0]}": eff[r] for r in FRICTION_ROWS if r in eff},
+                     **{k: v for k, v in eff.items() if k.split("_")[0] in ("roll", "hop", "return")
+                        and k.split("_", 1)[1] in ("speed", "accel", "stroke")}}
+            validity(C, out, plate_j, par_j, sc.model, pre)
+            limits(C, out, plate_j, par_j, pre)
+            if "landing_deg" in eff:
+                lim_th = eff["landing_deg"] * math.pi / 180
+                C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
+                       "limits.max_landing_deg")
+            cost = cost + (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
+                           + startup / max(unc.monte_carlo.transient, 1))
+            named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
+                          f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
+        y = ca.vertcat(ca.vec(K) * np.repeat(scales, nfb), ca.vec(Ki) * np.repeat(scales[self.err_idx], nfb))
+        y = y / fb.max_correction
+        J = cost / nc + 1e-6 * ca.sumsqr(y) + W_ELASTIC * ca.sum1(ca.vertcat(*slacks))
+        self.J = J
+        g, self.lbg, self.ubg, self.families = C.build()
+        self._par_syms = ca.vertcat(*par.values(), *[ca.vec(R[j][k]) for j in range(nc) for k in ("Rs", "Rp", "Rj")])
+        self._nlp = {"x": V.x, "p": self._par_syms, "f": J, "g": g}
+        self.outputs = ca.Function("joint_outputs", [V.x, self._par_syms], [*named.values(), g, J],
+                                   ["x", "par"], [*named, "g", "J"])
+        # started from a design with its plate on bounds and slacks at zero: IPOPT must not push them inside
+        self._opts = {**ipopt_options(pb), "ipopt.max_iter": MAX_ITER, "ipopt.tol": TOL, "ipopt.constr_viol_tol": 1e-9,
+                      "ipopt.bound_push": 1e-9,
+                      "ipopt.bound_frac": 1e-9, "ipopt.mu_init": MU_INIT,
+                      "ipopt.mu_strategy": "monotone"}
+        self._solver = None
+        self.lbx, self.ubx = self.bounds(pb)
+        self._m = m
+
+    @staticmethod
+    def _limit(par: dict, name: str) -> Any:
+        if name in FRICTION_ROWS:
+            return par["mu"]
+        if name == "apex":
+            return par["apex"]
+        if name == "landing_deg":
+            return par["max_landing_deg"]
+        return par[name.split("_", 1)[1]]
+
+    def view(self, problem: Problem) -> "JointNLP":
+        """The same NLP (and solver) for another problem of the same structure: its limits and bounds."""
+        import copy
+
+        other = copy.copy(self)
+        other.problem = problem
+        other.lbx, other.ubx = self.bounds(problem)
+        if self._solver is None:
+            _ = self.solver
+        other._solver = self._solver
+        return other
+
+    # ----------------------------------------------------------------------------------------------
+    def parameters(self, theta: float, rows: Rounds) -> np.ndarray:
+        lim = self.problem.limits
+        head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, self.problem.object.mu]
+        tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
+        return np.concatenate([np.array(head, float), *tail])
+
+    def start(self, gp: GainProblem, plate, states: list[np.ndarray], qs: list[np.ndarray], K: np.ndarray,
+              Ki: np.ndarray) -> tuple[np.ndarray, Rounds]:
+        """The start from a plate, each copy's fixed point and corrected parameters, and gains (today's
+        pipeline, :mod:`.robust`): each copy's orbit re-simulated for this NLP's sensitivities, every
+        covariance, Gramian and certificate at their values there, the slacks at what the start breaks."""
+        values: dict[str, Any] = {"p": plate.vector(), "K": K, "K_i": Ki}
+        for j, (s_j, q_j) in enumerate(zip(states, qs)):
+            pre = "" if j == 0 else f"sc{j}."
+            p_j = plate.replace(**{k: float(v) for k, v in zip(self.fb_params, q_j)})
+            rec = Simulator(self.cycles[j]).cycle_map(s_j, p_j)
+            w = self.trs[j].initial_w(rec)
+            values[f"{pre}s"] = s_j
+            values.update({f"{pre}cycle.{k}": v for k, v in self.trs[j].layout.unpack(w).items()})
+            if j:
+                values[f"{pre}q"] = q_j
+        rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies], [c.rows.Rj for c in gp.copies])
+        x = self.vars.pack(values)
+        ev = self.outputs.call({"x": x, "par": self.parameters(0.0, rows)})
+        for j in range(len(self.scenarios)):
+            pre = "" if j == 0 else f"sc{j}."
+            Acl, W = np.asarray(ev[f"Acl{j}"]), np.asarray(ev[f"W{j}"])
+            Ti = np.diag(1 / self.T)
+            As = Ti @ Acl @ np.diag(self.T)
+            P = lyapunov(As, Ti @ W @ Ti)
+            G = lyapunov(As.T, np.diag(self.T) @ np.diag(self._qe()) @ np.diag(self.T))
+            Xc = np.linalg.solve(np.diag(self.typ), Acl @ np.diag(self.typ))
+            L = schur_cohn_start(Xc, self.problem.design.rho_max, self.problem.design.margin)
+            for name, v in zip(("P", "G"), (P, G)):
+                for (i, k), val in zip(np.array(np.tril_indices(P.shape[0])).T, _tri_values(v)):
+                    values[f"{pre}{name}{i}{k}"] = val
+            for (name, *_), v in zip(self._lifted[j].variables, L):
+                values[name] = v
+            ds0 = np.asarray(states[0]) - np.asarray(states[j])
+            r = (np.asarray(qs[j]) - np.asarray(qs[0])) + K @ ds0
+            values[f"{pre}z"] = np.linalg.lstsq(Ki, r, rcond=None)[0]
+        x = self.vars.pack(values)
+        g = np.asarray(self.outputs.call({"x": x, "par": self.parameters(0.0, rows)})["g"]).ravel()
+        for name in self.vars:                        # slacks off their bound: its barrier's gradient is mu / slack
+            if "slack_" in name:
+                values[name] = SLACK0
+        for fam in self.families:                     # slacks: whatever the start breaks of a chance constraint
+            if "chance_" in fam.name:
+                pre, _, name = fam.name.partition("chance_")
+                if g[fam.start] < 0:
+                    lim = float(self._limit(dict(zip(PARAMS, self.parameters(0.0, rows))), name))
+                    values[f"{pre}slack_{name}"] = -g[fam.start] / lim + SLACK0
+        return self.vars.pack(values), rows
+
+    def _qe(self) -> np.ndarray:
+        qe = np.zeros(len(self.T))
+        qe[0], qe[2] = 1 / SIZES["theta"] ** 2, 1 / SIZES["X"] ** 2
+        return qe
+
+    @property
+    def solver(self) -> ca.Function:
+        if self._solver is None:
+            self._solver = ca.nlpsol("optcycle_joint", "ipopt", self._nlp, {**self._opts, **ipopt_progress()})
+        return self._solver
+
+    def box(self, x0: np.ndarray, size: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """The variable bounds with the plate held within ``size`` times its bounds' widths of where ``x0`` has
+        it (a trust region: the rows' sensitivities are a local model); ``None``: the plain bounds."""
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        if size is not None:
+            sl = self.vars.slice("p")
+            width = np.where(np.isfinite(ubx[sl] - lbx[sl]), ubx[sl] - lbx[sl], 0.0)
+            lbx[sl] = np.maximum(lbx[sl], x0[sl] - size * width)
+            ubx[sl] = np.minimum(ubx[sl], x0[sl] + size * width)
+        return lbx, ubx
+
+    def at_box(self, sol: Solution, size: float, x0: np.ndarray, tol: float = 1e-6) -> bool:
+        """Does the solution's plate rest on the trust region's edge (not on the problem's own bounds)?"""
+        lbx, ubx = self.box(x0, size)
+        sl = self.vars.slice("p")
+        x = sol.x[sl]
+        edge = ((np.abs(x - lbx[sl]) < tol * (1 + np.abs(x))) & (lbx[sl] > self.lbx[sl])) | \
+               ((np.abs(ubx[sl] - x) < tol * (1 + np.abs(x))) & (ubx[sl] < self.ubx[sl]))
+        return bool(np.any(edge & (lbx[sl] < ubx[sl])))
+
+    def solve(self, x0: np.ndarray, theta: float, rows: Rounds, box: float | None = None) -> Solution:
+        """Solve from ``x0`` at the target ``theta`` (rad) with the rows' sensitivities ``rows`` and the plate
+        inside the trust region ``box`` (:meth:`box`). One solver serves every
+        solve (its exact Hessian is the build's cost): a later round starts from the previous solution at IPOPT's
+        small initial barrier."""
+        par = self._par_last = self.parameters(theta, rows)
+        lbx, ubx = self.box(x0, box)
+        args = {"x0": x0, "p": par, "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
+        solver = self.solver
+        t0 = time.perf_counter()
+        try:
+            sol = solver(**args)
+            st = solver.stats()
+        except RuntimeError as exc:
+            sol = {"x": x0, "lam_g": np.zeros(len(self.lbg)), "lam_x": np.zeros(len(self.lbx))}
+            st = {"return_status": f"Solver_Error ({str(exc).splitlines()[0][:120]})", "success": False,
+                  "iter_count": 0}
+        wall = time.perf_counter() - t0
+        x = np.asarray(sol["x"]).ravel()
+        ev = self.outputs.call({"x": x, "par": par})
+        values = self.vars.unpack(x)
+        g = np.asarray(ev["g"]).ravel()
+        K, Ki = self.gains_of(values)
+        M, B = np.asarray(ev["M0"]), np.asarray(ev["B0"])
+        fl = np.asarray(ev["flight_law0"]).ravel()
+        nc = len(self.scenarios)
+        return Solution(status=st["return_status"], success=st["return_status"] == "Solve_Succeeded",
+                        iterations=int(st["iter_count"]), wall_s=wall, values=values, M=M, B=B,
+                        M_design=np.asarray(ev["Acl0"]), x=x, g=g, lam_g=np.asarray(sol["lam_g"]).ravel(),
+                        lam_x=np.asarray(sol["lam_x"]).ravel(), violations=self.violated(g),
+                        plate=self.cycle.plate(values["p"]), flight_law=(float(fl[0]), float(fl[1])),
+                        copies=[np.asarray(ev[f"Acl{j}"]) for j in range(1, nc)])
+
+    def maps(self, sol: Solution) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Every copy's open-loop ``(A_j, B_j)`` at a solution."""
+        ev = self.outputs.call({"x": sol.x, "par": self._par_last})
+        return [(np.asarray(ev[f"M{j}"]), np.asarray(ev[f"B{j}"])) for j in range(len(self.scenarios))]
+
+    def gains_of(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
+        nfb = len(self.fb_params)
+        return (np.asarray(values["K"], float).reshape((nfb, 3), order="F"),
+                np.asarray(values["K_i"], float).reshape((nfb, len(self.err_idx)), order="F"))
+
+    def slacks(self, sol: Solution) -> dict[str, float]:
+        """The chance constraints the solution breaks: ``copy/quantity -> slack`` (relative to the limit)."""
+        out = {}
+        for name, v in sol.values.items():
+            if "slack_" in name and float(v[0]) > 1e-7:
+                pre, _, q = name.partition("slack_")
+                out[f"{pre.rstrip('.') or 'nominal'}/{q}"] = float(v[0])
+        return out
+
+
+__all__ = ["JointNLP", "Rounds"]

@@ -1,0 +1,123 @@
+"""The joint robust NLP (optcycle.optimize.joint) against the sequential design it starts from: its exact jitter
+derivatives against the simulator's central differences, its covariances against the closed-form Lyapunov
+solution, a certified and better design, repeatable, and elastic where a limit cannot hold the spread."""
+
+import math
+
+import numpy as np
+import pytest
+
+from optcycle.optimize import robust
+from optcycle.optimize.gains import SIGMAS, lyapunov, predicted
+from optcycle.optimize.joint import JointNLP, Rounds
+from optcycle.optimize.solve import Designer
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def started(paper_problem):
+    """The sequential design at the paper's target (plate NLP, then the gain NLP) and the joint NLP's start."""
+    d = Designer.build(paper_problem)
+    theta = math.radians(paper_problem.target.theta_deg)
+    sol, how = d.solve(theta)
+    sol, how = d._refine(sol, how, theta)
+    sol, (K, Ki), how = d._gains(sol, how, theta)
+    nlp = d.nlp
+    gp = robust.gain_problem(nlp, sol)
+    states = [np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(nlp.scenarios))]
+    qs = [np.array([nlp.copy_plate(sol, j)[k] for k in nlp.fb_params]) for j in range(len(nlp.scenarios))]
+    J = JointNLP(d.problem, nlp.model)
+    x0, rows = J.start(gp, sol.plate, states, qs, K, Ki)
+    return dict(J=J, x0=x0, rows=rows, gp=gp, K=K, Ki=Ki, theta=theta, plate=sol.plate)
+
+
+@pytest.fixture(scope="module")
+def solved(started):
+    s = started
+    return s["J"].solve(s["x0"], s["theta"], s["rows"])
+
+
+def _cost(J, x, s):
+    return float(J.outputs.call({"x": x, "par": J.parameters(s["theta"], s["rows"])})["J"])
+
+
+def test_the_nlps_jitter_derivative_is_the_simulators(started):
+    J, gp = started["J"], started["gp"]
+    ev = J.outputs.call({"x": started["x0"], "par": J.parameters(started["theta"], started["rows"])})
+    for j, c in enumerate(gp.copies):
+        exact = np.asarray(ev[f"Bjit{j}"])
+        assert exact.shape == c.B_jit.shape == (3, 2)
+        assert np.allclose(exact, c.B_jit, rtol=1e-4, atol=1e-6 * np.max(np.abs(c.B_jit)))
+
+
+def test_the_start_holds_every_constraint_and_its_covariances_are_the_gain_nlps(started):
+    J, s = started["J"], started
+    par = J.parameters(s["theta"], s["rows"])
+    g = np.asarray(J.outputs.call({"x": s["x0"], "par": par})["g"]).ravel()
+    # the gain NLP certifies |z| < rho_max; the Schur-Cohn certificate's reflection bound 1 - design.margin is a
+    # hair stricter, so a loop right at rho_max starts a little outside it
+    assert [v for v in J.violated(g, tol=1e-7) if "certificate" not in v] == []
+    assert J.violated(g, tol=1e-4) == []
+    pred = predicted(s["gp"], s["K"], s["Ki"])
+    values = J.vars.unpack(s["x0"])
+    for j in range(len(J.scenarios)):
+        pre = "" if j == 0 else f"sc{j}."
+        P00 = float(values[f"{pre}P00"][0]) * J.T[0] ** 2
+        assert math.degrees(math.sqrt(P00)) == pytest.approx(pred["sd_theta_deg"][j], rel=1e-3)
+
+
+def test_the_joint_design_is_certified_and_spreads_less(started, solved):
+    J = started["J"]
+    assert solved.status == "Solve_Succeeded"
+    assert _cost(J, solved.x, started) < 0.9 * _cost(J, started["x0"], started)
+    ev = J.outputs.call({"x": solved.x, "par": J.parameters(started["theta"], started["rows"])})
+    values = J.vars.unpack(solved.x)
+    rho = started["J"].problem.design.rho_max
+    for j in range(len(J.scenarios)):
+        pre = "" if j == 0 else f"sc{j}."
+        Acl, W = np.asarray(ev[f"Acl{j}"]), np.asarray(ev[f"W{j}"])
+        assert np.max(np.abs(np.linalg.eigvals(Acl))) < rho
+        P = lyapunov(Acl, W)                         # the variables are the true covariance, not a bound
+        assert float(values[f"{pre}P00"][0]) * J.T[0] ** 2 == pytest.approx(P[0, 0], rel=1e-6)
+        assert float(values[f"{pre}P22"][0]) * J.T[2] ** 2 == pytest.approx(P[2, 2], rel=1e-6)
+
+
+def test_the_same_start_gives_the_same_gains(started, solved):
+    again = started["J"].solve(started["x0"], started["theta"], started["rows"])
+    K1, Ki1 = started["J"].gains_of(solved.values)
+    K2, Ki2 = started["J"].gains_of(again.values)
+    assert np.max(np.abs(K1 - K2)) <= 1e-9 * max(1.0, np.max(np.abs(K1)))
+    assert np.max(np.abs(Ki1 - Ki2)) <= 1e-9 * max(1.0, np.max(np.abs(Ki1)))
+
+
+def test_a_limit_too_tight_for_the_spread_is_broken_least_and_named(started, solved):
+    """Landings admitted up to 1 deg beyond the target: the landing angle's mean + 3 sd (3 x 0.4 deg) cannot fit under the
+    sensing noise (0.5 deg), yet the NLP solves (elastic) and names the rows it breaks."""
+    J = started["J"]
+    tight = J.problem.with_changes(limits={**J.problem.limits.model_dump(),
+                                           "max_landing_deg": J.problem.target.theta_deg + 1.0})
+    out = J.view(tight).solve(solved.x, started["theta"], started["rows"])
+    assert out.status == "Solve_Succeeded"
+    broke = J.slacks(out)
+    assert {k.split("/")[1] for k in broke} == {"landing_deg"}       # nothing else gives way
+    assert SIGMAS == 3.0
+
+
+def test_a_robust_plates_copy_runs_on_its_own_corrected_parameters():
+    """The plate NLP holds no gains (K is None) yet gives each copy its own corrected parameters ``sc<j>.q``: a
+    copy's plate is those, not the nominal one (the gain NLP linearises every copy on its own orbit)."""
+    from types import SimpleNamespace
+
+    from optcycle.optimize.nlp import CycleNLP
+    from optcycle.problem import load_problem
+
+    pb = load_problem("problems/paper.yaml")
+    from optcycle.cycle import Cycle
+    plate = Cycle(pb, "paper", pb.object).plate(pb.plate.values())
+    sol = SimpleNamespace(plate=plate, values={"sc1.q": np.array([0.011, 0.022])})
+    nlp = SimpleNamespace(K=None, fb_params=("dx1", "dy2"))
+    p1 = CycleNLP.copy_plate(nlp, sol, 1)
+    assert (p1["dx1"], p1["dy2"]) == (0.011, 0.022)
+    assert p1["dt1"] == plate["dt1"]
+    assert CycleNLP.copy_plate(nlp, sol, 0) is plate
