@@ -28,7 +28,7 @@ def started(paper_problem):
     states = [np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(nlp.scenarios))]
     qs = [np.array([nlp.copy_plate(sol, j)[k] for k in nlp.fb_params]) for j in range(len(nlp.scenarios))]
     J = JointNLP(d.problem, nlp.model)
-    x0, rows = J.start(gp, sol.plate, states, qs, K, Ki)
+    x0, rows, _, _ = J.start(sol.plate, states, qs, K, Ki)
     return dict(J=J, x0=x0, rows=rows, gp=gp, K=K, Ki=Ki, theta=theta, plate=sol.plate)
 
 
@@ -121,3 +121,29 @@ def test_a_robust_plates_copy_runs_on_its_own_corrected_parameters():
     assert (p1["dx1"], p1["dy2"]) == (0.011, 0.022)
     assert p1["dt1"] == plate["dt1"]
     assert CycleNLP.copy_plate(nlp, sol, 0) is plate
+
+
+def test_no_robust_plate_falls_back_to_the_joint_nlp_from_the_nominal_design(paper_problem, monkeypatch):
+    """Where the robust plate NLP finds no cycle but a nominal one exists, the design is not 'infeasible': the
+    joint NLP starts from the nominal design (every copy at the target with its own corrections) and returns
+    the most robust cycle it can hold, verified."""
+    from optcycle.optimize.homotopy import DesignError
+
+    real = Designer.solve
+
+    def robust_fails(self, theta, warm=None, fallback=True):
+        if len(self.nlp.scenarios) > 1:
+            raise DesignError("no robust plate (forced by the test)")
+        return real(self, theta, warm, fallback)
+
+    monkeypatch.setattr(Designer, "solve", robust_fails)
+    d = Designer.build(paper_problem)
+    d.monte_carlo = False
+    result, sol = d.design_with_solution()
+    assert "no robust plate (no robust plate (forced by the test))" in result.solver["start"]
+    assert "plate and gains together by the joint NLP (Solve_Succeeded" in result.solver["start"]
+    assert result.solver["status"] == "Solve_Succeeded"
+    assert result.verification.passed
+    assert len(result.feedback.integral.K_i) == 2
+    # the rescued point is not a warm start of the plate NLP: the next solve starts cold instead of failing
+    assert sol.x.size != d.nlp.lbx.size

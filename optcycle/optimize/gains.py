@@ -56,6 +56,10 @@ CERTIFY = 0.97
 """The certifying phase lowers the bound to this fraction of ``rho_max``, not further."""
 W_ELASTIC = 100.0
 """Penalty per unit of a chance constraint's violation (relative to its limit)."""
+STARTUP_WEIGHT = 0.1
+"""The start-up's weight beside the steady-state variances (its summed squared errors over the transient's
+cycles, times this). Measured (2026-12-17, the joint NLP, shipped sets): 1.0 gave rigid 10 deg 0.63 deg median
+theta error (goal missed) and paper 10 deg 0.49 deg; 0.1 gave 0.45 and 0.38 deg, every run surviving."""
 SIGMAS = 3.0
 """Chance constraints: mean plus this many predicted standard deviations within the limit."""
 STEP = 1e-30
@@ -245,7 +249,7 @@ class _Batch:
                 f = f + w * (M[:, 0, 0] / sz["theta"] ** 2 + M[:, 2, 2] / sz["X"] ** 2
                              + np.sum(v[:, self.fric[j]], axis=1) / sz["ratio"] ** 2)
             if gp.transient and c.ds0 is not None and self.ne:
-                f = f + self.startup(j, Acl[:, j], K[:, 0], Ki[:, 0]) / gp.transient
+                f = f + STARTUP_WEIGHT * self.startup(j, Acl[:, j], K[:, 0], Ki[:, 0]) / gp.transient
             if self.ng:
                 v = self.row_variances(j, P[:, j], K[:, 0], Ki[:, 0])
                 floor = (1e-6 * c.rows.limits) ** 2              # keeps the square root smooth at zero spread

@@ -51,7 +51,7 @@ from ..simulator import Simulator
 from ..transcription import Transcription, grids
 from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables, ipopt_options, limits,
                        plate_variables, stage, validity)
-from .gains import FRICTION_ROWS, SIGMAS, SIZES, W_ELASTIC, GainProblem, lyapunov, selector
+from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, selector
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn, schur_cohn_start
 from .scenarios import scenarios
@@ -228,7 +228,7 @@ class JointNLP:
                 C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
                        "limits.max_landing_deg")
             cost = cost + (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
-                           + startup / max(unc.monte_carlo.transient, 1))
+                           + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1))
             named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
                           f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
         y = ca.vertcat(ca.vec(K) * np.repeat(scales, nfb), ca.vec(Ki) * np.repeat(scales[self.err_idx], nfb))
@@ -278,12 +278,18 @@ class JointNLP:
         tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
         return np.concatenate([np.array(head, float), *tail])
 
-    def start(self, gp: GainProblem, plate, states: list[np.ndarray], qs: list[np.ndarray], K: np.ndarray,
-              Ki: np.ndarray) -> tuple[np.ndarray, Rounds]:
-        """The start from a plate, each copy's fixed point and corrected parameters, and gains (today's
-        pipeline, :mod:`.robust`): each copy's orbit re-simulated for this NLP's sensitivities, every
-        covariance, Gramian and certificate at their values there, the slacks at what the start breaks."""
-        values: dict[str, Any] = {"p": plate.vector(), "K": K, "K_i": Ki}
+    def start(self, plate, states: list[np.ndarray], qs: list[np.ndarray], K: np.ndarray | None = None,
+              Ki: np.ndarray | None = None) -> tuple[np.ndarray, Rounds, GainProblem, tuple[np.ndarray, np.ndarray]]:
+        """The start from a plate, each copy's fixed point and corrected parameters, and gains (the sequential
+        design's, :mod:`.robust`; ``None``: designed here by the gain NLP on these copies): each copy's orbit
+        re-simulated for this NLP's sensitivities, its linear data, every covariance, Gramian and certificate at
+        their values there, the slacks at what the start breaks. Returns ``x0``, the rows' sensitivities, the
+        copies' linear data and the gains."""
+        from types import SimpleNamespace
+
+        from . import robust
+
+        values: dict[str, Any] = {"p": plate.vector()}
         for j, (s_j, q_j) in enumerate(zip(states, qs)):
             pre = "" if j == 0 else f"sc{j}."
             p_j = plate.replace(**{k: float(v) for k, v in zip(self.fb_params, q_j)})
@@ -293,6 +299,16 @@ class JointNLP:
             values.update({f"{pre}cycle.{k}": v for k, v in self.trs[j].layout.unpack(w).items()})
             if j:
                 values[f"{pre}q"] = q_j
+        nfb = len(self.fb_params)
+        values.update(K=np.zeros((nfb, 3)), K_i=np.zeros((nfb, len(self.err_idx))))
+        point = SimpleNamespace(x=self.vars.pack(values), values={k: np.atleast_1d(v) for k, v in values.items()},
+                                plate=plate)
+        empty = Rounds(*([np.zeros((len(self.rows), w))] * len(self.scenarios) for w in (3, nfb, len(self.jitter))))
+        self._par_last = self.parameters(0.0, empty)
+        gp = robust.gain_problem(self, point, self.maps(point))
+        if K is None:
+            K, Ki, _ = robust.gains_of(gp, self.problem, self.err_idx)
+        values.update(K=K, K_i=Ki)
         rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies], [c.rows.Rj for c in gp.copies])
         x = self.vars.pack(values)
         ev = self.outputs.call({"x": x, "par": self.parameters(0.0, rows)})
@@ -324,7 +340,7 @@ class JointNLP:
                 if g[fam.start] < 0:
                     lim = float(self._limit(dict(zip(PARAMS, self.parameters(0.0, rows))), name))
                     values[f"{pre}slack_{name}"] = -g[fam.start] / lim + SLACK0
-        return self.vars.pack(values), rows
+        return self.vars.pack(values), rows, gp, (K, Ki)
 
     def _qe(self) -> np.ndarray:
         qe = np.zeros(len(self.T))

@@ -118,17 +118,22 @@ def gain_problem(nlp: CycleNLP, sol: Solution, maps: list[tuple[np.ndarray, np.n
 def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | None, dict]:
     """``K`` and ``K_i`` for the robust plate of ``sol`` (a solution of the plate NLP)."""
     gp = gain_problem(nlp, sol)
+    K, Ki, info = gains_of(gp, nlp.problem, nlp.err_idx)
+    if not max(info["radii"]) < gp.rho_max:
+        info["unreachable"] = unreachable(nlp, sol, gp)
+    return K, (Ki if nlp.err_idx else None), info
+
+
+def gains_of(gp: GainProblem, problem: Problem, err_idx: list[int]) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The gain NLP on the copies' linear data ``gp``, from LQR starts (:data:`LQR_SLOWDOWN`)."""
     starts = []
     mean = CopyLin(A=np.mean([c.A for c in gp.copies], axis=0), B=np.mean([c.B for c in gp.copies], axis=0),
                    B_jit=gp.copies[0].B_jit, rows=gp.copies[0].rows)
     for c in [mean, *gp.copies]:
         for f in LQR_SLOWDOWN:
-            K, Ki = lqr_gains(nlp.problem, nlp.err_idx, c.A, c.B, rho=f * gp.rho_max if f < 1 else 1.0)
-            starts.append((K, np.zeros((len(nlp.fb_params), 0)) if Ki is None else Ki))
-    K, Ki, info = design_gains(gp, starts)
-    if not max(info["radii"]) < gp.rho_max:
-        info["unreachable"] = unreachable(nlp, sol, gp)
-    return K, (Ki if nlp.err_idx else None), info
+            K, Ki = lqr_gains(problem, err_idx, c.A, c.B, rho=f * gp.rho_max if f < 1 else 1.0)
+            starts.append((K, np.zeros((gp.nfb, 0)) if Ki is None else Ki))
+    return design_gains(gp, starts)
 
 
 PBH_TOL = 1e-6
@@ -218,5 +223,5 @@ def gain_text(info: dict) -> str:
     return text + "".join(f"; {u}" for u in info.get("unreachable", []))
 
 
-__all__ = ["BACKOFF_ROUNDS", "PBH_TOL", "backed_off", "gain_problem", "gain_text", "gains_for", "limited_quantities",
+__all__ = ["BACKOFF_ROUNDS", "PBH_TOL", "backed_off", "gain_problem", "gain_text", "gains_for", "gains_of", "limited_quantities",
            "linearise_copy", "unreachable"]

@@ -19,7 +19,7 @@ from .gains import broken as gains_broken, closed_map, predicted
 from .joint import Rounds
 from .homotopy import DesignError, solve_from, status_text
 from .nlp import CycleNLP, Solution
-from .ladder import rungs, start_from
+from .ladder import _copy_orbit, rungs, start_from
 from .starts import StartError, multistart
 
 MAX_REFINEMENTS = 2
@@ -82,6 +82,8 @@ class Designer:
         With ``warm`` and ``fallback=False`` a failed warm start is the answer (a :class:`DesignError`
         carrying IPOPT's last point), not followed by cold starts: a continuation wants to know that the
         neighbour's branch ends, and does not pay for a multistart at every point beyond it."""
+        if warm is not None and warm.x.size != self.nlp.lbx.size:
+            warm = None                                # a point of the joint NLP (a rescued design): start cold
         if warm is not None:
             sol = self.nlp.solve(warm.x, theta, lam=(warm.lam_x, warm.lam_g))
             if sol.success:
@@ -155,14 +157,21 @@ class Designer:
                 f"admitted up to |theta| = {th_max:g} deg (limits.max_landing_deg; the collision map needs |theta| < "
                 f"90 deg); nearest admissible target: theta = {math.copysign(th_max, theta_deg):g} deg")
         theta = math.radians(theta_deg)
-        sol, how = self.solve(theta, warm, fallback)
-        sol, how = self._refine(sol, how, theta)
-        gains, final, final_nlp = None, sol, self.nlp
-        if self.nlp.plate_only:
-            sol, gains, how = self._gains(sol, how, theta)
-            final = sol
-            if self.joint is not False and pb.feedback.integral is not None and len(self.nlp.scenarios) > 1:
-                final, final_nlp, gains, how = self._joint(sol, gains, how, theta)
+        try:
+            sol, how = self.solve(theta, warm, fallback)
+        except DesignError as exc:
+            if not self._rescuable(fallback):
+                raise
+            final, final_nlp, gains, how = self._from_nominal(theta, exc)
+            sol = final
+        else:
+            sol, how = self._refine(sol, how, theta)
+            gains, final, final_nlp = None, sol, self.nlp
+            if self.nlp.plate_only:
+                sol, gains, how = self._gains(sol, how, theta)
+                final = sol
+                if self._rescuable(True):
+                    final, final_nlp, gains, how = self._joint(sol, gains, how, theta)
         self._say("verifying by simulation")
         result = self.result(final, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
                              initial_run, nlp=final_nlp)
@@ -200,27 +209,35 @@ class Designer:
             how += f"; plate backed off ({_backoff_text(self.problem, tighter)})"
         return sol, (K, Ki), f"{how}; {robust.gain_text(info)}"
 
-    def _joint(self, sol: Solution, gains, how: str, theta: float):
-        """Plate and gains together (:mod:`.joint`), started from the plate NLP's design and the gain NLP's
-        gains; the rows' sensitivities re-linearised at its solution and the NLP solved again, warm, up to
-        :data:`JOINT_ROUNDS` times. Returns the solution, its NLP, the gains and the text; the sequential
-        design where the joint NLP does not solve (said in the text)."""
+    def _joint_nlp(self):
         from .joint import JointNLP
 
         if self.joint is None or self.joint.problem is not self.problem:
             self._say("building the joint NLP (plate, gains and every copy's covariances)")
             self.joint = JointNLP(self.problem, self.nlp.model)
-        J, nlp = self.joint, self.nlp
-        K, Ki = gains
-        gp = robust.gain_problem(nlp, sol)
+        return self.joint
+
+    def _joint(self, sol: Solution, gains, how: str, theta: float):
+        """Plate and gains together (:mod:`.joint`), started from the plate NLP's design and the gain NLP's
+        gains. Returns the solution, its NLP, the gains and the text; the sequential design where the joint NLP
+        does not solve (said in the text)."""
+        J, nlp = self._joint_nlp(), self.nlp
         states = [np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(nlp.scenarios))]
         qs = [np.array([nlp.copy_plate(sol, j)[k] for k in nlp.fb_params]) for j in range(len(nlp.scenarios))]
         try:
-            x0, rows = J.start(gp, sol.plate, states, qs, K, Ki)
+            x0, rows, gp, _ = J.start(sol.plate, states, qs, *gains)
         except (PhaseError, np.linalg.LinAlgError) as exc:
             return sol, nlp, gains, how + f"; the joint NLP had no start ({exc})"
+        best, found, text = self._joint_rounds(J, x0, rows, gp, theta)
+        if best is None:
+            return sol, nlp, gains, how + f"; the joint NLP did not solve ({text}: kept the sequential design)"
+        return best, J, found, how + text
+
+    def _joint_rounds(self, J, x0: np.ndarray, rows, gp, theta: float):
+        """The joint NLP's rounds (docs/model.md section 9): ``(solution, gains, text)``, or ``(None, None,
+        why)`` when no round solves."""
         self._say("plate and gains together: the joint NLP")
-        best, iterations, box, x, inside, rounds = None, 0, None, x0, False, 0
+        best, iterations, box, x, inside, rounds, js = None, 0, None, x0, False, 0, None
         for rounds in range(1, JOINT_ROUNDS + 1):
             centre = x
             js = J.solve(centre, theta, rows, box)
@@ -242,18 +259,53 @@ class Designer:
                 break                                     # a local optimum (inside the trust region)
             box = min(2 * box, 1.0)                       # a step that solved on the edge: a larger region
         if best is None:
-            return sol, nlp, gains, how + f"; the joint NLP did not solve ({status_text(js.status)}: kept the sequential design)"
+            return None, None, status_text(js.status) if js is not None else "no round"
         best.iterations = iterations
         K, Ki = J.gains_of(best.values)
         info = predicted(gp, K, Ki)
-        info.update(status=best.status, iterations=iterations)
         broke = J.slacks(best)
         region = "" if inside else f", still on its trust region's edge after {rounds} rounds"
-        text = (f"; plate and gains together by the joint NLP ({best.status}{region}, {iterations} iterations; worst closed-loop "
-                f"radius {max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} deg; "
-                + ("every limit held at mean + 3 sd)" if not broke else
-                   "mean + 3 sd beyond " + ", ".join(sorted(broke, key=lambda k: -broke[k])[:3]) + ")"))
-        return best, J, (K, Ki), how + text
+        text = (f"; plate and gains together by the joint NLP ({best.status}{region}, {iterations} iterations; worst "
+                f"closed-loop radius {max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} "
+                "deg; " + ("every limit held at mean + 3 sd)" if not broke else
+                           "mean + 3 sd beyond its limit: " + ", ".join(
+                               f"{k} by {100 * v:.2g} %" for k, v in sorted(broke.items(), key=lambda kv: -kv[1])[:4])
+                           + ")"))
+        return best, (K, Ki), text
+
+    def _rescuable(self, fallback: bool) -> bool:
+        pb = self.problem
+        return (fallback and self.nlp.plate_only and len(self.nlp.scenarios) > 1 and self.joint is not False
+                and pb.feedback is not None and pb.feedback.integral is not None)
+
+    def _from_nominal(self, theta: float, exc: DesignError):
+        """No robust plate: the nominal design, each copy's orbit at the target with its own corrected
+        parameters, gains for every copy, then the joint NLP from there (elastic: the most robust cycle it can
+        hold, the chance constraints it cannot named). Raises ``exc`` when there is no nominal design either."""
+        self._say("no robust plate: the nominal design first, then the joint NLP from it")
+        nominal = Designer.build(self.problem, self.nlp.model, nominal=True)
+        nominal.say = self.say
+        try:
+            nsol, nhow = nominal.solve(theta)
+        except (DesignError, StartError):
+            raise exc from None
+        J = self._joint_nlp()
+        s0, plate = np.asarray(nsol.values["s"], float), nsol.plate
+        states, qs = [s0], [np.array([plate[k] for k in J.fb_params])]
+        for j in range(1, len(J.scenarios)):
+            s_j, _, q_j = _copy_orbit(J, j, plate, s0, None)
+            states.append(np.asarray(s_j, float))
+            qs.append(np.asarray(q_j, float))
+        try:
+            x0, rows, gp, _ = J.start(plate, states, qs)
+        except (PhaseError, np.linalg.LinAlgError):
+            raise exc from None
+        best, gains, text = self._joint_rounds(J, x0, rows, gp, theta)
+        if best is None:
+            raise exc
+        why = exc.message.rstrip(".")
+        return best, J, gains, (f"{nhow}; no robust plate ({why}): from the nominal design, every copy at the target "
+                                f"with its own corrections, gains by the H2 NLP on every copy" + text)
 
     def _refine(self, sol: Solution, how: str, theta: float) -> tuple[Solution, str]:
         """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less
