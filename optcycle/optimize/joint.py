@@ -51,7 +51,7 @@ from ..simulator import Simulator
 from ..transcription import Transcription, grids
 from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables, ipopt_options, limits,
                        plate_variables, stage, validity)
-from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, selector
+from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, predicted, selector
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn, schur_cohn_start
 from .scenarios import scenarios
@@ -329,17 +329,15 @@ class JointNLP:
             ds0 = np.asarray(states[0]) - np.asarray(states[j])
             r = (np.asarray(qs[j]) - np.asarray(qs[0])) + K @ ds0
             values[f"{pre}z"] = np.linalg.lstsq(Ki, r, rcond=None)[0]
-        x = self.vars.pack(values)
-        g = np.asarray(self.outputs.call({"x": x, "par": self.parameters(0.0, rows)})["g"]).ravel()
-        for name in self.vars:                        # slacks off their bound: its barrier's gradient is mu / slack
-            if "slack_" in name:
-                values[name] = SLACK0
-        for fam in self.families:                     # slacks: whatever the start breaks of a chance constraint
-            if "chance_" in fam.name:
-                pre, _, name = fam.name.partition("chance_")
-                if g[fam.start] < 0:
-                    lim = float(self._limit(dict(zip(PARAMS, self.parameters(0.0, rows))), name))
-                    values[f"{pre}slack_{name}"] = -g[fam.start] / lim + SLACK0
+        # slacks: what the start breaks of each chance constraint (its value on the orbit plus 3 predicted sd
+        # beyond its limit, relative to it), and a little more: a slack on its bound would make the barrier's
+        # gradient mu / slack huge
+        par = dict(zip(PARAMS, self.parameters(0.0, rows)))          # this problem's limits (a view's own)
+        for r in predicted(gp, K, Ki)["rows"]:
+            pre = "" if r["copy"] == "nominal" else f"{r['copy']}."
+            lim = float(self._limit(par, r["quantity"]))
+            excess = (r["value"] + SIGMAS * r["sd"] - lim) / abs(lim)
+            values[f"{pre}slack_{r['quantity']}"] = max(excess, 0.0) + SLACK0
         return self.vars.pack(values), rows, gp, (K, Ki)
 
     def _qe(self) -> np.ndarray:
