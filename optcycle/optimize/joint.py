@@ -244,7 +244,7 @@ class JointNLP:
         self._opts = {**ipopt_options(pb), "ipopt.max_iter": MAX_ITER, "ipopt.tol": TOL, "ipopt.constr_viol_tol": 1e-9,
                       "ipopt.bound_push": 1e-9,
                       "ipopt.bound_frac": 1e-9, "ipopt.mu_init": MU_INIT,
-                      "ipopt.mu_strategy": "monotone"}
+                      "ipopt.mu_strategy": "monotone", "show_eval_warnings": False}
         self._solver = None
         self.lbx, self.ubx = self.bounds(pb)
         self._m = m
