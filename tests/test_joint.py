@@ -157,3 +157,18 @@ def test_no_robust_plate_falls_back_to_the_joint_nlp_from_the_nominal_design(pap
     assert len(result.feedback.integral.K_i) == 2
     # the rescued point is not a warm start of the plate NLP: the next solve starts cold instead of failing
     assert sol.x.size != d.nlp.lbx.size
+
+
+def test_a_map_step_continues_the_neighbours_joint_design(started, solved):
+    """A range map's next target starts from the neighbour's joint design (gains included), not from a cold
+    sequential design: the joint NLP's rounds from there solve, the result is verified, and it is itself the
+    next warm start (with the plate NLP's point beside it for a fallback)."""
+    d = started["designer"]
+    d.monte_carlo = False
+    d.joint = started["J"]
+    result, sol = d.design_with_solution(7.5, warm=solved, fallback=False)
+    assert result.solver["start"].startswith("warm start from the neighbour's joint design; plate and gains "
+                                             "together by the joint NLP (Solve_Succeeded")
+    assert result.verification.passed
+    assert math.degrees(result.fixed_point["theta"]) == pytest.approx(7.5, abs=1e-9)
+    assert sol.x.size == started["J"].lbx.size and sol.plate_solution is None

@@ -405,8 +405,11 @@ class JointNLP:
                         copies=[np.asarray(ev[f"Acl{j}"]) for j in range(1, nc)])
 
     def maps(self, sol: Solution) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Every copy's open-loop ``(A_j, B_j)`` at a solution."""
-        ev = self.outputs.call({"x": sol.x, "par": self._par_last})
+        """Every copy's open-loop ``(A_j, B_j)`` at a solution (they depend on no parameter)."""
+        par = getattr(self, "_par_last", None)
+        if par is None:
+            par = np.zeros(self._par_syms.numel())
+        ev = self.outputs.call({"x": sol.x, "par": par})
         return [(np.asarray(ev[f"M{j}"]), np.asarray(ev[f"B{j}"])) for j in range(len(self.scenarios))]
 
     def gains_of(self, values: dict) -> tuple[np.ndarray, np.ndarray]:

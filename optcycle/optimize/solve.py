@@ -157,21 +157,32 @@ class Designer:
                 f"admitted up to |theta| = {th_max:g} deg (limits.max_landing_deg; the collision map needs |theta| < "
                 f"90 deg); nearest admissible target: theta = {math.copysign(th_max, theta_deg):g} deg")
         theta = math.radians(theta_deg)
-        try:
-            sol, how = self.solve(theta, warm, fallback)
-        except DesignError as exc:
-            if not self._rescuable(fallback):
-                raise
-            final, final_nlp, gains, how = self._from_nominal(theta, exc)
-            sol = final
+        continued = None
+        if warm is not None and self.joint is not None and warm.x.size == self.joint.lbx.size:
+            continued = self._continue_joint(warm, theta)      # a neighbour's joint design: continue it
+            warm = getattr(warm, "plate_solution", None)       # else the plate NLP from the neighbour's plate
+        if continued is not None:
+            final, final_nlp, gains, how = continued
+            sol = None
         else:
-            sol, how = self._refine(sol, how, theta)
-            gains, final, final_nlp = None, sol, self.nlp
-            if self.nlp.plate_only:
-                sol, gains, how = self._gains(sol, how, theta)
-                final = sol
-                if self._rescuable(True):
-                    final, final_nlp, gains, how = self._joint(sol, gains, how, theta)
+            try:
+                sol, how = self.solve(theta, warm, fallback)
+            except DesignError as exc:
+                if not self._rescuable(fallback):
+                    raise
+                final, final_nlp, gains, how = self._from_nominal(theta, exc)
+                sol = None
+            else:
+                sol, how = self._refine(sol, how, theta)
+                gains, final, final_nlp = None, sol, self.nlp
+                if self.nlp.plate_only:
+                    sol, gains, how = self._gains(sol, how, theta)
+                    final = sol
+                    if self._rescuable(True):
+                        final, final_nlp, gains, how = self._joint(sol, gains, how, theta)
+        if final_nlp is not self.nlp:
+            final.plate_solution = sol            # the joint design is the warm start; the plate NLP's beside it
+            sol = final
         self._say("verifying by simulation")
         result = self.result(final, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
                              initial_run, nlp=final_nlp)
@@ -272,6 +283,23 @@ class Designer:
                                f"{k} by {100 * v:.2g} %" for k, v in sorted(broke.items(), key=lambda kv: -kv[1])[:4])
                            + ")"))
         return best, (K, Ki), text
+
+    def _continue_joint(self, warm: Solution, theta: float):
+        """The joint NLP from a neighbour's joint design at another target (a range map's step): its rows
+        re-linearised there, then the rounds. ``None`` when it does not solve."""
+        J = self._joint_nlp()
+        if warm.x.size != J.lbx.size:
+            return None
+        self._say("warm: the joint NLP from the neighbour's joint design")
+        try:
+            gp = robust.gain_problem(J, warm, J.maps(warm))
+        except PhaseError:
+            return None
+        rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies], [c.rows.Rj for c in gp.copies])
+        best, gains, text = self._joint_rounds(J, warm.x, rows, gp, theta)
+        if best is None:
+            return None
+        return best, J, gains, "warm start from the neighbour's joint design" + text
 
     def _rescuable(self, fallback: bool) -> bool:
         pb = self.problem
