@@ -393,7 +393,6 @@ class JointNLP:
         ev = self.outputs.call({"x": x, "par": par})
         values = self.vars.unpack(x)
         g = np.asarray(ev["g"]).ravel()
-        K, Ki = self.gains_of(values)
         M, B = np.asarray(ev["M0"]), np.asarray(ev["B0"])
         fl = np.asarray(ev["flight_law0"]).ravel()
         nc = len(self.scenarios)
