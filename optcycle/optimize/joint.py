@@ -54,9 +54,9 @@ from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain
 from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, predicted, selector
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn, schur_cohn_start
+from .robust import JITTER, gain_problem, gains_of, limited_quantities
 from .scenarios import scenarios
 
-JITTER = ("dt1", "dt2")
 PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu")
 """The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient. The rows'
 sensitivities follow them."""
@@ -108,8 +108,6 @@ class JointNLP:
     violated = CycleNLP.violated
 
     def __init__(self, problem: Problem, model: str | None = None) -> None:
-        from .robust import limited_quantities
-
         self.problem = pb = problem
         self.model = model or problem.model
         fb, unc, des = pb.feedback, pb.uncertainty, pb.design
@@ -144,7 +142,7 @@ class JointNLP:
         th_max = math.radians(pb.limits.max_landing_deg)
         qe = np.zeros(n)
         qe[0], qe[2] = 1 / SIZES["theta"] ** 2, 1 / SIZES["X"] ** 2
-        Qe = np.diag(self.T) @ np.diag(qe) @ np.diag(self.T)
+        Qe = self.Qe = np.diag(self.T) @ np.diag(qe) @ np.diag(self.T)       # the start-up's weights, scaled
 
         V = self.vars = Layout()
         par = {k: ca.SX.sym(k) for k in PARAMS}
@@ -287,8 +285,6 @@ class JointNLP:
         copies' linear data and the gains."""
         from types import SimpleNamespace
 
-        from . import robust
-
         values: dict[str, Any] = {"p": plate.vector()}
         for j, (s_j, q_j) in enumerate(zip(states, qs)):
             pre = "" if j == 0 else f"sc{j}."
@@ -305,9 +301,9 @@ class JointNLP:
                                 plate=plate)
         empty = Rounds(*([np.zeros((len(self.rows), w))] * len(self.scenarios) for w in (3, nfb, len(self.jitter))))
         self._par_last = self.parameters(0.0, empty)
-        gp = robust.gain_problem(self, point, self.maps(point))
+        gp = gain_problem(self, point, self.maps(point))
         if K is None:
-            K, Ki, _ = robust.gains_of(gp, self.problem, self.err_idx)
+            K, Ki, _ = gains_of(gp, self.problem, self.err_idx)
         values.update(K=K, K_i=Ki)
         rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies], [c.rows.Rj for c in gp.copies])
         x = self.vars.pack(values)
@@ -318,7 +314,7 @@ class JointNLP:
             Ti = np.diag(1 / self.T)
             As = Ti @ Acl @ np.diag(self.T)
             P = lyapunov(As, Ti @ W @ Ti)
-            G = lyapunov(As.T, np.diag(self.T) @ np.diag(self._qe()) @ np.diag(self.T))
+            G = lyapunov(As.T, self.Qe)
             Xc = np.linalg.solve(np.diag(self.typ), Acl @ np.diag(self.typ))
             L = schur_cohn_start(Xc, self.problem.design.rho_max, self.problem.design.margin)
             for name, v in zip(("P", "G"), (P, G)):
@@ -339,11 +335,6 @@ class JointNLP:
             excess = (r["value"] + SIGMAS * r["sd"] - lim) / abs(lim)
             values[f"{pre}slack_{r['quantity']}"] = max(excess, 0.0) + SLACK0
         return self.vars.pack(values), rows, gp, (K, Ki)
-
-    def _qe(self) -> np.ndarray:
-        qe = np.zeros(len(self.T))
-        qe[0], qe[2] = 1 / SIZES["theta"] ** 2, 1 / SIZES["X"] ** 2
-        return qe
 
     @property
     def solver(self) -> ca.Function:
