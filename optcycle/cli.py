@@ -13,6 +13,7 @@ import json
 import math
 import os
 import sys
+import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterator, Sequence
 
@@ -426,6 +427,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return _interrupted(args)
     except Exception as exc:  # one readable line, never a traceback unless asked
+        if _INTERRUPTED.is_set():        # the interrupt's own shutdown (e.g. a cancelled Dask future) ended the
+            return EXIT_INTERRUPTED      # verb: the main thread prints the one line
         if args.debug:
             raise
         return _fail(args, f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
@@ -439,8 +442,14 @@ def _shutdown_executors() -> None:
         parallel.shutdown()
 
 
+_INTERRUPTED = threading.Event()
+"""Set once the user interrupted: what the verb's thread raises from then on is the interrupt's doing."""
+
+
 def _interrupted(args: argparse.Namespace) -> int:
     from .files import discard_partial
+
+    _INTERRUPTED.set()
 
     if _interactive(args):               # a progress line may be open (it ends in \r, not \n): leave it whole
         sys.stderr.write("\n")
@@ -457,11 +466,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one verb. The verb runs in a worker thread while this thread waits, so that Ctrl-C is seen at
     once even inside a long CasADi or IPOPT call (which do not look at signals): the partial files are
     removed, one line is printed and the exit code is 130 (the console script then leaves at once)."""
-    import threading
-
     ap = build_parser()
     args = ap.parse_args(_negative_values(list(sys.argv[1:] if argv is None else argv)))
     box: dict[str, Any] = {}
+    _INTERRUPTED.clear()
 
     def work() -> None:
         try:
