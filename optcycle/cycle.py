@@ -93,10 +93,13 @@ class Cycle:
     contact events. ``flight(y)``, ``landing_gap(y)`` (height of the disk's lowest point above
     ``y1``), ``centre_rates(y)`` (the centre's position, velocity and acceleration in flight)."""
 
-    def __init__(self, problem: Problem, model: str | None = None, obj=None) -> None:
+    def __init__(self, problem: Problem, model: str | None = None, obj=None,
+                 family: plates.PlateFamily | None = None) -> None:
+        """``family`` (default: the problem's) may be another plate law, e.g. a sampled path
+        (:mod:`optcycle.sampled`)."""
         self.problem = problem
         self.model = model or problem.model
-        self.family = problem.plate_family
+        self.family = family or problem.plate_family
         self.dyn: Dynamics = make_dynamics(self.model, obj or problem.object)
         self.y1 = problem.plate.y1
         self.n_min = problem.limits.n_min * self.dyn.m * self.dyn.g

@@ -5,7 +5,8 @@ next cycle's plate parameters are corrected,
 
 with ``m_k`` the measured section state, ``e_k`` the measured errors of the states named in
 ``integral.errors`` against the target (``s*`` there), ``K`` in parameter units per (rad, rad/s, m)
-and ``K_i`` per rad and per m. Without integral action the law is proportional only.
+and ``K_i`` per rad and per m. Without integral action the law is proportional only. The arithmetic is
+:mod:`optcycle.controller`'s (the dependency-free controller a stage runs), so there is one definition of it.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import controller
 from .plates import Plate
 from .problem import STATE_NAMES
 
@@ -45,10 +47,7 @@ class FeedbackLaw:
         return 0 if self.integral is None else len(self.integral.errors)
 
     def correction(self, m: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
-        corr = self.K @ (np.asarray(m, float) - self.s_star)
-        if self.integral is not None and z is not None:
-            corr = corr + self.integral.K_i @ np.asarray(z, float)
-        return corr
+        return controller.correction(self.K, self.s_star, m, None if self.integral is None else self.integral.K_i, z)
 
     def plate(self, m: np.ndarray, z: np.ndarray | None = None) -> Plate:
         """The plate parameters for measured state ``m`` (and integrator state ``z``)."""
@@ -59,8 +58,7 @@ class FeedbackLaw:
         """The integrated errors ``e`` of a measured state (empty without integral action)."""
         if self.integral is None:
             return np.zeros(0)
-        i = self.integral.index
-        return np.asarray(m, float)[i] - self.s_star[i]
+        return controller.error(self.integral.index, self.s_star, m)
 
     def controller(self, z0: np.ndarray | None = None) -> "Controller":
         return Controller(self, np.zeros(self.n_integral) if z0 is None else np.asarray(z0, float).copy())

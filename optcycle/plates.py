@@ -77,14 +77,20 @@ def _axis(terms, s: Any, order: int) -> Any:
     return sum(a * _horner(_deriv(c, order), s) for a, c in terms)
 
 
-def motion(seg: Segment, t: Any) -> tuple[tuple[Any, Any], tuple[Any, Any], tuple[Any, Any]]:
-    """Displacement, velocity and acceleration ``((x, y), (vx, vy), (ax, ay))`` of a segment at ``t``."""
+def motion(seg: Segment, t: Any, orders: int = 3) -> tuple[tuple[Any, Any], ...]:
+    """Displacement, velocity and acceleration ``((x, y), (vx, vy), (ax, ay))`` of a segment at ``t`` (with
+    ``orders=4`` also the jerk ``(jx, jy)``). A segment that is not a polynomial :class:`Segment` (a sampled
+    path, :mod:`optcycle.sampled`) brings its own ``motion``, ``end``, ``peaks`` and ``extent``."""
+    if not isinstance(seg, Segment):
+        return seg.motion(t, orders)
     s = t / seg.T
-    return tuple(tuple(_axis(terms, s, k) / seg.T**k for terms in (seg.cx, seg.cy)) for k in range(3))  # type: ignore
+    return tuple(tuple(_axis(terms, s, k) / seg.T**k for terms in (seg.cx, seg.cy)) for k in range(orders))  # type: ignore
 
 
 def end(seg: Segment) -> tuple[Any, Any]:
     """Displacement at the segment's end."""
+    if not isinstance(seg, Segment):
+        return seg.end()
     return tuple(sum(a * sum(c) for a, c in terms) for terms in (seg.cx, seg.cy))  # type: ignore
 
 
@@ -107,6 +113,8 @@ def _max_on_unit(P: np.polynomial.Polynomial) -> float:
 def peaks(seg: Segment) -> dict[str, float]:
     """Exact peak speed (m/s), |acceleration| (m/s^2) and horizontal stroke (m) of a numeric segment: closed
     form for a straight quintic, the roots of the derivative polynomials otherwise."""
+    if not isinstance(seg, Segment):
+        return seg.peaks()
     T = float(seg.T)
     if len(seg.cx) == 1 and len(seg.cy) == 1 and seg.cx[0][1] is Q5 and seg.cy[0][1] is Q5:
         dx, dy = float(seg.cx[0][0]), float(seg.cy[0][0])
@@ -127,6 +135,8 @@ def straight_quintic(T: Any, dx: Any, dy: Any) -> Segment:
 
 def extent(seg: Segment) -> tuple[float, float]:
     """Smallest and largest horizontal displacement over a numeric segment, m."""
+    if not isinstance(seg, Segment):
+        return seg.extent()
     if len(seg.cx) == 1 and seg.cx[0][1] is Q5:
         dx = float(seg.cx[0][0])
         return min(0.0, dx), max(0.0, dx)
