@@ -14,7 +14,7 @@ from __future__ import annotations
 
 __version__ = "0.2.0"
 
-_API = ("analyze", "design", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",
+_API = ("analyze", "design", "export", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",
         "verify", "with_target")
 _TYPES = {"Problem": "problem", "ProblemError": "problem", "Result": "result", "ResultError": "result",
           "load_result": "result", "DesignError": "optimize.homotopy", "RangeMap": "ranges",

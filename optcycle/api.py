@@ -105,6 +105,22 @@ def verify(result: Result | str | Path, cycles: int | None = None) -> Verificati
     return _verify(pb, Simulator(Cycle(pb, r.model)), d, cycles or pb.simulation.cycles)
 
 
+def export(result: Result | str | Path, rate_hz: float = 1000.0, cycles: int = 1):
+    """The plate's setpoints for a motion controller: ``cycles`` cycles of the designed cycle (the fixed point,
+    ``p*`` every cycle: roll, hop and the return that brings the stage back to where it started), sampled at
+    ``rate_hz`` in world coordinates (m, m/s, m/s^2, m/s^3), as an :class:`~optcycle.setpoints.Setpoints`
+    (``.write(path, "csv" | "json")``; docs/stage.md). Raises :class:`~optcycle.problem.ProblemError` with
+    one line for a bad rate or number of cycles."""
+    from .setpoints import Setpoints, sample
+
+    r = _result(result)
+    try:
+        sp = sample(r.plate_params(), r.events["dt3"], float(r.plate["y1"]), r.problem.plate.X0, rate_hz, cycles)
+    except ValueError as exc:
+        raise ProblemError(f"export: {exc}") from None
+    return Setpoints(sp.t, sp.X, sp.Y, {"source": r.name if isinstance(result, Result) else str(result), **sp.info})
+
+
 def simulate(problem: Problem | str | Path | Mapping[str, Any] | None = None, cycles: int | None = None, *,
              model: str | None = None, trace: bool = False, progress: Callable[[int], None] | None = None):
     """Open-loop cycles of the problem's plate from its initial state (the article's Figs. 7, 8, 10).
@@ -169,5 +185,5 @@ def load_range(path: str | Path):
     return _load_range(path)
 
 
-__all__ = ["analyze", "design", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",
+__all__ = ["analyze", "design", "export", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",
            "verify", "with_target"]

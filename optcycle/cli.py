@@ -321,6 +321,40 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from .result import load_result
+
+    path = Path(args.result)
+    try:
+        result = load_result(path)
+    except ProblemError as exc:                 # a bad file: one line, exit 2, nothing written
+        raise CliError(f"export: {exc}", EXIT_INPUT) from None
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise CliError(f"export: --rate = {args.rate:g}: must be a positive number of samples per second (Hz)",
+                       EXIT_INPUT)
+    if args.cycles < 1:
+        raise CliError(f"export: --cycles = {args.cycles}: must be at least 1", EXIT_INPUT)
+    out = Path(args.out) if args.out else path.with_name(f"setpoints.{args.format}")
+    if out.is_dir():
+        raise CliError(f"export: --out {out}: is a folder; give a file name", EXIT_INPUT)
+    sp = api.export(path, args.rate, args.cycles)
+    try:
+        sp.write(out, args.format)
+    except OSError as exc:
+        raise CliError(f"export: cannot write {out} ({exc.strerror or exc})", EXIT_INPUT) from None
+    i = sp.info
+    _emit(args, f"  wrote {out}: {sp.t.size} samples at {i['rate_hz']:g} Hz, {i['cycles']} cycle(s) of "
+                f"{i['period_s']:.6g} s ({args.format}, world coordinates; columns "
+                + ", ".join(f"{n} {u}" for n, u, _ in _columns()) + ")",
+          {"result": str(path), "file": str(out), "samples": int(sp.t.size), **i})
+    return EXIT_OK
+
+
+def _columns():
+    from .setpoints import COLUMNS
+    return COLUMNS
+
+
 def cmd_gallery(args: argparse.Namespace) -> int:
     from . import gallery
     from .optimize.homotopy import DesignError

@@ -101,6 +101,20 @@ def build_parser(c) -> argparse.ArgumentParser:
     rb.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     rb.add_argument("--quiet", action="store_true", help="print nothing but errors")
     rb.set_defaults(fn=c.cmd_robustness)
+    ex = sub.add_parser("export", help="write a result's plate setpoints for a motion controller (CSV or JSON)",
+                        description="write the plate's setpoints of a result's designed cycle (the fixed point, p* "
+                                    "every cycle, the return included: the stage ends where it started) at the "
+                                    "controller's rate, in world coordinates: t s, Xs Ys m, velocity m/s, "
+                                    "acceleration m/s^2, jerk m/s^3 (docs/stage.md)")
+    ex.add_argument("result", help="a result file (cycle.json)")
+    ex.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="samples per second (default 1000)")
+    ex.add_argument("--cycles", type=int, default=1, metavar="N", help="cycles of the designed cycle (default 1)")
+    ex.add_argument("--format", choices=["csv", "json"], default="csv", help="file format (default csv)")
+    ex.add_argument("--out", default=None, metavar="FILE",
+                    help="output file (default setpoints.csv or .json beside the result file)")
+    ex.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+    ex.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    ex.set_defaults(fn=c.cmd_export)
     sc = sub.add_parser("schema", help="print the JSON Schema of cycle.json (docs/cycle.schema.json)",
                         description="print the JSON Schema of cycle.json, generated from the result model")
     sc.add_argument("--out", default=None, metavar="FILE", help="write it to FILE instead")

@@ -21,7 +21,7 @@ Use::
 
     ctl = Controller.load("results/paper/cycle.json")
     plate = ctl.plate([theta, dtheta, X])        # the next cycle's parameters; the integrators advance
-    sp = ctl.setpoints(plate)                    # its 1 kHz setpoints (optcycle.export; imports numpy only)
+    sp = ctl.setpoints(plate)                    # its 1 kHz setpoints (optcycle.setpoints; imports numpy only)
 """
 
 from __future__ import annotations
@@ -100,10 +100,10 @@ class Controller:
 
     def setpoints(self, plate: Mapping[str, float], rate_hz: float = 1000.0) -> Any:
         """One cycle's setpoints (world coordinates, times from the landing) for the parameters :meth:`plate`
-        gave: an :class:`optcycle.export.Setpoints`. The return is planned with the designed ``dt3`` (the
+        gave: an :class:`optcycle.setpoints.Setpoints`. The return is planned with the designed ``dt3`` (the
         corrected cycle's own landing time is not known before its lift-off) and brings the stage back to
         ``X0``."""
-        from .export import cycle_setpoints
+        from .setpoints import cycle_setpoints
         from .plates import Plate
 
         return cycle_setpoints(Plate(self.family, dict(plate)), self.dt3, self.y1, self.X0, rate_hz)

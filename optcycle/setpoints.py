@@ -64,7 +64,7 @@ class Setpoints:
                 f"return: dt3 = {i['dt3']!r} s, dx3 = {i['dx3']!r} m (back to the cycle's start)   "
                 f"y1 = {i['y1']!r} m   X0 = {i['X0']!r} m",
                 "columns: " + ", ".join(f"{n} [{u}] {d}" for n, u, d in COLUMNS)]
-        rows = "\n".join(",".join(f"{v:.17g}" for v in row) for row in self.table())
+        rows = "\n".join(",".join(map(repr, row)) for row in self.table().tolist())
         return "\n".join("# " + h for h in head) + "\n" + ",".join(n for n, _, _ in COLUMNS) + "\n" + rows + "\n"
 
     def to_json(self) -> dict[str, Any]:
