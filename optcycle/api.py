@@ -5,13 +5,16 @@ name says ``_deg``; results hold radians under unit-stated keys (``Result.units`
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .problem import Problem, ProblemError
 from .problem import load_problem as _load_problem
 from .result import Result, Verification, load_result
+
+if TYPE_CHECKING:
+    from .setpoints import Setpoints
 
 
 def load_problem(source: str | Path | Mapping[str, Any] | None = None) -> Problem:
@@ -105,13 +108,13 @@ def verify(result: Result | str | Path, cycles: int | None = None) -> Verificati
     return _verify(pb, Simulator(Cycle(pb, r.model)), d, cycles or pb.simulation.cycles)
 
 
-def export(result: Result | str | Path, rate_hz: float = 1000.0, cycles: int = 1):
+def export(result: Result | str | Path, rate_hz: float = 1000.0, cycles: int = 1) -> "Setpoints":
     """The plate's setpoints for a motion controller: ``cycles`` cycles of the designed cycle (the fixed point,
     ``p*`` every cycle: roll, hop and the return that brings the stage back to where it started), sampled at
     ``rate_hz`` in world coordinates (m, m/s, m/s^2, m/s^3), as an :class:`~optcycle.setpoints.Setpoints`
     (``.write(path, "csv" | "json")``; docs/stage.md). Raises :class:`~optcycle.problem.ProblemError` with
     one line for a bad rate or number of cycles."""
-    from .setpoints import Setpoints, sample
+    from .setpoints import Setpoints, sample  # noqa: F811 - the runtime import of the annotation's type
 
     r = _result(result)
     try:

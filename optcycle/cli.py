@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -323,6 +324,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from .result import load_result
+    from .setpoints import COLUMNS
 
     path = Path(args.result)
     try:
@@ -337,7 +339,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else path.with_name(f"setpoints.{args.format}")
     if out.is_dir():
         raise CliError(f"export: --out {out}: is a folder; give a file name", EXIT_INPUT)
-    sp = api.export(path, args.rate, args.cycles)
+    sp = api.export(result, args.rate, args.cycles)
+    sp = dataclasses.replace(sp, info={**sp.info, "source": str(path)})
     try:
         sp.write(out, args.format)
     except OSError as exc:
@@ -345,14 +348,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     i = sp.info
     _emit(args, f"  wrote {out}: {sp.t.size} samples at {i['rate_hz']:g} Hz, {i['cycles']} cycle(s) of "
                 f"{i['period_s']:.6g} s ({args.format}, world coordinates; columns "
-                + ", ".join(f"{n} {u}" for n, u, _ in _columns()) + ")",
+                + ", ".join(f"{n} {u}" for n, u, _ in COLUMNS) + ")",
           {"result": str(path), "file": str(out), "samples": int(sp.t.size), **i})
     return EXIT_OK
-
-
-def _columns():
-    from .setpoints import COLUMNS
-    return COLUMNS
 
 
 def cmd_gallery(args: argparse.Namespace) -> int:
