@@ -4,7 +4,8 @@ reachable set located by bisection, every failure with its reason.
 
 **Chains.** For each limit value there are two chains, outwards from the seed target (the grid point
 nearest the problem's own target): up to the grid's end, and down to its start. A chain designs its
-seed cold (the designer's full start machinery: the problem's plate, multistart, homotopy), then each
+seed cold (the designer's full start machinery: the problem's plate, multistart, homotopy; where it fails, the
+next targets cold, up to :data:`COLD_SEEDS` tries, until one solves), then each
 next target warm-started from the nearest target the chain has *solved* (IPOPT from that solution and
 its multipliers; no cold fallback: when a branch ends, that is the answer). A verification verdict
 judges a design, not the NLP's branch, so a solved but unverified neighbour is still a good start.
@@ -227,6 +228,9 @@ def _bisect(designer, a: Attempt, b: Attempt, emit: Callable[[Attempt], None]) -
     return out
 
 
+COLD_SEEDS = 4
+"""Cold designs a chain tries, its seed included, before it has solved one: a chain whose seed fails goes on
+outwards cold, target by target, and continues from the first that solves."""
 LIMIT_STEP = 1.25
 """Largest ratio between successive limit values when a seed is continued in the limit."""
 
@@ -285,13 +289,18 @@ def run_chain(task: Mapping[str, Any]) -> dict[str, Any]:
     for theta in task["thetas"]:
         solved = [a for a in done if a.solved]
         warm = min(solved, key=lambda a: abs(a.theta_deg - theta)) if solved else None
-        if warm is None:
+        if warm is None:                            # no solved design yet: this target is a seed too (cold)
             status, reason = classify(designer.problem, theta)
-            if status != "unreachable":
-                status, reason = "no_cycle", (f"no cycle: not attempted, the chain has no solved design to start "
-                                              f"from (its seed at {seed.theta_deg:g} deg failed: "
-                                              f"{seed.status.replace('_', ' ')})")
-            cur = Attempt(theta, "grid", status, reason)
+            colds = sum(1 for a in done if a.start.startswith("cold"))
+            if status == "unreachable":
+                cur = Attempt(theta, "grid", status, reason)
+            elif colds >= COLD_SEEDS:
+                cur = Attempt(theta, "grid", "no_cycle", f"no cycle: not attempted, the chain has no solved design to "
+                              f"start from ({colds} cold starts failed, the first its seed at {seed.theta_deg:g} "
+                              f"deg: {seed.status.replace('_', ' ')})")
+            else:
+                cur = attempt(designer, theta, None)
+                cur.start = f"cold: a seed of the chain (its seed at {seed.theta_deg:g} deg failed)"
         else:
             cur = attempt(designer, theta, warm)
         if cur.verified != prev.verified:

@@ -133,7 +133,7 @@ def test_a_robust_plates_copy_runs_on_its_own_corrected_parameters():
     assert CycleNLP.copy_plate(nlp, sol, 0) is plate
 
 
-def test_no_robust_plate_falls_back_to_the_joint_nlp_from_the_nominal_design(paper_problem, monkeypatch):
+def test_no_robust_plate_falls_back_to_the_joint_nlp_from_the_nominal_design(started, monkeypatch):
     """Where the robust plate NLP finds no cycle but a nominal one exists, the design is not 'infeasible': the
     joint NLP starts from the nominal design (every copy at the target with its own corrections) and returns
     the most robust cycle it can hold, verified."""
@@ -147,8 +147,8 @@ def test_no_robust_plate_falls_back_to_the_joint_nlp_from_the_nominal_design(pap
         return real(self, theta, warm, fallback)
 
     monkeypatch.setattr(Designer, "solve", robust_fails)
-    d = Designer.build(paper_problem)
-    d.monte_carlo = False
+    d = started["designer"]                           # its NLPs already built (the fixture's)
+    d.monte_carlo, d.joint = False, started["J"]
     result, sol = d.design_with_solution()
     assert "no robust plate (no robust plate (forced by the test))" in result.solver["start"]
     assert "plate and gains together by the joint NLP (Solve_Succeeded" in result.solver["start"]
