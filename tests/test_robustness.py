@@ -243,7 +243,10 @@ def test_the_shipped_design_meets_its_goals(shipped):
     assert st.theta_err_median_deg <= 0.5 and st.X_err_median <= 0.002 and st.stage_excursion <= 0.15
 
 
-def test_robustness_verb_writes_its_files(tmp_path, capsys):
+def test_robustness_verb_writes_its_files(tmp_path, capsys, monkeypatch):
+    from optcycle.plots import robustness as figure
+    monkeypatch.setattr(figure, "BASIN_DEG", figure.BASIN_DEG[::4])       # a 3 x 3 basin (the figure's 9 x 9 is
+    monkeypatch.setattr(figure, "BASIN_DEGPS", figure.BASIN_DEGPS[::4])   # about 10,000 simulated cycles)
     out = tmp_path / "rob"
     code = main(["robustness", str(RESULT), "--runs", "2", "--cycles", "12", "--out", str(out)])
     text = capsys.readouterr().out

@@ -49,9 +49,14 @@ def fake_design(monkeypatch):
     return count
 
 
-def test_solve_of_a_robust_problem_writes_its_monte_carlo_figures(fake_design, tmp_path, capsys):
-    """robustness.png and basin.png beside cycle.json, drawn from the Monte-Carlo the solve ran (no second one)."""
+def test_solve_of_a_robust_problem_writes_its_monte_carlo_figures(fake_design, tmp_path, capsys, monkeypatch):
+    """robustness.png and basin.png beside cycle.json, drawn from the Monte-Carlo the solve ran (no second one).
+    The basin on a 3 x 3 grid (the figure's 9 x 9 is about 10,000 simulated cycles: the quick-start test draws it)."""
     from PIL import Image
+
+    from optcycle.plots import robustness as figure
+    monkeypatch.setattr(figure, "BASIN_DEG", figure.BASIN_DEG[::4])
+    monkeypatch.setattr(figure, "BASIN_DEGPS", figure.BASIN_DEGPS[::4])
 
     code = main(["solve", "--out", str(tmp_path), "--json"])
     assert code in (0, 3)
