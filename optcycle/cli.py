@@ -66,7 +66,51 @@ def _warn(args: argparse.Namespace, pb: Problem) -> list[str]:
     return found
 
 
+def _result_file(path: str | None) -> bool:
+    """Is ``path`` a result file (``cycle.json``: JSON holding a ``fixed_point``) rather than a problem file?"""
+    if path is None or not str(path).endswith(".json") or not Path(path).is_file():
+        return False
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(data, dict) and "fixed_point" in data
+
+
+def _validate_result(args: argparse.Namespace) -> int:
+    """``validate cycle.json``: the file checked like a problem file (strict schema, one line on any fault), and
+    what it records a user must know before running it: the verdict's failures and warnings (among them whether
+    the disk gets from the problem's initial state to the cycle) and the Monte-Carlo goals missed."""
+    from .result import ResultError, load_result
+
+    try:
+        r = load_result(args.problem)
+    except ResultError as exc:
+        raise CliError(f"validate: {exc}", EXIT_INPUT) from None
+    v, rob = r.verification, r.robustness
+    found = [f"verification: {f}" for f in v.failures] + list(v.warnings)
+    if rob is not None:
+        found += [f"Monte-Carlo: {f}" for f in rob.failures]
+    if not getattr(args, "quiet", False):
+        for w in found:
+            print(f"optcycle: warning: {w}", file=sys.stderr)
+    ini = v.initial
+    start = ("not run" if ini is None else "reaches the cycle" if ini.reaches else "does not reach the cycle")
+    mc = "none" if rob is None else ("goals met" if rob.passed else f"{len(rob.failures)} goal(s) missed")
+    text = (f"{args.problem}: valid result" + (f" ({len(found)} warning(s))" if found else "") +
+            f"\n  name {r.name}   model {r.model}   target theta {math.degrees(r.target['theta']):.6g} deg, "
+            f"X {r.target['X']:g} m   spectral radius {r.spectral_radius:.4g}\n"
+            f"  verification {'PASSED' if v.passed else 'FAILED'}   from the initial state: {start}   "
+            f"Monte-Carlo: {mc}")
+    _emit(args, text, {"valid": True, "kind": "result", "warnings": found, "verified": v.passed,
+                       "initial_reaches": None if ini is None else ini.reaches,
+                       "goals_met": None if rob is None else rob.passed})
+    return EXIT_OK
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
+    if _result_file(args.problem):
+        return _validate_result(args)
     pb = _load(args)
     found = _warn(args, pb)
     fb = "none (open loop)" if pb.feedback is None else ", ".join(pb.feedback.parameters)

@@ -28,7 +28,8 @@ def build_parser(c) -> argparse.ArgumentParser:
         p.set_defaults(fn=fn)
         return p
 
-    verb("validate", c.cmd_validate, "check a problem file and show what it asks for")
+    verb("validate", c.cmd_validate, "check a problem file and show what it asks for (or a result file, cycle.json: "
+                                     "its schema, and the failures and warnings it records)")
     s = verb("simulate", c.cmd_simulate, "simulate cycles from the problem's initial state (open loop)")
     s.add_argument("--cycles", type=int, default=None, help="number of cycles (default: the problem's)")
     s.add_argument("--model", choices=["paper", "rigid"], default=None)

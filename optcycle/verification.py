@@ -127,8 +127,9 @@ def verify(problem: Problem, sim: Simulator, d: Design, cycles: int = 30, progre
     if initial is not None and not initial.reaches:
         where = (f"it ends at theta {math.degrees(initial.final_state[0]):.3g} deg, X {1e3 * initial.final_state[2]:.4g} mm, "
                  "not closing in" if initial.final_state else "no cycle completed")
-        warnings.append(f"start-up: the disk does not get from the problem's initial state (initial:) to the designed "
-                        f"cycle within {initial.cycles} cycles ({initial.stopped or where})")
+        warnings.append("start-up: the disk does not get from the problem's initial state (initial:) to the designed "
+                        + (f"cycle: the run stops in {initial.stopped}" if initial.stopped else
+                           f"cycle within {initial.cycles} cycles ({where})"))
     q = rec.quantities
     return Verification(
         passed=not failures, fixed_point_residual=residual, fd_multipliers=complex_list(multipliers(M_fd)),

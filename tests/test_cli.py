@@ -187,3 +187,35 @@ def test_an_interrupted_range_ends_its_progress_line_and_shuts_its_cluster_down(
     assert "\r\noptcycle: interrupted\r\n" in text and "\x1b[Koptcycle" not in text, text
     assert "leaked semaphore" not in text and "Traceback" not in text, text
     assert not (tmp_path / "out" / "range.json").exists()
+
+
+def test_validate_a_result_names_a_start_up_that_does_not_reach_the_cycle(capsys, tmp_path):
+    """The shipped robust design with the problem's initial state at X = -0.5 m: re-verified, the verdict records
+    that the run from there fails in its first cycle (the linear law asks for a negative hop), and
+    `validate cycle.json` warns of it; the shipped result validates quietly; a damaged one is one error line,
+    exit 2."""
+    from pathlib import Path
+
+    import optcycle
+    from optcycle.result import Result
+
+    root = Path(__file__).resolve().parents[1]
+    shipped = root / "results" / "paper" / "cycle.json"
+    data = json.loads(shipped.read_text())
+    data["problem"]["initial"]["X"] = -0.5
+    r = Result.from_dict(data, "test")
+    r = r.model_copy(update={"verification": optcycle.verify(r)})
+    (tmp_path / "cycle.json").write_text(json.dumps(r.to_dict()))
+    code, out, err = _run(capsys, ["validate", str(tmp_path / "cycle.json")])
+    assert code == 0 and "valid result (1 warning(s))" in out and "from the initial state: does not reach" in out
+    assert err.startswith("optcycle: warning: start-up: the disk does not get from the problem's initial state "
+                          "(initial:) to the designed cycle: the run stops in cycle 1: plate parameters outside "
+                          "their domain: dy2 = -0.0"), err
+    code, out, err = _run(capsys, ["validate", str(shipped), "--json"])
+    got = json.loads(out)
+    assert code == 0 and err == "" and got["kind"] == "result" and got["initial_reaches"] is True
+    assert got["verified"] is True and got["goals_met"] is True
+    del data["verification"]["passed"]
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    code, out, err = _run(capsys, ["validate", str(tmp_path / "bad.json")])
+    assert code == 2 and err.count("\n") == 1 and "verification.passed" in err, err
