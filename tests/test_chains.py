@@ -55,3 +55,8 @@ def test_a_chain_gives_up_cold_after_its_cold_seeds(monkeypatch):
     assert [c for c in calls if c[1] is None] == [(t, None) for t in [5.0] + targets[:COLD_SEEDS - 1]]
     last = out["points"][-1]
     assert last["status"] == "no_cycle" and f"{COLD_SEEDS} cold starts failed" in last["reason"], last["reason"]
+
+
+def test_the_readme_states_the_cold_tries():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert f"`COLD_SEEDS` = {COLD_SEEDS} cold tries" in " ".join(readme.split())
