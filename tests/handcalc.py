@@ -67,3 +67,14 @@ def ballistic_landing_time(g: float, t_lo: float, dt2: float, dy2: float) -> flo
 def roll_friction_ratio_upright(m, r, rc, I, g, dt1, dx1) -> float:
     """Peak |f|/N of the paper's roll at theta = 0: f = m Xs'' (1 - r (r - rc) / (I/m + r^2)), N = m g."""
     return (1 - r * (r - rc) / (I / m + r**2)) * (10 / math.sqrt(3)) * abs(dx1) / dt1**2 / g
+
+
+def meets_goals(goals: dict, stats: dict) -> bool:
+    """docs/model.md section 8: one model's Monte-Carlo figures against ``uncertainty.goals`` (survival at least
+    its goal; slip, the median errors, the stage's excursion and the share of cycles breaking a limit at most; a
+    figure not measured, None, misses its goal)."""
+    if any(stats[k] is None for k in ("theta_err_median_deg", "X_err_median")):
+        return False
+    return (stats["survival"] >= goals["survival"] and stats["slip_share"] <= goals["slip"]
+            and stats["theta_err_median_deg"] <= goals["theta_err_deg"] and stats["X_err_median"] <= goals["X_err"]
+            and stats["stage_excursion"] <= goals["excursion"] and stats["limit_share"] <= goals["limits"])

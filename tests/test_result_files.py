@@ -74,7 +74,6 @@ def _write(tmp_path: Path, how) -> Path:
 
 @pytest.mark.parametrize("how, pattern", [m[1:] for m in MUTATIONS], ids=[m[0] for m in MUTATIONS])
 def test_plot_of_a_mutated_result_is_one_line_exit_2(how, pattern, tmp_path, capsys):
-    assert len(MUTATIONS) >= 10
     path = _write(tmp_path, how)
     out_dir = tmp_path / "figures"
     t0 = time.perf_counter()

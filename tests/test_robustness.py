@@ -18,6 +18,8 @@ from optcycle.problem import ProblemError
 from optcycle.result import load_result
 from optcycle.montecarlo import draw, monte_carlo, summarise, verdict
 
+from handcalc import meets_goals
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULT = ROOT / "results" / "paper" / "cycle.json"
 
@@ -250,10 +252,15 @@ def test_robustness_verb_writes_its_files(tmp_path, capsys, monkeypatch):
     out = tmp_path / "rob"
     code = main(["robustness", str(RESULT), "--runs", "2", "--cycles", "12", "--out", str(out)])
     text = capsys.readouterr().out
-    assert code in (0, 3)
-    assert "Monte-Carlo" in text and "survive" in text
     data = json.loads((out / "robustness.json").read_text())
     assert data["runs"] == 2 and data["cycles"] == 12 and "paper" in data["models"]
+    # the verdict is the goals judged by hand on the file's own figures, and the exit code is the verdict's
+    goals = load_result(RESULT).problem.uncertainty.goals.model_dump()
+    assert data["goals"] == goals
+    assert data["passed"] == all(meets_goals(goals, st) for st in data["models"].values())
+    assert code == (0 if data["passed"] else 3)
+    st = data["models"]["paper"]
+    assert f"{100 * st['survival']:.3g} %" in text and ("goals MET" if data["passed"] else "goals MISSED") in text
     for name in ("robustness.png", "basin.png"):
         with Image.open(out / name) as im:
             assert im.size[0] >= 600 and len(im.convert("RGB").getcolors(1 << 20)) > 50
