@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 
@@ -62,6 +63,38 @@ def ballistic_landing_time(g: float, t_lo: float, dt2: float, dy2: float) -> flo
     """Paper model: the centre at y1 + r + Ys(t_lo) + vy t - g t^2/2 is back at y1 + r (plate at y1)."""
     h, vy = p_pos(t_lo, dt2, dy2), p_vel(t_lo, dt2, dy2)
     return (vy + math.sqrt(vy**2 + 2 * g * h)) / g
+
+
+def paper_hop(q0, obj, p):
+    """The article's Eqs. 7 and 18 integrated from ``q0 = (theta, dtheta)`` at the roll's start through the roll and
+    the hop until lift-off (``obj``: m, r, rc, inertia, g; ``p``: dt1, dx1, dt2, dx2, dy2). Returns the hop's
+    dense solution, the lift-off time (from the hop's start) and theta'' of the hop as a function of (t, theta)."""
+    m, r, rc, I, g = obj.m, obj.r, obj.rc, obj.inertia, obj.g
+    D, phi = math.hypot(p.dx2, p.dy2), math.atan2(p.dy2, p.dx2)
+
+    def hop_thdd(t, th):
+        return eq18(th, p_acc(t, p.dt2, D), phi, m, r, rc, I, g)[0]
+
+    roll = solve_ivp(lambda t, q: [q[1], eq7(q[0], p_acc(t, p.dt1, p.dx1), m, r, rc, I, g)[0]], (0, p.dt1),
+                     list(q0), method="DOP853", rtol=1e-12, atol=1e-13)
+    t_lo = liftoff_time(g, p.dt2, p.dy2)
+    hop = solve_ivp(lambda t, q: [q[1], hop_thdd(t, q[0])], (0, t_lo), roll.y[:, -1], method="DOP853",
+                    rtol=1e-12, atol=1e-13, dense_output=True)
+    return hop, t_lo, hop_thdd
+
+
+def paper_cycle(s0, obj, p) -> np.ndarray:
+    """One cycle of the paper model on the section state (theta, dtheta, X), by hand: roll and hop
+    (:func:`paper_hop`), rolling without slip (the contact point moves r dtheta along the plate), the centre's
+    ballistic flight (theta'' = 0) from the plate's velocity plus r dtheta until it is back at y1 + r, and the
+    article's impact dtheta+ = dtheta- cos^2(theta-); X is where the centre lands."""
+    hop, t_lo, _ = paper_hop(s0[:2], obj, p)
+    th, w = hop.y[:, -1]
+    t_fl = ballistic_landing_time(obj.g, t_lo, p.dt2, p.dy2)
+    x_lo = s0[2] + p.dx1 + p_pos(t_lo, p.dt2, p.dx2) + obj.r * (th - s0[0])
+    vx = p_vel(t_lo, p.dt2, p.dx2) + obj.r * w
+    th = th + w * t_fl
+    return np.array([th, w * math.cos(th) ** 2, x_lo + vx * t_fl])
 
 
 def roll_friction_ratio_upright(m, r, rc, I, g, dt1, dx1) -> float:

@@ -14,7 +14,7 @@ import yaml
 from optcycle.cli import main
 from optcycle.problem import default_problem_path
 
-from handcalc import ballistic_landing_time, liftoff_time, roll_friction_ratio_upright
+from handcalc import ballistic_landing_time, liftoff_time, paper_cycle, roll_friction_ratio_upright
 
 
 def _run(capsys, argv):
@@ -70,10 +70,10 @@ def test_analyze_json_keys_and_numbers(analyze_json, paper_problem):
     assert mults[2] == pytest.approx(1.0, abs=1e-9)
     assert d["spectral_radius"] == pytest.approx(14.4, rel=0.01) and d["stable"] is False
     assert d["agreement"] < 1e-5
-    assert d["cos2_theta"] == pytest.approx(math.cos(theta) ** 2, abs=1e-15)
-    assert d["det"] == pytest.approx(d["cos2_theta"], abs=1e-8)
+    assert d["det"] == pytest.approx(math.cos(theta) ** 2, abs=1e-8)      # docs/model.md section 5: det A = cos^2
+    assert d["cos2_theta"] == pytest.approx(d["det"], abs=1e-8)
     M = np.array(d["monodromy"])
-    assert M.shape == (3, 3) and np.linalg.det(M[:2, :2]) == pytest.approx(d["det"], abs=1e-12)
+    np.testing.assert_array_equal(M[:, 2], [0.0, 0.0, 1.0])               # X enters nothing: translation invariance
     g, p = paper_problem.object.g, paper_problem.plate
     t_lo = liftoff_time(g, p.dt2, p.dy2)
     assert d["events"]["t_liftoff"] == pytest.approx(t_lo, abs=1e-9)
@@ -86,16 +86,26 @@ def test_analyze_json_keys_and_numbers(analyze_json, paper_problem):
     assert 1e-6 < phys["slip_window_s"] < 1e-4 and phys["min_clearance"] >= 0
 
 
-def test_analyze_json_matches_library(analyze_json, paper_analysis):
-    """The CLI reports what ``analyze`` computes."""
+def test_analyze_json_fixed_point_and_monodromy_by_hand(analyze_json, paper_problem):
+    """The reported (theta, dtheta) fixed point is one of the cycle integrated by hand (tests/handcalc.py, the
+    article's equations with scipy), its drift that cycle's, and the reported monodromy its central differences."""
     d = json.loads(analyze_json[1])
-    np.testing.assert_allclose(np.array(d["monodromy"]), paper_analysis.M_ad, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose([d["fixed_point"][k] for k in ("theta", "dtheta", "X")],
-                               paper_analysis.fixed_point.s, rtol=1e-10, atol=1e-14)
+    s = np.array([d["fixed_point"][k] for k in ("theta", "dtheta", "X")])
+    obj, p = paper_problem.object, paper_problem.plate
+    s1 = paper_cycle(s, obj, p)
+    assert np.max(np.abs(s1[:2] - s[:2])) < 1e-8
+    assert s1[2] - s[2] == pytest.approx(d["drift"], abs=1e-8)
+    h = np.array([1e-5, 1e-4, 1e-5])
+    fd = np.column_stack([(paper_cycle(s + e, obj, p) - paper_cycle(s - e, obj, p)) / (2 * e[i])
+                          for i, e in enumerate(np.diag(h))])
+    scaled = np.outer(1 / h, h)                                   # the monodromy in the steps' units
+    M = np.array(d["monodromy"])
+    assert np.linalg.norm((fd - M) * scaled) < 1e-5 * np.linalg.norm(M * scaled)
 
 
-def test_simulate_json(capsys, paper_sim, paper_problem, paper_plate):
-    """Two cycles asked from the article's start: exit 0, event times from the closed forms, as the library.
+def test_simulate_json(capsys, paper_problem, paper_plate):
+    """Two cycles asked from the article's start: exit 0, event times from the closed forms, the first cycle as
+    integrated by hand.
 
     The article's start (theta = 0) is 4.9 deg from an unstable fixed point (multiplier -14.4): the
     first cycle lands near 81 deg and the second cannot land upright, so the run reports why it stopped.
@@ -106,22 +116,16 @@ def test_simulate_json(capsys, paper_sim, paper_problem, paper_plate):
     assert d["problem"] == "paper" and d["model"] == "paper"
     states = np.array(d["states"])
     np.testing.assert_array_equal(states[0], paper_problem.initial.vector())
-    assert len(d["cycles"]) == len(states) - 1 >= 1
-    assert (d["stopped"] is None) == (len(d["cycles"]) == 2)
-    if d["stopped"] is not None:
-        assert d["stopped"].startswith("cycle 2: collision")
-    theta_star = 0.0853                                           # 4.89 deg, test_analysis
-    assert abs(states[1][0] - theta_star) > 10 * abs(states[0][0] - theta_star)   # |multiplier| = 14.4
+    np.testing.assert_allclose(states[1], paper_cycle(states[0], paper_problem.object, paper_plate), rtol=0, atol=1e-8)
+    assert math.degrees(states[1][0]) == pytest.approx(81, abs=1)
+    assert len(states) == 2 and len(d["cycles"]) == 1
+    assert d["stopped"].startswith("cycle 2: collision") and "needs |theta| < 90 deg" in d["stopped"]
     g, p = paper_problem.object.g, paper_plate
     t_lo = liftoff_time(g, p.dt2, p.dy2)
-    for c in d["cycles"]:
-        assert c["t_liftoff"] == pytest.approx(t_lo, abs=1e-9)
-        assert c["t_flight"] == pytest.approx(ballistic_landing_time(g, t_lo, p.dt2, p.dy2), abs=1e-9)
-        assert set(c) >= {"dt3", "min_normal_force", "max_friction_ratio", "slip_window_s", "min_clearance",
-                          "violations"}
-    ref = paper_sim.run(states[0], paper_plate, cycles=2)
-    assert ref.stopped == d["stopped"]
-    np.testing.assert_allclose(states, ref.states, rtol=0, atol=1e-12)
+    c = d["cycles"][0]
+    assert c["t_liftoff"] == pytest.approx(t_lo, abs=1e-9)
+    assert c["t_flight"] == pytest.approx(ballistic_landing_time(g, t_lo, p.dt2, p.dy2), abs=1e-9)
+    assert set(c) >= {"dt3", "min_normal_force", "max_friction_ratio", "slip_window_s", "min_clearance", "violations"}
 
 
 def test_simulate_text(capsys):

@@ -3,17 +3,15 @@ event feedback and translation invariance."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from optcycle.feedback import FeedbackLaw
 from optcycle.simulator import PhaseError
 
-from handcalc import ballistic_landing_time, eq7, eq18, liftoff_time, p_acc
+from handcalc import ballistic_landing_time, liftoff_time, p_acc, paper_hop
 
 
 @pytest.fixture(scope="module")
@@ -52,19 +50,8 @@ def test_landing_is_closed_form_ballistic(which, paper_first_cycle, fixed_record
 def _slip_window_by_hand(rec, problem, p) -> float:
     """Integrate the article's Eqs. 7 and 18 by hand and locate mu N = |f| before lift-off."""
     obj = problem.object
-    m, r, rc, I, g, mu = obj.m, obj.r, obj.rc, obj.inertia, obj.g, obj.mu
-    D, phi = math.hypot(p.dx2, p.dy2), math.atan2(p.dy2, p.dx2)
-
-    def roll(t, q):
-        return [q[1], eq7(q[0], p_acc(t, p.dt1, p.dx1), m, r, rc, I, g)[0]]
-
-    def hop_thdd(t, th):
-        return eq18(th, p_acc(t, p.dt2, D), phi, m, r, rc, I, g)[0]
-
-    q1 = solve_ivp(roll, (0, p.dt1), rec.s0[:2], method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]
-    t_lo = liftoff_time(g, p.dt2, p.dy2)
-    hop = solve_ivp(lambda t, q: [q[1], hop_thdd(t, q[0])], (0, t_lo), q1, method="DOP853",
-                    rtol=1e-12, atol=1e-13, dense_output=True)
+    m, r, g, mu = obj.m, obj.r, obj.g, obj.mu
+    hop, t_lo, hop_thdd = paper_hop(rec.s0[:2], obj, p)
 
     def margin(t):                      # mu N - |f|, N = m (g + Ys''), f = m (Xs'' + r theta'')
         th = hop.sol(t)[0]
@@ -133,9 +120,9 @@ def test_feedback_law_corrects_named_parameters(paper_plate):
     law = FeedbackLaw(("dx1", "dy2"), K, s_star, paper_plate)
     s = s_star + np.array([0.01, -0.2, 0.004])
     pk = law.plate(s)
-    corr = K @ (s - s_star)
-    assert pk.dx1 == pytest.approx(paper_plate.dx1 + corr[0], abs=1e-15)
-    assert pk.dy2 == pytest.approx(paper_plate.dy2 + corr[1], abs=1e-15)
+    # by hand: dx1 += 0.1 * 0.01 + 0.01 * (-0.2) - 0.5 * 0.004 = -0.003, dy2 += 0.02 * 0.01 + 0.3 * 0.004 = 0.0014
+    assert pk.dx1 == pytest.approx(paper_plate.dx1 - 0.003, abs=1e-15)
+    assert pk.dy2 == pytest.approx(paper_plate.dy2 + 0.0014, abs=1e-15)
     for name in ("dt1", "dt2", "dx2", "alpha"):
         assert getattr(pk, name) == getattr(paper_plate, name)
     assert law.plate(s_star) == paper_plate
