@@ -13,6 +13,7 @@ from optcycle.problem import load_problem
 from optcycle.simulator import PhaseError
 
 from conftest import classic
+from handcalc import ballistic_landing_time, liftoff_time
 
 TARGETS = [5.0, 10.0, 20.0]
 
@@ -95,15 +96,21 @@ def test_result_has_the_documented_keys(feedback_designs):
     assert "wall_s" not in d["solver"]                        # deterministic files: no wall-clock times
     assert set(d["verification"]) >= {"passed", "fixed_point_residual", "fd_multipliers", "fd_monodromy", "converged",
                                       "min_normal_force", "max_friction_ratio", "slip_window_s", "min_clearance"}
-    ev = d["events"]
-    assert ev["dt3"] == pytest.approx(ev["t_liftoff"] + ev["t_flight"] - d["plate"]["dt2"])
 
 
-def test_events_agree_with_the_simulator(feedback_designs, feedback_designer):
+def test_events_agree_with_the_simulator_and_the_closed_forms(feedback_designs, feedback_designer):
+    """The designed cycle's event times are the simulator's, and (paper model: they depend on the plate alone) the
+    closed-form lift-off and ballistic landing of its hop; dt3 brings the plate back at rest as the disk lands."""
     r = feedback_designs[10.0]
     rec = feedback_designer.sim.cycle_map(r.s_star_rel(), r.plate_params())
     assert rec.t_liftoff == pytest.approx(r.events["t_liftoff"], abs=1e-9)
     assert rec.t_flight == pytest.approx(r.events["t_flight"], abs=1e-8)
+    g, p = r.problem.object.g, r.plate_params()
+    t_lo = liftoff_time(g, p.dt2, p.dy2)
+    t_fl = ballistic_landing_time(g, t_lo, p.dt2, p.dy2)
+    assert r.events["t_liftoff"] == pytest.approx(t_lo, abs=1e-8)
+    assert r.events["t_flight"] == pytest.approx(t_fl, abs=1e-8)
+    assert r.events["dt3"] == pytest.approx(t_lo + t_fl - p.dt2, abs=1e-8)
 
 
 @pytest.fixture(scope="module")
@@ -168,9 +175,9 @@ def test_rigid_open_loop_reports_the_determinant_bound():
     """docs/model.md section 5: open loop, rigid, rho >= sqrt|det A|; a stable cycle may not exist."""
     pb = classic(load_problem("problems/rigid.yaml"))
     r = Designer.build(pb, open_loop=True).design()
-    M = np.array(r.monodromy)
-    bound = math.sqrt(abs(np.linalg.det(M[:2, :2])))
-    assert r.bound["sqrt_abs_det"] == pytest.approx(bound, rel=1e-9)
+    fd = np.array(r.verification.fd_monodromy)                  # the simulator's finite differences: another method
+    bound = math.sqrt(abs(np.linalg.det(fd[:2, :2])))
+    assert r.bound["sqrt_abs_det"] == pytest.approx(bound, rel=1e-5)
     assert r.spectral_radius >= bound - 1e-9
     assert r.spectral_radius == pytest.approx(bound, abs=2e-3)   # the design reaches its bound
 

@@ -310,8 +310,13 @@ def test_plate_and_cycle_figures_mark_the_limits_and_what_binds(result, panels):
         assert any(f"{c.limit:.3g} {c.unit}" in line for line in panels.limits)
     keys = {b.key for b in result.active if b.key}
     assert keys and all(any(f"[{k}]" in line for line in panels.binding) for k in keys)
-    pb = result.problem
-    assert panels.mu_design == pytest.approx(pb.object.mu * (1 - pb.design.friction_margin))
+    # cycle.png's friction panel: lines at the problem's mu = 0.8 and at 0.75 mu = 0.6 (problems/paper.yaml:
+    # friction_margin 0.25), above the designed cycle's ratio where checked
+    fig = figures.cycle(panels)
+    ax = next(a for a in fig.axes if a.get_ylabel().startswith("|f| / N"))
+    levels = [ln.get_ydata()[0] for ln in ax.get_lines() if len(set(ln.get_ydata())) == 1]
+    assert sorted(levels) == [pytest.approx(0.6, abs=1e-12), pytest.approx(0.8, abs=1e-12)]
+    assert result.verification.max_friction_ratio <= 0.8
 
 
 # --- basin.png: each start judged by where it goes ------------------------------------------------
