@@ -163,8 +163,8 @@ def range_section(name: str, out: str | Path = "results") -> list[str]:
         except RangeError:
             continue
         opts = f"--theta {theta}" + (f" --limit {limit}" if limit else "") + (" --nominal" if nominal else "")
-        kind = ("nominal designs" if nominal else "robust designs, each with its Monte-Carlo (survival and slipping "
-                "cycles in `range.csv`)")
+        kind = ("robust designs, each with its Monte-Carlo (survival and slipping cycles in `range.csv`)" if rmap.robust
+                else "nominal designs, no Monte-Carlo")
         lines += [f"### {name}: the controllable range, `{opts}`", "",
                   f"`optcycle range problems/{name}.yaml {opts}` ({kind}; `results/{name}/{sub}/`: "
                   "`range.json`, `range.csv`, every designed point's `cycle.json` under `points/`). Reachable "
