@@ -1,0 +1,109 @@
+"""The robust pipeline's pure pieces against hand computations (docs/model.md sections 8, 9): the scenario
+copies of the shipped set, the ladder's simpler problem, the limited quantities, the back-off and the gains'
+summary line. No NLP is built here."""
+
+from __future__ import annotations
+
+import pytest
+
+from optcycle.optimize.ladder import rungs
+from optcycle.optimize.robust import backed_off, gain_text, limited_quantities
+from optcycle.optimize.scenarios import scenarios
+from optcycle.problem import load_problem
+
+I0 = 0.3 * 0.05**2 / 2
+"""The article's disk: I = m r^2 / 2 = 3.75e-4 kg m^2 (problems/paper.yaml leaves I to the default)."""
+CORNERS = [("rc-10%,I-10%", 0.027, 0.9 * I0), ("rc-10%,I+10%", 0.027, 1.1 * I0),
+           ("rc+10%,I-10%", 0.033, 0.9 * I0), ("rc+10%,I+10%", 0.033, 1.1 * I0)]
+"""problems/paper.yaml's set by hand: rc = 0.03 m and I within 10 %, every corner."""
+
+
+def _listed(copies):
+    return [(c.name, c.model, pytest.approx(c.obj.rc, abs=1e-15), pytest.approx(c.obj.inertia, rel=1e-12), c.nominal)
+            for c in copies]
+
+
+def test_the_scenarios_of_the_shipped_set_are_its_corners(paper_problem):
+    assert not paper_problem.uncertainty.models                # the problem's own model only
+    got = scenarios(paper_problem, "paper", robust=True)
+    assert _listed(got) == [("nominal", "paper", 0.03, I0, True)] + [(n, "paper", rc, I, False) for n, rc, I in CORNERS]
+    for c in got:                                                  # nothing else of the disk moves
+        assert (c.obj.m, c.obj.r, c.obj.mu, c.obj.g) == (0.3, 0.05, 0.8, 9.81)
+    assert _listed(scenarios(paper_problem, "paper", robust=False)) == [("nominal", "paper", 0.03, I0, True)]
+    assert len(scenarios(paper_problem.with_changes(uncertainty=None), "paper", robust=True)) == 1
+
+
+def test_the_scenarios_of_two_models_are_each_models_nominal_and_corners(paper_dict):
+    paper_dict["uncertainty"]["models"] = ["paper", "rigid"]
+    got = scenarios(load_problem(paper_dict), "paper", robust=True)
+    assert _listed(got) == ([("nominal", "paper", 0.03, I0, True)] + [(n, "paper", rc, I, False) for n, rc, I in CORNERS]
+                            + [("rigid", "rigid", 0.03, I0, False)]
+                            + [(f"rigid:{n}", "rigid", rc, I, False) for n, rc, I in CORNERS])
+
+
+def test_the_ladder_starts_a_robust_or_integral_design_from_the_blind_optimum(paper_problem):
+    """docs/model.md section 8 step 1: the nominal open-loop cycle with jury and no start-up defect, nothing else
+    of the problem changed; the simple problems have no rung."""
+    ((simple, open_loop),) = rungs(paper_problem)
+    assert open_loop is True
+    assert simple.uncertainty is None and simple.feedback is None
+    assert (simple.design.objective, simple.design.defect_weight) == ("jury", 0.0)
+    assert simple.design.model_dump() == {**paper_problem.design.model_dump(), "objective": "jury", "defect_weight": 0.0}
+    assert (simple.plate, simple.limits, simple.object, simple.target) == \
+        (paper_problem.plate, paper_problem.limits, paper_problem.object, paper_problem.target)
+    integral_only = paper_problem.with_changes(uncertainty=None)
+    assert len(rungs(integral_only)) == 1
+    for name in ("paper_nominal", "paper_open_loop"):
+        assert rungs(load_problem(f"problems/{name}.yaml")) == []
+    assert rungs(paper_problem.with_changes(feedback=None)) == []   # a blind robust design: nothing simpler
+
+
+def test_the_limited_quantities_are_the_documented_rows(paper_problem):
+    """docs/model.md section 9: the roll's and the hop's friction ratios against object.mu, the apex, the landing
+    inclination, the peak speed, acceleration and stroke of roll, hop and return (problems/paper.yaml's limits)."""
+    expect = [("roll_friction_ratio", "object.mu", 0.8), ("hop_friction_ratio", "object.mu", 0.8),
+              ("apex", "limits.apex", 1.0), ("landing_deg", "limits.max_landing_deg", 80.0)]
+    for seg in ("roll", "hop", "return"):
+        expect += [(f"{seg}_speed", "limits.speed", 4.0), (f"{seg}_accel", "limits.accel", 400.0),
+                   (f"{seg}_stroke", "limits.stroke", 0.3)]
+    assert limited_quantities(paper_problem) == expect
+
+
+def _row(key, value, sd, limit, quantity="q", copy="sc1"):
+    return {"copy": copy, "quantity": quantity, "key": key, "value": value, "sd": sd, "limit": limit}
+
+
+def test_back_off_raises_the_friction_margin_by_the_predicted_spread(paper_problem):
+    """|f|/N at 0.7 with sd 0.1 against mu = 0.8: 3 sd reach 1.0, 0.2 beyond; the cone must keep the mean at
+    0.7 - 0.2 = 0.5, a margin of 1 - 0.5 / 0.8 = 0.375 (above the problem's 0.25)."""
+    tighter = backed_off(paper_problem, {"rows": [_row("object.mu", 0.7, 0.1, 0.8)]})
+    assert tighter.design.friction_margin == pytest.approx(0.375, abs=1e-12)
+    assert tighter.limits == paper_problem.limits
+    # a spread that needs less than the problem's own margin leaves it: 0.75 + 0.03 is inside 0.8
+    assert backed_off(paper_problem, {"rows": [_row("object.mu", 0.75, 0.01, 0.8)]}) is None
+
+
+def test_back_off_takes_the_worst_row_of_a_key_and_leaves_a_limit_the_spread_alone_exceeds(paper_problem):
+    rows = [_row("limits.speed", 3.9, 0.1, 4.0, copy="sc1"),      # 0.2 beyond: 4 - 1.05 x 0.2 = 3.79
+            _row("limits.speed", 3.95, 0.1, 4.0, copy="sc2"),     # 0.25 beyond: 4 - 1.05 x 0.25 = 3.7375 (worst)
+            _row("limits.accel", 390.0, 200.0, 400.0)]             # 590 beyond: 400 - 619.5 < 0, left at 400
+    tighter = backed_off(paper_problem, {"rows": rows})
+    assert tighter.limits.speed == pytest.approx(3.7375, abs=1e-12)
+    assert tighter.limits.accel == 400.0 and tighter.limits.stroke == 0.3
+    assert tighter.design.friction_margin == 0.25
+
+
+def test_the_gain_summary_states_the_worst_copy_and_the_broken_rows():
+    info = {"status": "Solve_Succeeded", "iterations": 12, "radii": [0.9, 0.93], "sd_theta_deg": [0.2, 0.31],
+            "rows": [_row("limits.accel", 300.0, 10.0, 400.0, quantity="hop_accel")]}
+    assert gain_text(info) == ("gains by the H2 NLP on 2 copies (Solve_Succeeded, 12 iterations; worst closed-loop "
+                               "radius 0.93, predicted sd(theta) up to 0.31 deg; every limit held at mean + 3 sd)")
+    info["rows"].append(_row("limits.speed", 3.9, 0.1, 4.0, quantity="hop_speed", copy="sc3"))
+    info["unreachable"] = ["copy sc1: the multiplier +1 is out of reach"]
+    assert gain_text(info).endswith("predicted sd(theta) up to 0.31 deg; mean + 3 sd beyond limits.speed (hop_speed, "
+                                    "copy sc3)); copy sc1: the multiplier +1 is out of reach")
+    failed = {"status": "no stabilising gain found", "iterations": 3, "radii": [1.2], "sd_theta_deg": [float("inf")],
+              "rows": [], "note": "the smallest worst radius the certifying phase found is 1.2"}
+    assert gain_text(failed) == ("gains by the H2 NLP on 1 copy (no stabilising gain found, 3 iterations; worst "
+                                 "closed-loop radius 1.2, predicted sd(theta) up to inf deg; the smallest worst radius "
+                                 "the certifying phase found is 1.2)")
