@@ -163,3 +163,64 @@ def test_the_rank_test_finds_a_multiplier_no_declared_parameter_reaches():
     assert _rank_deficient(A, B, 1.0)
     assert not _rank_deficient(A, np.hstack([B, [[1.0], [-3.0], [0.5], [0], [0]]]), 1.0)
     assert not _rank_deficient(A, B, -1.0)
+
+
+def test_lyapunov_of_a_scalar_map_is_q_over_one_minus_a_squared():
+    """P = a P a + q: P = q / (1 - a^2), for a stack of scalars at once (a 1 x 1 map each)."""
+    a = np.array([0.0, 0.5, -0.9, 0.99])
+    P = G.lyapunov(a[:, None, None], np.full((4, 1, 1), 2.0))
+    np.testing.assert_allclose(P[:, 0, 0], 2.0 / (1 - a**2), rtol=1e-12)
+
+
+def test_the_closed_loop_map_is_the_documented_block_matrix():
+    """[[A + B K, B K_i], [C, I]] with C selecting theta and X (docs/model.md section 5), numbers by hand."""
+    A = np.diag([0.5, 0.6, 1.0])
+    B = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    K = np.array([[-0.1, 0.0, 0.0], [0.0, 0.0, -0.2]])
+    Ki = np.array([[0.01, 0.0], [0.0, 0.02]])
+    np.testing.assert_array_equal(G.selector([0, 2]), [[1, 0, 0], [0, 0, 1]])
+    expect = np.array([[0.4, 0, 0, 0.01, 0], [0, 0.6, 0, 0, 0], [0, 0, 0.8, 0, 0.02], [1, 0, 0, 1, 0],
+                       [0, 0, 1, 0, 1]])
+    np.testing.assert_allclose(G.closed_map(A, B, K, Ki, [0, 2]), expect, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(G.closed_map(A, B, K, None, []), expect[:3, :3], rtol=0, atol=1e-15)
+
+
+def test_predicted_spread_of_a_scalar_loop_is_the_steady_state_variance():
+    """x+ = (a + c) x + c n, c = b k: var x = c^2 s^2 / (1 - (a + c)^2); the radius is |a + c|; the limited
+    quantity (the state itself) has that spread, in rad."""
+    a, b, sigma, k = 1.2, 0.5, 0.01, -1.0
+    c = b * k
+    out = G.predicted(_scalar_problem(a, b, sigma), np.array([[k, 0.0, 0.0]]), np.zeros((1, 0)))
+    sd = abs(c) * sigma / math.sqrt(1 - (a + c) ** 2)
+    assert out["radii"] == [pytest.approx(abs(a + c), rel=1e-12)]
+    assert out["sd_theta_deg"] == [pytest.approx(math.degrees(sd), rel=1e-10)]
+    assert out["rows"][0]["sd"] == pytest.approx(sd, rel=1e-10)
+    unstable = G.predicted(_scalar_problem(a, b, sigma), np.zeros((1, 3)), np.zeros((1, 0)))
+    assert unstable["sd_theta_deg"] == [math.inf] and unstable["rows"] == []
+
+
+def test_predicted_spreads_with_integral_action_and_jitter_match_scipy():
+    """docs/model.md section 9 built by hand: A_cl, G_n = [[B K], [C]], G_j = [[B_jit], [0]], W, and P from scipy's
+    Lyapunov solver; a row's variance through [R_s + R_p K, R_p K_i] plus the noise through R_p K and the jitter."""
+    rng = np.random.default_rng(5)
+    A, B, Bj = rng.normal(size=(3, 3)) * 0.3, rng.normal(size=(3, 2)), rng.normal(size=(3, 2))
+    Rs, Rp, Rj = rng.normal(size=(1, 3)), rng.normal(size=(1, 2)), rng.normal(size=(1, 2))
+    rows = G.Rows(names=["q"], keys=["limits.q"], values=np.array([0.1]), limits=np.array([1.0]), Rs=Rs, Rp=Rp, Rj=Rj)
+    sn, sj = np.array([0.01, 0.1, 0.001]), np.array([1e-3, 1e-4])
+    gp = G.GainProblem(copies=[G.CopyLin(A=A, B=B, B_jit=Bj, rows=rows)], sigma_noise=sn, sigma_jitter=sj,
+                       err_idx=[0, 2], scales=np.ones(3), kmax=10.0, rho_max=0.99)
+    C = np.array([[1.0, 0, 0], [0, 0, 1.0]])
+    for _ in range(500):                                   # gains whose closed loop is stable (fixed seed)
+        K, Ki = rng.normal(size=(2, 3)) * 0.2, rng.normal(size=(2, 2)) * 0.05
+        Acl = np.block([[A + B @ K, B @ Ki], [C, np.eye(2)]])
+        if max(abs(np.linalg.eigvals(Acl))) < 0.95:
+            break
+    Gn, Gj = np.vstack([B @ K, C]), np.vstack([Bj, np.zeros((2, 2))])
+    P = solve_discrete_lyapunov(Acl, Gn @ np.diag(sn**2) @ Gn.T + Gj @ np.diag(sj**2) @ Gj.T)
+    H = np.hstack([Rs + Rp @ K, Rp @ Ki])
+    var = (H @ P @ H.T + (Rp @ K) @ np.diag(sn**2) @ (Rp @ K).T + Rj @ np.diag(sj**2) @ Rj.T)[0, 0]
+    out = G.predicted(gp, K, Ki)
+    assert out["radii"][0] == pytest.approx(max(abs(np.linalg.eigvals(Acl))), rel=1e-12)
+    assert out["sd_theta_deg"][0] == pytest.approx(math.degrees(math.sqrt(P[0, 0])), rel=1e-9)
+    assert out["sd_X"][0] == pytest.approx(math.sqrt(P[2, 2]), rel=1e-9)
+    assert out["rows"][0]["sd"] == pytest.approx(math.sqrt(var), rel=1e-9)
