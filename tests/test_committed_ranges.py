@@ -1,0 +1,86 @@
+"""The committed range maps, checked from their files (nothing is re-designed): results/paper/range_robust/ (robust
+points, each with its Monte-Carlo) and results/paper_nominal/range_weak_stage/ (nominal points on weak stages).
+
+A point's status is re-judged by the independent simulator from its own cycle.json, a robust point's verdict by
+hand against its problem's goals, and a weak stage's points against the acceleration limit they were designed for.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+import optcycle
+from optcycle.result import load_result
+
+from handcalc import meets_goals
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBUST = ROOT / "results" / "paper" / "range_robust"
+WEAK = ROOT / "results" / "paper_nominal" / "range_weak_stage"
+
+
+def _map(folder: Path) -> dict:
+    return json.loads((folder / "range.json").read_text())
+
+
+def _point(data: dict, theta: float, limit: float | None = None) -> dict:
+    return next(p for p in data["points"] if p["theta_deg"] == theta and p["limit_value"] == limit)
+
+
+@pytest.mark.parametrize("folder, theta, limit", [(ROBUST, 10.0, None), (ROBUST, 0.0, None), (WEAK, 6.75, 60.0)],
+                         ids=["robust-10deg", "robust-0deg-failed", "weak-stage-edge"])
+def test_a_committed_point_is_judged_again_by_the_simulator(folder, theta, limit):
+    """The simulator re-verifies the point's cycle.json and reaches the map's verdict: verified where the map says
+    so (the weak stage's outermost point at 60 m/s^2 too), failed where it says 'verification failed'."""
+    p = _point(_map(folder), theta, limit)
+    r = load_result(folder / p["cycle"])
+    assert math.degrees(r.target["theta"]) == pytest.approx(theta, abs=1e-9)
+    assert r.spectral_radius == pytest.approx(p["spectral_radius"], rel=1e-12)
+    again = optcycle.verify(r)
+    assert again.passed == (p["status"] == "verified"), again.failures
+
+
+def test_every_robust_point_states_its_own_monte_carlo_and_the_verdict_of_its_goals():
+    """Each verified point's survival, slip and theta error are its cycle.json's Monte-Carlo figures, and its
+    goals_met is those figures judged by hand against the goals of the problem inside the file."""
+    data = _map(ROBUST)
+    assert data["robust"] is True and data["limit"] is None
+    verified = [p for p in data["points"] if p["status"] == "verified"]
+    assert len(verified) >= 5
+    for p in verified:
+        r = load_result(ROBUST / p["cycle"])
+        rob = r.robustness
+        st = rob.models[r.model]
+        mc = r.problem.uncertainty.monte_carlo
+        assert (rob.runs, rob.cycles) == (mc.runs, mc.cycles)
+        assert (p["survival"], p["slip_share"], p["theta_err_deg"]) == \
+            (st.survival, st.slip_share, st.theta_err_median_deg), p["theta_deg"]
+        goals = r.problem.uncertainty.goals.model_dump()
+        assert p["goals_met"] == rob.passed == all(meets_goals(goals, s.model_dump()) for s in rob.models.values()), \
+            p["theta_deg"]
+    assert any(p["goals_met"] for p in verified) and not all(p["goals_met"] for p in verified)
+
+
+def test_a_weaker_stage_reaches_less_and_its_points_keep_its_limit():
+    """range_weak_stage: a point designed for accel = 60, 70 or 80 m/s^2 holds that limit (its hop's closed-form
+    peak 10/sqrt(3) |(dx2, dy2)| / dt2^2, docs/model.md section 2), and a weaker stage's reachable interval lies
+    inside a stronger one's."""
+    data = _map(WEAK)
+    assert data["robust"] is False and data["limit"]["name"] == "accel"
+    values = data["limit"]["values"]
+    for p in data["points"]:
+        if p["status"] != "verified":
+            continue
+        r = load_result(WEAK / p["cycle"])
+        assert r.problem.limits.accel == p["limit_value"]
+        hop = 10 / math.sqrt(3) * math.hypot(r.plate["dx2"], r.plate["dy2"]) / r.plate["dt2"] ** 2
+        assert hop <= p["limit_value"] * (1 + 1e-6), (p["theta_deg"], p["limit_value"])
+        assert p["peak_accel"] == pytest.approx(hop, rel=1e-6)
+    spans = {r["limit_value"]: r["interval"] for r in data["reach"]}
+    for weak, strong in zip(values, values[1:]):
+        assert spans[strong][0] <= spans[weak][0] and spans[weak][1] <= spans[strong][1], spans
+    assert spans[values[0]] != spans[values[-1]]                      # the weakest stage ends inside the grid
