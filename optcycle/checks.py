@@ -23,7 +23,7 @@ class Spec:
     what: str
     attr: str
     sense: str                              # "<=" or ">="
-    limit: Callable[[Problem], float]
+    limit: Callable[[Problem], float | None]        # None: the problem sets no such limit (the check is skipped)
     unit: str
     key: str                                # problem-file key of the limit ("" for a physical law)
     rel: float = 0.0                        # tolerance relative to |limit|
@@ -46,9 +46,9 @@ CHECKS: tuple[Spec, ...] = (
          unit, f"limits.{q}", rel=1e-6)
     for seg in SEGMENT_NAMES
     for q, label, unit in (("speed", "peak speed", "m/s"), ("accel", "peak acceleration", "m/s^2"),
-                           ("stroke", "stroke", "m"))
+                           ("stroke", "stroke", "m"), ("jerk", "peak jerk", "m/s^3"))
 )
-"""Every check, in report order."""
+"""Every check, in report order. A check whose limit is ``None`` (``limits.jerk`` left out) is not made."""
 
 
 @dataclass(frozen=True)
@@ -92,10 +92,10 @@ def cycle_checks(quantities: Any, problem: Problem) -> list[Check]:
     object with the same attributes) are available."""
     out = []
     for s in CHECKS:
-        value = getattr(quantities, s.attr, None)
-        if value is None:
+        value, limit = getattr(quantities, s.attr, None), s.limit(problem)
+        if value is None or limit is None:
             continue
-        limit = float(s.limit(problem))
+        limit = float(limit)
         tol = max(s.rel * abs(limit), s.abs, s.abs_g * problem.object.g)
         out.append(Check(s.name, s.what, float(value), s.sense, limit, s.unit, s.key, tol))
     return out

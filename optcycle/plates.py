@@ -2,8 +2,8 @@
 
 A family names its parameters (units, physical domain) and gives each contact segment of a
 cycle (``roll``, ``hop``) as a polynomial in ``s = t / T`` per axis. Everything else follows
-generically from the polynomials: displacement, velocity and acceleration at any time, the exact
-peak speed, acceleration and stroke (roots of the derivative), and the NLP's limit constraints.
+generically from the polynomials: displacement, velocity, acceleration and jerk at any time, the exact
+peak speed, acceleration, jerk and stroke (roots of the derivative), and the NLP's limit constraints.
 The arithmetic is plain, so the same code evaluates floats, numpy arrays and CasADi symbols.
 
 The plate's return after the hop is not the family's: it is the cycle's flight law (a straight
@@ -33,6 +33,12 @@ PEAK_SPEED = 1.875
 """Peak of the unit quintic's velocity, in units of D/T."""
 PEAK_ACCEL = 10.0 / 3.0**0.5
 """Peak of the unit quintic's |acceleration|, in units of D/T^2 (= 5.7735)."""
+PEAK_JERK = 60.0
+"""Peak of the unit quintic's |jerk| ``|60 - 360 s + 360 s^2|``, in units of D/T^3: at both ends (s = 0, 1), where
+it jumps to the next segment's (mid-segment it is -30)."""
+LIMITED = ("speed", "accel", "stroke", "jerk")
+"""The plate quantities a ``limits:`` key bounds in every segment, as the keys of :func:`peaks` and the names of
+the limit rows; ``jerk`` only where the problem declares ``limits.jerk``."""
 SAMPLES = 41
 """Points per segment where a family without closed-form peaks constrains speed and acceleration."""
 SAMPLED_MARGIN = 0.01
@@ -111,21 +117,23 @@ def _max_on_unit(P: np.polynomial.Polynomial) -> float:
 
 
 def peaks(seg: Segment) -> dict[str, float]:
-    """Exact peak speed (m/s), |acceleration| (m/s^2) and horizontal stroke (m) of a numeric segment: closed
-    form for a straight quintic, the roots of the derivative polynomials otherwise."""
+    """Exact peak speed (m/s), |acceleration| (m/s^2), horizontal stroke (m) and |jerk| (m/s^3, the Cartesian
+    norm ``|(jx, jy)|``, end points included) of a numeric segment: closed form for a straight quintic, the roots
+    of the derivative polynomials otherwise."""
     if not isinstance(seg, Segment):
         return seg.peaks()
     T = float(seg.T)
     if len(seg.cx) == 1 and len(seg.cy) == 1 and seg.cx[0][1] is Q5 and seg.cy[0][1] is Q5:
         dx, dy = float(seg.cx[0][0]), float(seg.cy[0][0])
         D = math.hypot(dx, dy)
-        return {"speed": PEAK_SPEED * D / T, "accel": PEAK_ACCEL * D / T**2, "stroke": abs(dx)}
+        return {"speed": PEAK_SPEED * D / T, "accel": PEAK_ACCEL * D / T**2, "stroke": abs(dx),
+                "jerk": PEAK_JERK * D / T**3}
     px, py = _poly(seg.cx), _poly(seg.cy)
-    v2 = px.deriv() ** 2 + py.deriv() ** 2
-    a2 = px.deriv(2) ** 2 + py.deriv(2) ** 2
+    v2, a2, j2 = (px.deriv(k) ** 2 + py.deriv(k) ** 2 for k in (1, 2, 3))
     stroke = max(_max_on_unit(px), _max_on_unit(-px))
     return {"speed": math.sqrt(max(_max_on_unit(v2), 0.0)) / T,
-            "accel": math.sqrt(max(_max_on_unit(a2), 0.0)) / T**2, "stroke": stroke}
+            "accel": math.sqrt(max(_max_on_unit(a2), 0.0)) / T**2, "stroke": stroke,
+            "jerk": math.sqrt(max(_max_on_unit(j2), 0.0)) / T**3}
 
 
 def straight_quintic(T: Any, dx: Any, dy: Any) -> Segment:
@@ -144,12 +152,15 @@ def extent(seg: Segment) -> tuple[float, float]:
     return -_max_on_unit(-px), _max_on_unit(px)
 
 
-def quintic_limits(T: Any, dx: Any, dy: Any, speed: float, accel: float, stroke: float) -> list[tuple[str, Any]]:
-    """Closed-form limits of a straight quintic, squared to stay smooth (each ``<= 0``)."""
+def quintic_limits(T: Any, dx: Any, dy: Any, speed: Any, accel: Any, stroke: Any, jerk: Any = None
+                   ) -> list[tuple[str, Any]]:
+    """Closed-form limits of a straight quintic, squared to stay smooth (each ``<= 0``); the jerk's (its peak at
+    the segment's ends) only with a ``jerk`` limit."""
     d2 = dx**2 + dy**2
-    return [("speed", PEAK_SPEED**2 * d2 - speed**2 * T**2),
+    rows = [("speed", PEAK_SPEED**2 * d2 - speed**2 * T**2),
             ("accel", PEAK_ACCEL**2 * d2 - accel**2 * T**4),
             ("stroke", dx**2 - stroke**2)]
+    return rows + ([("jerk", PEAK_JERK**2 * d2 - jerk**2 * T**6)] if jerk is not None else [])
 
 
 def return_segment(dt3: Any, dx3: Any, dy_hop: Any) -> Segment:
@@ -174,20 +185,23 @@ class PlateFamily:
     def segment(self, name: str, p: Mapping[str, Any]) -> Segment:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def limits(self, name: str, p: Mapping[str, Any], speed: float, accel: float, stroke: float
+    def limits(self, name: str, p: Mapping[str, Any], speed: Any, accel: Any, stroke: Any, jerk: Any = None
                ) -> list[tuple[str, Any]]:
-        """NLP constraints ``expr <= 0`` that keep a segment inside the stage's limits.
+        """NLP constraints ``expr <= 0`` that keep a segment inside the stage's limits (the jerk only with a
+        ``jerk`` limit).
 
-        The default samples the squared speed and acceleration (with :data:`SAMPLED_MARGIN`) and the
-        stroke at :data:`SAMPLES` points; families with closed-form peaks override it."""
+        The default samples the squared speed, acceleration and jerk (with :data:`SAMPLED_MARGIN`) and the
+        stroke at :data:`SAMPLES` points, both ends included; families with closed-form peaks override it."""
         seg = self.segment(name, p)
         f = 1.0 - SAMPLED_MARGIN
         out = []
         for si in np.linspace(0.0, 1.0, SAMPLES):
-            v2, a2 = (_axis(seg.cx, si, k) ** 2 + _axis(seg.cy, si, k) ** 2 for k in (1, 2))
+            v2, a2, j2 = (_axis(seg.cx, si, k) ** 2 + _axis(seg.cy, si, k) ** 2 for k in (1, 2, 3))
             out.append(("speed", v2 - (f * speed) ** 2 * seg.T**2))
             out.append(("accel", a2 - (f * accel) ** 2 * seg.T**4))
             out.append(("stroke", _axis(seg.cx, si, 0) ** 2 - (f * stroke) ** 2))
+            if jerk is not None:
+                out.append(("jerk", j2 - (f * jerk) ** 2 * seg.T**6))
         return out
 
     def accel2(self, name: str, p: Mapping[str, Any]) -> Any:
@@ -227,10 +241,10 @@ class Quintic(PlateFamily):
             return straight_quintic(p["dt1"], p["dx1"], 0.0 * p["dx1"])
         return straight_quintic(p["dt2"], p["dx2"], p["dy2"])
 
-    def limits(self, name, p, speed, accel, stroke):
+    def limits(self, name, p, speed, accel, stroke, jerk=None):
         if name == "roll":
-            return quintic_limits(p["dt1"], p["dx1"], 0.0, speed, accel, stroke)
-        return quintic_limits(p["dt2"], p["dx2"], p["dy2"], speed, accel, stroke)
+            return quintic_limits(p["dt1"], p["dx1"], 0.0, speed, accel, stroke, jerk)
+        return quintic_limits(p["dt2"], p["dx2"], p["dy2"], speed, accel, stroke, jerk)
 
     def accel2(self, name, p):
         T, dx, dy = (p["dt1"], p["dx1"], 0.0) if name == "roll" else (p["dt2"], p["dx2"], p["dy2"])
@@ -248,10 +262,10 @@ class Via(Quintic):
             return super().segment(name, p)
         return Segment(p["dt1"], ((p["dx1"], Q5), (p["xv"] - 0.5 * p["dx1"], BUMP)), ((0.0, Q5),))
 
-    def limits(self, name, p, speed, accel, stroke):
+    def limits(self, name, p, speed, accel, stroke, jerk=None):
         if name != "roll":
-            return super().limits(name, p, speed, accel, stroke)
-        return PlateFamily.limits(self, name, p, speed, accel, stroke)
+            return super().limits(name, p, speed, accel, stroke, jerk)
+        return PlateFamily.limits(self, name, p, speed, accel, stroke, jerk)
 
     def accel2(self, name, p):
         return super().accel2(name, p) if name != "roll" else PlateFamily.accel2(self, name, p)
@@ -335,5 +349,5 @@ class Plate(Mapping[str, Any]):
         return end(self.segment("roll"))[0] + end(self.segment("hop"))[0]
 
 
-__all__ = ["FAMILIES", "PEAK_ACCEL", "PEAK_SPEED", "Param", "Plate", "PlateFamily", "Segment", "end", "family",
+__all__ = ["FAMILIES", "LIMITED", "PEAK_ACCEL", "PEAK_JERK", "PEAK_SPEED", "Param", "Plate", "PlateFamily", "Segment", "end", "family",
            "extent", "motion", "peaks", "quintic_limits", "return_segment", "straight_quintic"]

@@ -75,14 +75,15 @@ class SampledSegment:
     def end(self) -> tuple[float, float]:
         return tuple(float(v) for v in self.motion(self.T, 1)[0])  # type: ignore[return-value]
 
-    def _grid(self) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    def _grid(self, orders: int = 3) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
         ts = self.path.t
-        return self.motion(np.unique(np.clip(np.r_[0.0, ts - self.start, self.T], 0.0, self.T)))
+        return self.motion(np.unique(np.clip(np.r_[0.0, ts - self.start, self.T], 0.0, self.T)), orders)
 
     def peaks(self) -> dict[str, float]:
-        """Speed, |acceleration| and stroke at the samples (and the window's ends)."""
-        (x, _), v, a = self._grid()
-        return {"speed": float(np.hypot(*v).max()), "accel": float(np.hypot(*a).max()), "stroke": float(abs(x).max())}
+        """Speed, |acceleration|, stroke and |jerk| at the samples (and the window's ends)."""
+        (x, _), v, a, j = self._grid(4)
+        return {"speed": float(np.hypot(*v).max()), "accel": float(np.hypot(*a).max()), "stroke": float(abs(x).max()),
+                "jerk": float(np.hypot(*j).max())}
 
     def extent(self) -> tuple[float, float]:
         x = self._grid()[0][0]

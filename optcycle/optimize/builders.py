@@ -13,7 +13,7 @@ import numpy as np
 
 from ..cycle import CONTACT, DT3_MIN
 from ..layout import Layout
-from ..plates import Plate, quintic_limits
+from ..plates import LIMITED, Plate, quintic_limits
 from ..problem import Problem
 from ..transcription import Transcription
 from .objectives import OBJECTIVES, Lifted
@@ -23,14 +23,26 @@ IPOPT_PRINT_LEVEL = int(os.environ.get("OPTCYCLE_IPOPT_PRINT", "0"))
 SEGMENT_LIMITS = ("roll", "hop", "return")
 PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "speed", "accel", "stroke", "apex", "mu")
 """The NLP's parameters: target (rad), regularisation weights, the stage's limits (SI) and the friction
-coefficient the cone is enforced with (``mu (1 - friction_margin)``)."""
+coefficient the cone is enforced with (``mu (1 - friction_margin)``); then :func:`optional_limits`."""
+
+
+def optional_limits(problem: Problem) -> dict[str, float]:
+    """The optional limits the problem declares (``limits.jerk``, m/s^3), NLP parameters after the others: a
+    problem without them builds the NLP it built before they existed."""
+    return {} if problem.limits.jerk is None else {"jerk": float(problem.limits.jerk)}
+
+
+def parameter_names(problem: Problem) -> tuple[str, ...]:
+    """The names of the NLP's parameters for this problem, in the order of :func:`parameter_values`."""
+    return PARAMETERS + tuple(optional_limits(problem))
 
 
 def parameter_values(problem: Problem, theta: float, weights: tuple[float, float]) -> np.ndarray:
     """The NLP's parameter vector; ``weights`` are (non-normality, gain)."""
     lim = problem.limits
     return np.array([theta, *weights, lim.speed, lim.accel, lim.stroke, lim.apex,
-                     problem.object.mu * (1 - problem.design.friction_margin)], float)
+                     problem.object.mu * (1 - problem.design.friction_margin), *optional_limits(problem).values()],
+                    float)
 
 
 @dataclass
@@ -148,15 +160,18 @@ def stage(C: Constraints, out: dict[str, ca.SX], p: Plate, problem: Problem, nom
 
 
 def limits(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX], pre: str = "") -> None:
-    """The stage's speed, acceleration and stroke in every plate motion of the cycle: the family's roll
-    and hop, and the flight law's return (a straight quintic). ``par`` may hold a segment's own limit as
-    ``<segment>_<quantity>`` (a chance constraint's, :mod:`.joint`)."""
+    """The stage's speed, acceleration, stroke and (where ``par`` has ``jerk``) jerk in every plate motion of
+    the cycle: the family's roll and hop, and the flight law's return (a straight quintic), each up to and
+    including its ends, so the joints between segments and between cycles are inside too. ``par`` may hold a
+    segment's own limit as ``<segment>_<quantity>`` (a chance constraint's, :mod:`.joint`)."""
+    quantities = tuple(q for q in LIMITED if q in par)
+
     def lim(seg):
-        return tuple(par.get(f"{seg}_{q}", par[q]) for q in ("speed", "accel", "stroke"))
-    rows = {seg: p.family.limits(seg, p, *lim(seg)) for seg in ("roll", "hop")}
-    rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, *lim("return"))
+        return {q: par.get(f"{seg}_{q}", par[q]) for q in quantities}
+    rows = {seg: p.family.limits(seg, p, **lim(seg)) for seg in ("roll", "hop")}
+    rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, **lim("return"))
     for seg in SEGMENT_LIMITS:
-        for q in ("speed", "accel", "stroke"):
+        for q in quantities:
             C.ineq(f"{pre}{seg}_{q}", ca.vertcat(*[e for name, e in rows[seg] if name == q]), -ca.inf, 0.0,
                    f"limits.{q}")
 

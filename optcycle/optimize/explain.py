@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..plates import peaks, return_segment
+from ..plates import LIMITED, peaks, return_segment
 from ..problem import STATE_NAMES, Problem
 from .nlp import CycleNLP, Solution
 
@@ -36,6 +36,8 @@ WHAT = {
     "event_order": ("lift-off inside the hop", ""),
     "liftoff_gap_accel": ("no re-contact at lift-off (rigid)", ""),
 }
+WORDS = {"accel": "acceleration"}
+"""A limited plate quantity in words, where its name is short for one."""
 STRUCTURAL = ("shooting", "periodicity", "target", "stability", "covariance", "gramian", "certificate", "startup_state")
 """Equality families that always hold at a solution: never reported as 'active'."""
 
@@ -63,8 +65,8 @@ def _family_what(name: str, key: str) -> str:
     if name == "landing":
         return "the landing angle within limits.max_landing_deg (mean + 3 predicted sd)"
     seg, _, q = name.partition("_")
-    if q in ("speed", "accel", "stroke"):
-        return f"the plate's {seg} peak {'acceleration' if q == 'accel' else q}"
+    if q in LIMITED:
+        return f"the plate's {seg} peak {WORDS.get(q, q)}"
     return name
 
 
@@ -141,8 +143,8 @@ def _active_bounds(nlp: CycleNLP, sol: Solution, scale: float) -> list[Binding]:
 
 
 def _limit_text(seg: str, q: str, value: float, limit: float) -> str:
-    unit = {"speed": "m/s", "accel": "m/s^2", "stroke": "m"}[q]
-    word = "acceleration" if q == "accel" else q
+    unit = {"speed": "m/s", "accel": "m/s^2", "stroke": "m", "jerk": "m/s^3"}[q]
+    word = WORDS.get(q, q)
     why = (": a hop lifts off only when the plate decelerates faster than g, and the hop's rise and duration set how "
            "hard it must" if seg == "hop" and q == "accel" else "")
     return f"the {seg} needs a peak {word} of {value:.4g} {unit} > limits.{q} = {limit:g} {unit}{why}"
@@ -164,7 +166,7 @@ def violations(nlp: CycleNLP, sol: Solution, tol: float = 1e-6) -> list[str]:
             structural.append(base.rstrip("0123456789"))
             continue
         seg, _, q = fam.name.partition("_")
-        if q in ("speed", "accel", "stroke") and seg in ("roll", "hop", "return") and sol.plate is not None:
+        if q in LIMITED and seg in ("roll", "hop", "return") and sol.plate is not None:
             segment = (sol.plate.segment(seg) if seg != "return"
                        else return_segment(sol.flight_law[0], sol.flight_law[1], sol.plate.hop_rise))
             try:

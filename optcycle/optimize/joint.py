@@ -45,12 +45,13 @@ import numpy as np
 
 from ..cycle import Cycle
 from ..layout import Layout
+from ..plates import LIMITED
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..simulator import Simulator
 from ..transcription import Transcription, grids
-from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables, ipopt_options, limits,
-                       plate_variables, stage, validity)
+from .builders import (SEGMENT_LIMITS, Constraints, closed_loop, cycle_variables, dynamics, gain_variables,
+                       ipopt_options, limits, optional_limits, plate_variables, stage, validity)
 from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, predicted, selector
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn, schur_cohn_start
@@ -58,8 +59,13 @@ from .robust import JITTER, gain_problem, gains_of, limited_quantities
 from .scenarios import scenarios
 
 PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu")
-"""The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient. The rows'
-sensitivities follow them."""
+"""The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient, then the optional
+limits the problem declares (:func:`.builders.optional_limits`). The rows' sensitivities follow them."""
+
+
+def param_names(problem: Problem) -> tuple[str, ...]:
+    """:data:`PARAMS` and the problem's optional limits, in the order of :meth:`JointNLP.parameters`."""
+    return PARAMS + tuple(optional_limits(problem))
 SLACK0 = 1e-4
 """Each chance constraint's slack starts here (relative to its limit): a slack on its bound would make the barrier's
 gradient ``mu / slack`` huge."""
@@ -145,7 +151,7 @@ class JointNLP:
         Qe = self.Qe = np.diag(self.T) @ np.diag(qe) @ np.diag(self.T)       # the start-up's weights, scaled
 
         V = self.vars = Layout()
-        par = {k: ca.SX.sym(k) for k in PARAMS}
+        par = {k: ca.SX.sym(k) for k in param_names(pb)}
         R = [{k: ca.SX.sym(f"{k}{j}", m, w) for k, w in (("Rs", 3), ("Rp", nfb), ("Rj", len(self.jitter)))}
              for j in range(len(self.scenarios))]
         pv = plate_variables(V, pb)
@@ -217,8 +223,8 @@ class JointNLP:
                 if name in FRICTION_ROWS:
                     fric = fric + var[i] / SIZES["ratio"] ** 2
             par_j = {**par, "apex": eff["apex"], **{f"mu_{r.split('_')[0]}": eff[r] for r in FRICTION_ROWS if r in eff},
-                     **{k: v for k, v in eff.items() if k.split("_")[0] in ("roll", "hop", "return")
-                        and k.split("_", 1)[1] in ("speed", "accel", "stroke")}}
+                     **{k: v for k, v in eff.items() if k.split("_")[0] in SEGMENT_LIMITS
+                        and k.split("_", 1)[1] in LIMITED}}
             validity(C, out, plate_j, par_j, sc.model, pre)
             limits(C, out, plate_j, par_j, pre)
             if "landing_deg" in eff:
@@ -272,7 +278,8 @@ class JointNLP:
     # ----------------------------------------------------------------------------------------------
     def parameters(self, theta: float, rows: Rounds) -> np.ndarray:
         lim = self.problem.limits
-        head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, self.problem.object.mu]
+        head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, self.problem.object.mu,
+                *optional_limits(self.problem).values()]
         tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
         return np.concatenate([np.array(head, float), *tail])
 
@@ -328,7 +335,7 @@ class JointNLP:
         # slacks: what the start breaks of each chance constraint (its value on the orbit plus 3 predicted sd
         # beyond its limit, relative to it), and a little more: a slack on its bound would make the barrier's
         # gradient mu / slack huge
-        par = dict(zip(PARAMS, self.parameters(0.0, rows)))          # this problem's limits (a view's own)
+        par = dict(zip(param_names(self.problem), self.parameters(0.0, rows)))          # this problem's limits (a view's own)
         for r in predicted(gp, K, Ki)["rows"]:
             pre = "" if r["copy"] == "nominal" else f"{r['copy']}."
             lim = float(self._limit(par, r["quantity"]))

@@ -11,7 +11,7 @@ cycle per scenario of the uncertainty set (:mod:`.scenarios`), ``sc<j>.*``: its 
 is valid. Constraints are named families with the problem-file key that sets them.
 
 The numbers a user changes between solves are not baked into the expressions: the target inclination,
-the regularisation weights and the stage's limits are NLP parameters (:data:`PARAMETERS`), the bounds are
+the regularisation weights and the stage's limits are NLP parameters (:func:`~.builders.parameter_names`), the bounds are
 variable bounds, so one built NLP serves a sweep of targets or of limits with warm starts. Coordinates
 are relative to the target position: ``X* = 0``. The orbit and the gains are designed together, in one
 NLP: the orbit decides how controllable ``(A, B)`` is.
@@ -32,8 +32,8 @@ from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
-from .builders import (PARAMETERS, WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, dynamics,
-                       gain_variables, ipopt_options, limits, parameter_values, plate_variables, stability, stage,
+from .builders import (WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, dynamics,
+                       gain_variables, ipopt_options, limits, parameter_names, parameter_values, plate_variables, stability, stage,
                        validity)
 from .objectives import OBJECTIVES
 from .scenarios import Scenario, scenarios
@@ -126,7 +126,7 @@ class CycleNLP:
             self.S = np.diag(np.concatenate([scales, scales[self.err_idx]]))
         lo, hi = self.objective.gamma_bounds(des)
         gamma = V.add("gamma", ca.SX.sym("gamma"), lo, hi, self.objective.gamma_start(1.0, des))
-        par = {name: ca.SX.sym(name) for name in PARAMETERS}
+        par = {name: ca.SX.sym(name) for name in parameter_names(problem)}
         C = Constraints()
 
         # the copies of the cycle: the nominal first, then each scenario's

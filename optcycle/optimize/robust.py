@@ -39,13 +39,14 @@ is the start (:func:`.gains.design` certifies one first when none does)."""
 
 def limited_quantities(problem: Problem) -> list[tuple[str, str, float]]:
     """``(quantity, key, limit)`` of every check a problem-file limit bounds from above (:data:`CHECKS`; the
-    friction ratio as the roll's and the hop's)."""
+    friction ratio as the roll's and the hop's; the segments' jerk where ``limits.jerk`` is set)."""
     out = []
     for spec in CHECKS:
-        if not spec.key or spec.sense != "<=":
+        limit = spec.limit(problem)
+        if not spec.key or spec.sense != "<=" or limit is None:
             continue
         names = FRICTION_ROWS if spec.attr == "max_friction_ratio" else (spec.attr,)
-        out += [(name, spec.key, float(spec.limit(problem))) for name in names]
+        out += [(name, spec.key, float(limit)) for name in names]
     return out
 
 

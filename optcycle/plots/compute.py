@@ -20,6 +20,7 @@ import numpy as np
 
 from ..analysis import AnalysisError, fd_jacobian, find_fixed_point, multipliers as eigs
 from ..cycle import Cycle
+from ..plates import LIMITED
 from ..problem import Problem
 from ..result import Result
 from ..simulator import CycleRecord, PhaseError, Simulation, Simulator
@@ -246,9 +247,9 @@ def compute(result: Result, cycles: int | None = None, only: Iterable[str] | Non
     pan.perturbation = np.array(result.verification.perturbation or [0.0, 0.0, 0.0], float)
     pan.rho, pan.fixed_point_residual = result.spectral_radius, result.verification.fixed_point_residual
     pan.monodromy = np.asarray(result.monodromy, float)
-    short = {"plate ": "", "peak acceleration": "accel", "peak speed": "speed"}
+    short = {"plate ": "", "peak acceleration": "accel", "peak speed": "speed", "peak jerk": "jerk"}
     pan.limits = [f"{_replace(c.what, short)} {c.value:.3g} / {c.limit:.3g} {c.unit}" + (" ACTIVE" if c.binding else "")
-                  for c in result.verification.checks if c.key in ("limits.speed", "limits.accel", "limits.stroke")]
+                  for c in result.verification.checks if c.key in {f"limits.{q}" for q in LIMITED}]
     pan.binding = list(dict.fromkeys(f"{b.what.split(',')[0].split(' (')[0]} [{b.key}]" for b in result.active if b.key))
     pan.mu_design = problem.object.mu * (1 - problem.design.friction_margin)
     pan.z_nlp = result.multiplier_array()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Iterator
 
-from ..plates import peaks
+from ..plates import PEAK_ACCEL, PEAK_JERK, peaks
 if TYPE_CHECKING:
     from .schema import Problem
 
@@ -20,6 +20,7 @@ PLAUSIBLE = {
     "object.g": (1.0, 30.0, "m/s^2", "gravity"),
     "limits.speed": (0.01, 100.0, "m/s", "a stage's speed limit"),
     "limits.accel": (1.0, 1e5, "m/s^2", "a stage's acceleration limit"),
+    "limits.jerk": (10.0, 1e7, "m/s^3", "a stage's jerk limit"),
     "limits.stroke": (1e-3, 10.0, "m", "a stage's stroke"),
     "limits.apex": (1e-3, 20.0, "m", "a flight height"),
 }
@@ -29,11 +30,12 @@ DURATION_RANGE = (1e-3, 5.0)
 STROKE_MAX = 1.0
 
 
-def _value(problem: Problem, key: str) -> float:
+def _value(problem: Problem, key: str) -> float | None:
+    """The key's value (SI), ``None`` for an optional key the file leaves out (``limits.jerk``)."""
     obj = problem
     for part in key.split("."):
         obj = getattr(obj, part)
-    return float(obj)  # type: ignore[arg-type]
+    return None if obj is None else float(obj)  # type: ignore[arg-type]
 
 
 def _hint(value: float, unit: str, low: float, high: float) -> str:
@@ -47,7 +49,7 @@ def plausibility(problem: Problem) -> Iterator[tuple[str, str]]:
     """Values outside the plausible range for SI units, as (key, message) with the likely unit mistake named."""
     for key, (low, high, unit, what) in PLAUSIBLE.items():
         v = _value(problem, key)
-        if not low <= v <= high:
+        if v is not None and not low <= v <= high:
             u = f" {unit}" if unit else ""
             yield key, (f"{key} = {v:g}{u} is outside the plausible range of {what} ({low:g} to {high:g}{u}; the file "
                         f"is in SI units){_hint(v, unit, low, high)}")
@@ -96,8 +98,9 @@ def starting_plate(problem: Problem) -> Iterator[str]:
     lim = problem.limits
     for seg in ("roll", "hop"):
         pk = peaks(p.segment(seg))
-        for q, limit, unit in (("speed", lim.speed, "m/s"), ("accel", lim.accel, "m/s^2"), ("stroke", lim.stroke, "m")):
-            if pk[q] > limit * (1 + 1e-9):
+        for q, limit, unit in (("speed", lim.speed, "m/s"), ("accel", lim.accel, "m/s^2"), ("stroke", lim.stroke, "m"),
+                               ("jerk", lim.jerk, "m/s^3")):
+            if limit is not None and pk[q] > limit * (1 + 1e-9):
                 yield (f"the starting plate motion (plate:) breaks limits.{q}: its {seg} peaks at {pk[q]:.4g} {unit} > "
                        f"{limit:g} {unit}; the design starts from it and has to move away")
 
@@ -116,12 +119,28 @@ def liftoff_errors(problem: Problem) -> Iterator[tuple[tuple[str, str], str]]:
     pv = problem.plate.values()
     dy = problem.bounds.get("dy2", (pv["dy2"], pv["dy2"]))[1]
     dt = problem.bounds.get("dt2", (pv["dt2"], pv["dt2"]))[0]
-    best = 10.0 / math.sqrt(3.0) * dy / dt**2
+    best = PEAK_ACCEL * dy / dt**2
+    bounded = "dy2" in problem.bounds or "dt2" in problem.bounds
+    src = "bounds.dy2 / bounds.dt2" if bounded else "plate.dy2 / plate.dt2"
     if best <= g:
-        bounded = "dy2" in problem.bounds or "dt2" in problem.bounds
-        src = "bounds.dy2 / bounds.dt2" if bounded else "plate.dy2 / plate.dt2"
         yield ("bounds" if bounded else "plate", "dy2"), (f"the hop cannot lift off: its largest deceleration within {src} is 5.77 dy2/dt2^2 = {best:.3g} m/s^2 "
                f"<= g = {g:g} m/s^2 (allow a larger rise dy2 or a shorter hop dt2)")
+    if lim.jerk is None:
+        return
+    # the hop is a straight quintic: |jerk| peaks at 60 D/T^3 >= 60 dy2/dt2^3, and its vertical deceleration is at
+    # most 5.77 dy2/dt2^2 = (5.77/60) dt2 * 60 dy2/dt2^3 <= 0.0962 dt2 limits.jerk
+    dy_min = problem.bounds.get("dy2", (pv["dy2"], pv["dy2"]))[0]
+    dt_max = problem.bounds.get("dt2", (pv["dt2"], pv["dt2"]))[1]
+    least = PEAK_JERK * dy_min / dt_max**3
+    if least > lim.jerk:
+        yield ("limits", "jerk"), (f"limits.jerk = {lim.jerk:g} m/s^3 is below the least hop jerk within {src}, "
+                                   f"60 dy2/dt2^3 = {least:.4g} m/s^3 at dy2 = {dy_min:g} m, dt2 = {dt_max:g} s (a "
+                                   "quintic's jerk peaks at its ends); allow a smaller rise dy2 or a longer hop dt2")
+    elif PEAK_ACCEL / PEAK_JERK * lim.jerk * dt_max <= g:
+        yield ("limits", "jerk"), (f"limits.jerk = {lim.jerk:g} m/s^3 cannot lift the disk off: a hop of dt2 <= "
+                                   f"{dt_max:g} s within it decelerates at most (5.77/60) dt2 limits.jerk = "
+                                   f"{PEAK_ACCEL / PEAK_JERK * lim.jerk * dt_max:.3g} m/s^2 <= g = {g:g} m/s^2; allow "
+                                   "a longer hop dt2")
 
 
 def target_errors(problem: Problem) -> Iterator[tuple[tuple[str, str], str]]:
