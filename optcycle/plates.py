@@ -155,12 +155,14 @@ def extent(seg: Segment) -> tuple[float, float]:
 def quintic_limits(T: Any, dx: Any, dy: Any, speed: Any, accel: Any, stroke: Any, jerk: Any = None
                    ) -> list[tuple[str, Any]]:
     """Closed-form limits of a straight quintic, squared to stay smooth (each ``<= 0``); the jerk's (its peak at
-    the segment's ends) only with a ``jerk`` limit."""
+    the segment's ends) only with a ``jerk`` limit, in m^2 like the stroke's: ``D^2 <= (jerk T^3 / 60)^2`` (as
+    ``60^2 D^2 - jerk^2 T^6`` its size would be 3600 times the displacement's, and a point a relative 1e-6 inside
+    the limit would not read as at it)."""
     d2 = dx**2 + dy**2
     rows = [("speed", PEAK_SPEED**2 * d2 - speed**2 * T**2),
             ("accel", PEAK_ACCEL**2 * d2 - accel**2 * T**4),
             ("stroke", dx**2 - stroke**2)]
-    return rows + ([("jerk", PEAK_JERK**2 * d2 - jerk**2 * T**6)] if jerk is not None else [])
+    return rows + ([("jerk", d2 - (jerk * T**3 / PEAK_JERK) ** 2)] if jerk is not None else [])
 
 
 def return_segment(dt3: Any, dx3: Any, dy_hop: Any) -> Segment:
@@ -201,7 +203,7 @@ class PlateFamily:
             out.append(("accel", a2 - (f * accel) ** 2 * seg.T**4))
             out.append(("stroke", _axis(seg.cx, si, 0) ** 2 - (f * stroke) ** 2))
             if jerk is not None:
-                out.append(("jerk", j2 - (f * jerk) ** 2 * seg.T**6))
+                out.append(("jerk", (j2 - (f * jerk) ** 2 * seg.T**6) / PEAK_JERK**2))
         return out
 
     def accel2(self, name: str, p: Mapping[str, Any]) -> Any:
