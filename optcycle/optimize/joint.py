@@ -66,6 +66,8 @@ limits the problem declares (:func:`.builders.optional_limits`). The rows' sensi
 def param_names(problem: Problem) -> tuple[str, ...]:
     """:data:`PARAMS` and the problem's optional limits, in the order of :meth:`JointNLP.parameters`."""
     return PARAMS + tuple(optional_limits(problem))
+
+
 SLACK0 = 1e-4
 """Each chance constraint's slack starts here (relative to its limit): a slack on its bound would make the barrier's
 gradient ``mu / slack`` huge."""
