@@ -180,6 +180,10 @@ class Verification(Strict):
     initial: InitialRun | None = None
 
 
+JOINT_TEXT = "plate and gains together by the joint NLP ("
+"""How a design's ``solver.start`` says that the joint NLP's design was kept (:attr:`Result.joint_design`)."""
+
+
 class Result(Strict):
     """A designed, verified cycle (``cycle.json``)."""
     # Units (the docstring above is the JSON Schema's description, so they are said here): the stored fields
@@ -303,6 +307,12 @@ class Result(Strict):
     def s_star_rel(self) -> np.ndarray:
         """The fixed point relative to the target position."""
         return self.s_star() - np.array([0.0, 0.0, self.origin])
+
+    @property
+    def joint_design(self) -> bool:
+        """Whether the design is the joint robust NLP's (docs/model.md section 9): its friction cones hold
+        ``mu - 3 sd`` of each copy and phase, not ``design.friction_margin``'s ``(1 - margin) mu``."""
+        return JOINT_TEXT in str(self.solver.get("start", ""))
 
     def feedback_law(self) -> FeedbackLaw | None:
         """The law in section coordinates relative to the target (translation invariant, so ``K`` is the same)."""

@@ -310,13 +310,19 @@ def test_plate_and_cycle_figures_mark_the_limits_and_what_binds(result, panels):
         assert any(f"{c.limit:.3g} {c.unit}" in line for line in panels.limits)
     keys = {b.key for b in result.active if b.key}
     assert keys and all(any(f"[{k}]" in line for line in panels.binding) for k in keys)
-    # cycle.png's friction panel: lines at the problem's mu = 0.8 and at 0.75 mu = 0.6 (problems/paper.yaml:
-    # friction_margin 0.25), above the designed cycle's ratio where checked
-    fig = figures.cycle(panels)
-    ax = next(a for a in fig.axes if a.get_ylabel().startswith("|f| / N"))
-    levels = [ln.get_ydata()[0] for ln in ax.get_lines() if len(set(ln.get_ydata())) == 1]
-    assert sorted(levels) == [pytest.approx(0.6, abs=1e-12), pytest.approx(0.8, abs=1e-12)]
+    # cycle.png's friction panel: a line at the problem's mu = 0.8, above the designed cycle's ratio where
+    # checked; the joint NLP's cones hold mu - 3 sd per copy, so no (1 - friction margin) mu line for its design
+    # (the committed one: 0.707 > 0.75 mu = 0.6), and the line at 0.6 for a sequential design's
+    def levels(p):
+        fig = figures.cycle(p)
+        ax = next(a for a in fig.axes if a.get_ylabel().startswith("|f| / N"))
+        return sorted(ln.get_ydata()[0] for ln in ax.get_lines() if len(set(ln.get_ydata())) == 1)
+
+    assert result.joint_design and levels(panels) == [pytest.approx(0.8, abs=1e-12)]
     assert result.verification.max_friction_ratio <= 0.8
+    sequential = result.model_copy(update={"solver": {**result.solver, "start": "the plate NLP, then the gains"}})
+    assert levels(compute_panels(sequential, cycles=1, only=["cycle"])) == [pytest.approx(0.6, abs=1e-12),
+                                                                          pytest.approx(0.8, abs=1e-12)]
 
 
 # --- basin.png: each start judged by where it goes ------------------------------------------------

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..result import JOINT_TEXT
 from ..simulator import PhaseError
 from . import robust
 from .gains import predicted
@@ -80,7 +81,7 @@ class JointStages:
         info = predicted(gp, K, Ki)
         broke = J.slacks(best)
         region = "" if inside else f", still on its trust region's edge after {rounds} rounds"
-        text = (f"; plate and gains together by the joint NLP ({best.status}{region}, {iterations} iterations; worst "
+        text = (f"; {JOINT_TEXT}{best.status}{region}, {iterations} iterations; worst "
                 f"closed-loop radius {max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} "
                 "deg; " + ("every limit held at mean + 3 sd)" if not broke else
                            "mean + 3 sd beyond its limit: " + ", ".join(

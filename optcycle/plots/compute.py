@@ -251,7 +251,8 @@ def compute(result: Result, cycles: int | None = None, only: Iterable[str] | Non
     pan.limits = [f"{_replace(c.what, short)} {c.value:.3g} / {c.limit:.3g} {c.unit}" + (" ACTIVE" if c.binding else "")
                   for c in result.verification.checks if c.key in {f"limits.{q}" for q in LIMITED}]
     pan.binding = list(dict.fromkeys(f"{b.what.split(',')[0].split(' (')[0]} [{b.key}]" for b in result.active if b.key))
-    pan.mu_design = problem.object.mu * (1 - problem.design.friction_margin)
+    if not result.joint_design:                    # the joint NLP's cones hold mu - 3 sd of each copy instead
+        pan.mu_design = problem.object.mu * (1 - problem.design.friction_margin)
     pan.z_nlp = result.multiplier_array()
     pan.z_fd = np.array([z.value() for z in result.verification.fd_multipliers], complex)
     pan.bound = result.bound.get("abs_cos_theta", result.bound.get("sqrt_abs_det")) if sims.law is None else None

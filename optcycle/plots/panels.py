@@ -162,7 +162,8 @@ class Panels:
     hand: HandTuned | None = None
     limits: list[str] = field(default_factory=list)    # the stage's peaks beside their limits, "ACTIVE" marked
     binding: list[str] = field(default_factory=list)   # constraints and bounds active at the optimum, by key
-    mu_design: float | None = None                     # the friction coefficient the NLP kept the cone with
+    mu_design: float | None = None                     # the friction coefficient the NLP kept the cone with (None:
+                                                       # the joint NLP's, mu - 3 predicted sd per copy and phase)
     figures: list[str] = field(default_factory=list)   # the figures these panels were computed for
     simulated: int = 0               # cycles simulated to make these panels (each distinct cycle once)
     reused: int = 0                  # cycles asked for again and served from the first simulation
