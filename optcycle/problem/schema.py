@@ -11,7 +11,7 @@ import math
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import (BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt, ValidationError, create_model,
-                      field_validator, model_serializer, model_validator)
+                      field_validator, model_validator)
 
 from ..plates import FAMILIES, PlateFamily
 
@@ -99,23 +99,15 @@ class LimitsSpec(Frozen):
     speed: StrictFloat = Field(default=4.0, gt=0, description="largest plate speed, m/s")
     accel: StrictFloat = Field(default=400.0, gt=0, description="largest plate acceleration, m/s^2")
     jerk: StrictFloat | None = Field(
-        default=None, gt=0, description="largest plate jerk |(jx, jy)|, m/s^3, in every segment and at its ends; "
-                                        "absent: no jerk limit")
+        default=None, gt=0, exclude_if=lambda v: v is None,
+        description="largest plate jerk |(jx, jy)|, m/s^3, in every segment and at its ends; absent: no jerk limit "
+                    "(and no key in a dump: a problem, and the result files that carry it, read as before it existed)")
     apex: StrictFloat = Field(default=1.0, gt=0, description="largest flight height of the disk's lowest point above y1, m")
     n_min: StrictFloat = Field(default=0.05, gt=0, lt=1, description="friction cone checked where N >= n_min m g")
     max_landing_deg: StrictFloat = Field(
         default=80.0, gt=0, lt=90,
         description="largest landing inclination, deg: the collision map needs |theta| < 90 deg, and perturbed "
                     "cycles must land inside that domain too")
-
-    @model_serializer(mode="wrap")
-    def _without_absent_jerk(self, handler: Any) -> dict[str, Any]:
-        """No ``jerk`` key without a jerk limit: a problem (and the result files that carry it) reads as before
-        the key existed."""
-        data = handler(self)
-        if data.get("jerk", 0.0) is None:
-            del data["jerk"]
-        return data
 
 
 class StateSpec(Frozen):
