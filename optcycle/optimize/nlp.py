@@ -42,6 +42,11 @@ DEFECT_SCALE = (math.radians(1.0), math.radians(10.0))
 """The first-cycle defect of a scenario is measured in degrees and ten degrees per second."""
 
 
+class StartError(RuntimeError):
+    """No starting orbit from the given plate parameters (raised here and by :mod:`.starts`, which builds the
+    starts: it lives beside :class:`Start`, so that the NLP does not import the module that builds them)."""
+
+
 @dataclass
 class Start:
     """A starting point: plate, section state, shooting unknowns, gains; and each scenario copy's
@@ -235,7 +240,6 @@ class CycleNLP:
         Ms_all = [np.linalg.solve(self.S, Md @ self.S) for Md in maps]
         bad = [sc for sc, Ms in zip(self.scenarios, Ms_all) if not np.all(np.isfinite(Ms))]
         if bad:
-            from .starts import StartError
             raise StartError("no orbit of " + ", ".join(f"copy {sc.name} (model {sc.model})" for sc in bad)
                              + " at the starting plate motion: its cycle map is not finite there")
         rho0 = max(float(np.max(np.abs(np.linalg.eigvals(Ms)))) for Ms in Ms_all)
@@ -406,4 +410,4 @@ def lqr_gains(problem: Problem, err_idx: list[int], M: np.ndarray, B: np.ndarray
     return Kall[:, :3], (Kall[:, 3:] if ne else None)
 
 
-__all__ = ["Constraints", "CycleNLP", "Family", "Solution", "Start", "WARM_OPTIONS"]
+__all__ = ["Constraints", "CycleNLP", "Family", "Solution", "Start", "StartError", "WARM_OPTIONS"]

@@ -24,17 +24,13 @@ from ..plates import Plate
 from ..problem import Problem
 from ..simulator import CycleRecord, PhaseError, Simulator
 from ..transcription import Transcription
-from .nlp import Start
+from .nlp import Start, StartError
 
 GUESS_ANGLES_DEG = (5.0, 0.0, 10.0, 15.0, 20.0, -5.0)
 """Inclinations tried for a fixed point when the target's own fails."""
 SCREEN = 10
 """Random plate parameters screened per multistart."""
 PREFERRED_KNOBS = ("dx1", "dx2", "dt1", "dy2", "dt2")
-
-
-class StartError(RuntimeError):
-    """No starting orbit from the given plate parameters."""
 
 
 def orbit_start(sim: Simulator, tr: Transcription, theta: float, p: Plate, label: str,
