@@ -25,25 +25,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
 
+from .names import FIGURES, NAMES, check_names
+
 if TYPE_CHECKING:
     from .panels import Panels
     from ..problem import Problem
     from ..result import Result
     from ..simulator import Simulation
-
-FIGURES = ("convergence", "snapshots", "plate", "cycle", "phase_portrait", "poincare", "multipliers")
-"""Stems of the PNG figures of a result, in the order written (then ``cycle.gif``)."""
-NAMES = FIGURES + ("animation",)
-"""What ``--figures`` accepts: the PNG stems and ``animation`` (``cycle.gif``)."""
-
-
-def check_names(names: Iterable[str]) -> tuple[str, ...]:
-    """Validate figure names (``--figures``); raise ``ValueError`` naming the allowed ones."""
-    names = tuple(names)
-    bad = [n for n in names if n not in NAMES]
-    if bad or not names:
-        raise ValueError(f"unknown figure {', '.join(bad) or '(none given)'}; choose from {', '.join(NAMES)}")
-    return names
 
 
 def _drawers():

@@ -24,6 +24,7 @@ from ..plates import LIMITED
 from ..problem import Problem
 from ..result import Result
 from ..simulator import CycleRecord, PhaseError, Simulation, Simulator
+from .names import NAMES
 from .panels import HandTuned, MapSlice, Orbit, Panels, Portrait, PortraitStart, Run, Track
 
 SNAPSHOTS = 6
@@ -236,8 +237,6 @@ def compute(result: Result, cycles: int | None = None, only: Iterable[str] | Non
     """Every simulation the figures of ``result`` need (all figures, or those in ``only``), once.
 
     ``cycles`` is the length of the shared runs (default: the problem's ``simulation.cycles``)."""
-    from . import NAMES
-
     wanted = set(NAMES if only is None else only)
     problem = result.problem
     n = int(cycles or problem.simulation.cycles)
