@@ -116,8 +116,10 @@ def test_stein_form_minimises_to_the_smoothed_radius(M):
 def test_objectives_are_registered_by_name():
     """Adding an objective is an entry in the registry; the problem schema accepts exactly those names."""
     from optcycle.problem import DesignSpec
+    from optcycle.problem.schema import OBJECTIVE_NAMES
 
     assert set(ob.OBJECTIVES) == {"jury", "smoothed", "bound"}
+    assert tuple(ob.OBJECTIVES) == OBJECTIVE_NAMES          # the names the schema holds, in the registry's order
     for name in ob.OBJECTIVES:
         assert DesignSpec(objective=name).objective == name
     with pytest.raises(ValueError, match="unknown objective; choose one of jury, smoothed, bound"):

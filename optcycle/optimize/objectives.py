@@ -165,7 +165,8 @@ class Objective:
     """A stability formulation on the scaled designed map ``Ms``: the radius variable ``gamma``'s
     bounds and start, the lifted variables and constraints, and the cost.
 
-    Adding an objective is adding a subclass here and an entry in :data:`OBJECTIVES`."""
+    Adding an objective is adding a subclass here and an entry in :data:`OBJECTIVES` and its name in
+    :data:`optcycle.problem.schema.OBJECTIVE_NAMES`."""
 
     name = ""
     minimises_gamma = True
@@ -230,4 +231,5 @@ class Bound(Jury):
 
 
 OBJECTIVES: dict[str, Objective] = {o.name: o for o in (Jury(), Smoothed(), Bound())}
-"""Every stability objective, by the name a problem file gives in ``design.objective``."""
+"""Every stability objective, by the name a problem file gives in ``design.objective``
+(:data:`optcycle.problem.schema.OBJECTIVE_NAMES`, which the schema accepts)."""

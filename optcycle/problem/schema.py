@@ -18,6 +18,10 @@ from ..plates import FAMILIES, PlateFamily
 STATE_NAMES: tuple[str, ...] = ("theta", "dtheta", "X")
 """The Poincare-section state just after a landing: rad, rad/s, m."""
 STATE_UNITS: tuple[str, ...] = ("rad", "rad/s", "m")
+OBJECTIVE_NAMES: tuple[str, ...] = ("jury", "smoothed", "bound")
+"""What ``design.objective`` accepts: the stability objectives :mod:`optcycle.optimize.objectives` implements (its
+registry ``OBJECTIVES`` has one entry for each, in this order; tests/test_objectives.py checks). Named here so that
+the schema does not import the design layer."""
 
 
 class ProblemError(ValueError):
@@ -303,9 +307,8 @@ class DesignSpec(Frozen):
     @field_validator("objective")
     @classmethod
     def _registered(cls, v: str) -> str:
-        from ..optimize.objectives import OBJECTIVES
-        if v not in OBJECTIVES:
-            raise ValueError(f"unknown objective; choose one of {', '.join(OBJECTIVES)}")
+        if v not in OBJECTIVE_NAMES:
+            raise ValueError(f"unknown objective; choose one of {', '.join(OBJECTIVE_NAMES)}")
         return v
 
 
@@ -398,6 +401,6 @@ class Problem(Frozen):
 
 
 __all__ = ["DesignSpec", "DiscretisationSpec", "FeedbackSpec", "Frozen", "IntegralSpec", "Interval", "JitterSpec",
-           "KeyPathError", "LimitsSpec", "MonteCarloSpec", "NoiseSpec", "ObjectSpec", "PLATE_MODELS", "PhaseGrid",
+           "KeyPathError", "LimitsSpec", "MonteCarloSpec", "NoiseSpec", "OBJECTIVE_NAMES", "ObjectSpec", "PLATE_MODELS", "PhaseGrid",
            "PlateBase", "PlateSpec", "Problem", "ProblemError", "STATE_NAMES", "STATE_UNITS", "ScalesSpec",
            "SimulationSpec", "StageSpec", "StateSpec", "TargetSpec", "UncertaintySpec"]
