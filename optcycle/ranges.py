@@ -32,7 +32,7 @@ from typing import Annotated, Any, Literal
 from pydantic import ConfigDict, Field, StrictBool, ValidationError, field_validator, model_validator
 
 from .problem import Problem, ProblemError
-from .problem.load import describe_validation_error
+from .problem.describe import describe_validation_error
 from .problem.schema import Frozen
 from .result import write_json_atomic
 

@@ -21,7 +21,7 @@ from pydantic import ConfigDict, Field, StrictBool, ValidationError, field_valid
 from .feedback import FeedbackLaw, Integral
 from .plates import FAMILIES, Plate
 from .problem import STATE_NAMES, Problem, ProblemError
-from .problem.load import describe_validation_error
+from .problem.describe import describe_validation_error
 from .problem.schema import Frozen
 
 VERSION = 2

@@ -1,333 +1,25 @@
-"""The problem-file schema: frozen pydantic models, one per section (docs/model.md sections 1, 6).
+"""The problem-file schema: the root :class:`Problem` (docs/model.md sections 1, 6), its sections (:mod:`.sections`,
+re-exported here) and the rules across sections that make every solve fail: implausible SI sizes (a radius
+typed in centimetres) unless the file confirms them under ``confirm_unusual``, a target beyond the landing
+limit, limits that cannot lift the disk off. Each error names the problem-file key.
 
-Units are SI (kg, m, s, N) except angles, which are in degrees in the file (keys ending in
-``_deg`` / ``_degps``); the ``theta`` / ``vector()`` accessors give radians for the internals.
-Unknown keys are rejected; :mod:`optcycle.problem.load` turns validation errors into one line.
+Unknown keys are rejected; :mod:`.describe` turns validation errors into one line, :mod:`.load` reads files
+and :mod:`.advice` warns about what is allowed but probably not meant.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal, Union
-
-from pydantic import (BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt, ValidationError, create_model,
-                      field_validator, model_serializer, model_validator)
-
-from ..plates import FAMILIES, PlateFamily
-
-STATE_NAMES: tuple[str, ...] = ("theta", "dtheta", "X")
-"""The Poincare-section state just after a landing: rad, rad/s, m."""
-STATE_UNITS: tuple[str, ...] = ("rad", "rad/s", "m")
-OBJECTIVE_NAMES: tuple[str, ...] = ("jury", "smoothed", "bound")
-"""What ``design.objective`` accepts: the stability objectives :mod:`optcycle.optimize.objectives` implements (its
-registry ``OBJECTIVES`` has one entry for each, in this order; tests/test_objectives.py checks). Named here so that
-the schema does not import the design layer."""
-
-
-class ProblemError(ValueError):
-    """A problem (or result) file that cannot be used; the message is one readable line."""
-
-
-class KeyPathError(ValueError):
-    """A validator's error about a key deeper than the validated model (reported at that key)."""
-
-    def __init__(self, path: tuple[str, ...], message: str) -> None:
-        super().__init__(message)
-        self.path = path
-
-
-class Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class ObjectSpec(Frozen):
-    """The passive disk. SI units."""
-
-    m: StrictFloat = Field(gt=0, description="mass, kg")
-    r: StrictFloat = Field(gt=0, description="radius, m")
-    rc: StrictFloat = Field(ge=0, description="centre of mass offset from the geometric centre (the article's r'), m")
-    I: StrictFloat | None = Field(default=None, gt=0, description="inertia about the centre of mass, kg m^2; default m r^2 / 2")
-    mu: StrictFloat = Field(default=0.8, gt=0, description="friction coefficient used to check no-slip")
-    g: StrictFloat = Field(default=9.81, gt=0, description="gravity, m/s^2")
-
-    @model_validator(mode="after")
-    def _rc_inside(self) -> "ObjectSpec":
-        if self.rc >= self.r:
-            raise ValueError(f"rc = {self.rc} must be smaller than r = {self.r} (the centre of mass lies inside the disk)")
-        return self
-
-    @property
-    def inertia(self) -> float:
-        """Inertia about G, kg m^2 (the default ``m r^2 / 2`` when the file gives none)."""
-        return self.I if self.I is not None else 0.5 * self.m * self.r**2
-
-
-class PlateBase(Frozen):
-    """What every family's ``plate`` section offers."""
-
-    family: str
-
-    @property
-    def plate_family(self) -> PlateFamily:
-        return FAMILIES[self.family]
-
-    def values(self) -> dict[str, float]:
-        """The family's parameters, in its order (SI units)."""
-        return {k: getattr(self, k) for k in self.plate_family.names}
-
-
-def _plate_model(fam: PlateFamily) -> type[PlateBase]:
-    """The ``plate`` section of one family: its parameters (SI), the section height and the stage start."""
-    fields: dict[str, Any] = {"family": (Literal[fam.name], fam.name)}   # type: ignore[valid-type]
-    for prm in fam.params:
-        kw: dict[str, Any] = {"description": f"{prm.description}, {prm.unit}"}
-        if prm.positive:
-            kw["gt"] = 0
-        fields[prm.name] = (StrictFloat, Field(0.0, **kw) if prm.name == "alpha" else Field(**kw))
-    fields["y1"] = (StrictFloat, Field(0.7, description="plate height at the Poincare section, m"))
-    fields["X0"] = (StrictFloat, Field(0.0, description="stage's initial horizontal position, m"))
-    return create_model(f"Plate_{fam.name}", __base__=PlateBase, __doc__=f"plate family {fam.name}: {fam.description}",
-                        **fields)
-
-
-PLATE_MODELS = {name: _plate_model(f) for name, f in FAMILIES.items()}
-PlateSpec = Annotated[Union[tuple(PLATE_MODELS.values())], Field(discriminator="family")]   # type: ignore[valid-type]
-
-Interval = tuple[StrictFloat, StrictFloat]
-
-
-class LimitsSpec(Frozen):
-    """What the plate and the orbit may do (docs/model.md section 6). SI units."""
-
-    stroke: StrictFloat = Field(default=0.3, gt=0, description="largest horizontal travel of one plate motion, m")
-    speed: StrictFloat = Field(default=4.0, gt=0, description="largest plate speed, m/s")
-    accel: StrictFloat = Field(default=400.0, gt=0, description="largest plate acceleration, m/s^2")
-    jerk: StrictFloat | None = Field(
-        default=None, gt=0, description="largest plate jerk |(jx, jy)|, m/s^3, in every segment and at its ends; "
-                                        "absent: no jerk limit")
-    apex: StrictFloat = Field(default=1.0, gt=0, description="largest flight height of the disk's lowest point above y1, m")
-    n_min: StrictFloat = Field(default=0.05, gt=0, lt=1, description="friction cone checked where N >= n_min m g")
-    max_landing_deg: StrictFloat = Field(
-        default=80.0, gt=0, lt=90,
-        description="largest landing inclination, deg: the collision map needs |theta| < 90 deg, and perturbed "
-                    "cycles must land inside that domain too")
-
-    @model_serializer(mode="wrap")
-    def _without_absent_jerk(self, handler: Any) -> dict[str, Any]:
-        """No ``jerk`` key without a jerk limit: a problem (and the result files that carry it) reads as before
-        the key existed."""
-        data = handler(self)
-        if data.get("jerk", 0.0) is None:
-            del data["jerk"]
-        return data
-
-
-class StateSpec(Frozen):
-    """A section state: inclination and its rate in degrees, contact position in metres."""
-
-    theta_deg: StrictFloat = Field(default=0.0, gt=-90, lt=90, description="inclination, deg, in (-90, 90)")
-    dtheta_degps: StrictFloat = Field(default=0.0, description="inclination rate, deg/s")
-    X: StrictFloat = Field(default=0.0, description="contact point position, m")
-
-    def vector(self) -> tuple[float, float, float]:
-        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
-
-
-class TargetSpec(Frozen):
-    theta_deg: StrictFloat = Field(gt=-90, lt=90, description="commanded inclination, deg, in (-90, 90)")
-    X: StrictFloat = Field(default=0.0, description="commanded position of the contact point, m")
-
-    @property
-    def theta(self) -> float:
-        return math.radians(self.theta_deg)
-
-
-class IntegralSpec(Frozen):
-    """Integral action: z_{k+1} = z_k + e_k on the measured errors of the named states against the target."""
-
-    errors: tuple[Literal["theta", "X"], ...] = ("theta", "X")
-
-    @field_validator("errors")
-    @classmethod
-    def _nonempty_unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        if not v or len(set(v)) != len(v):
-            raise ValueError("name each integrated state once (theta, X)")
-        return v
-
-
-class FeedbackSpec(Frozen):
-    """Event feedback p_k = p* + K (m_k - s*) + K_i z_k on the named plate parameters (m_k measured)."""
-
-    parameters: tuple[str, ...] = ("dx1", "dx2")
-    max_correction: StrictFloat = Field(
-        default=0.02, gt=0,
-        description="bound on |K_ij| * scale_j (and |K_i,ij| * scale_j): correction of parameter i (m or s) per "
-                    "unit scaled error of state j")
-    integral: IntegralSpec | None = Field(
-        default=None, description="integral action on the errors of theta and X (zero steady-state error under "
-                                  "parameter error); null for proportional feedback only")
-
-    @model_validator(mode="after")
-    def _enough_parameters(self) -> "FeedbackSpec":
-        if self.integral is not None and len(self.integral.errors) > len(self.parameters):
-            raise ValueError(f"integral action on {len(self.integral.errors)} errors needs at least as many corrected "
-                             f"parameters (feedback.parameters has {len(self.parameters)})")
-        return self
-
-    @field_validator("parameters")
-    @classmethod
-    def _nonempty_unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        if not v:
-            raise ValueError("list at least one plate parameter, or write `feedback: null` for open loop")
-        if len(set(v)) != len(v):
-            raise ValueError(f"{list(v)} names a parameter twice")
-        return v
-
-
-class StageSpec(Frozen):
-    """The stage that carries the plate: its net travel per cycle and its return."""
-
-    closed: StrictBool = Field(default=True, description="net horizontal travel zero at the fixed point (a "
-                                                         "constraint; alpha is free for it)")
-    recentre: StrictBool = Field(default=True, description="each cycle's return brings the stage back to where it "
-                                                           "started (the stage knows its position): no random walk")
-
-
-class NoiseSpec(Frozen):
-    """Sensing noise of the measured section state, 1 sigma."""
-
-    theta_deg: StrictFloat = Field(default=0.0, ge=0)
-    dtheta_degps: StrictFloat = Field(default=0.0, ge=0)
-    X: StrictFloat = Field(default=0.0, ge=0, description="m")
-
-    def vector(self) -> tuple[float, float, float]:
-        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
-
-
-class JitterSpec(Frozen):
-    """Timing jitter of the plate's durations, 1 sigma, s."""
-
-    dt1: StrictFloat = Field(default=0.0, ge=0)
-    dt2: StrictFloat = Field(default=0.0, ge=0)
-
-
-class MonteCarloSpec(Frozen):
-    """The Monte-Carlo check that judges a design under the uncertainty set."""
-
-    runs: StrictInt = Field(default=10, ge=1, le=10000)
-    cycles: StrictInt = Field(default=60, ge=2, le=100000)
-    transient: StrictInt = Field(default=30, ge=0, description="cycles before errors are counted")
-    seed: StrictInt = Field(default=0, ge=0)
-
-    @model_validator(mode="after")
-    def _transient_inside(self) -> "MonteCarloSpec":
-        if self.transient >= self.cycles:
-            raise ValueError(f"transient = {self.transient} must be smaller than cycles = {self.cycles}")
-        return self
-
-
-class GoalsSpec(Frozen):
-    """What a robust design must show in its Monte-Carlo (docs/model.md section 8)."""
-
-    survival: StrictFloat = Field(default=0.975, ge=0, le=1, description="share of runs surviving every cycle")
-    slip: StrictFloat = Field(default=0.01, ge=0, le=1, description="largest share of cycles that slip")
-    theta_err_deg: StrictFloat = Field(default=0.5, gt=0, description="largest median |theta - target| after "
-                                                                       "the transient, deg")
-    X_err: StrictFloat = Field(default=0.002, gt=0, description="largest median |X - target| after the transient, m")
-    excursion: StrictFloat = Field(default=0.15, gt=0, description="largest distance of the stage from its start, m")
-    limits: StrictFloat = Field(default=0.01, ge=0, le=1, description="largest share of cycles in which the corrected "
-                                                                      "plate breaks a hardware limit (any limits.* "
-                                                                      "key: accel, speed, stroke, apex, ...)")
-
-
-class UncertaintySpec(Frozen):
-    """What a real machine differs by: relative parameter errors (uniform within +-), a range of mu, the models
-    that must hold, sensing noise and timing jitter; and the Monte-Carlo that judges a design against them."""
-
-    rc: StrictFloat = Field(default=0.0, ge=0, lt=1, description="relative error of rc (uniform within +-)")
-    I: StrictFloat = Field(default=0.0, ge=0, lt=1, description="relative error of I")
-    r: StrictFloat = Field(default=0.0, ge=0, lt=1, description="relative error of r")
-    mu: Interval | None = Field(default=None, description="range of the friction coefficient (default: object.mu)")
-    models: tuple[Literal["paper", "rigid"], ...] = Field(default=(), description="models that must hold (default: "
-                                                                                  "the problem's model)")
-    noise: NoiseSpec = NoiseSpec()
-    jitter: JitterSpec = JitterSpec()
-    monte_carlo: MonteCarloSpec = MonteCarloSpec()
-    goals: GoalsSpec = GoalsSpec()
-
-    @field_validator("mu")
-    @classmethod
-    def _mu_range(cls, v):
-        if v is not None and not 0 < v[0] <= v[1]:
-            raise ValueError(f"mu = {list(v)}: need 0 < min <= max")
-        return v
-
-
-class ScalesSpec(Frozen):
-    """Typical sizes of state errors: they scale the monodromy for the non-normality and gain terms."""
-
-    theta_deg: StrictFloat = Field(default=2.0, gt=0)
-    dtheta_degps: StrictFloat = Field(default=60.0, gt=0)
-    X: StrictFloat = Field(default=0.002, gt=0, description="m")
-
-    def vector(self) -> tuple[float, float, float]:
-        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
-
-
-class DesignSpec(Frozen):
-    """The stability objective and the solver (docs/model.md section 6)."""
-
-    objective: str = Field(default="jury", description="stability objective: jury | smoothed | bound")
-    margin: StrictFloat = Field(default=1e-3, gt=0, lt=0.5, description="strictness of the Jury / Schur-Cohn inequalities")
-    rho_max: StrictFloat = Field(default=0.5, gt=0, description="spectral-radius bound: for objective 'bound', and for the "
-                                 "gains of a robust design, every copy's closed-loop radius certified below it")
-    rho_floor: StrictFloat = Field(
-        default=0.1, gt=0, lt=1,
-        description="smallest radius sought: below it the design spends its freedom on normality and small gains "
-                    "(deadbeat maps are ill-conditioned and have tiny basins)")
-    smoothing: StrictFloat = Field(default=0.01, gt=0, description="epsilon of the smoothed spectral radius")
-    friction_margin: StrictFloat = Field(
-        default=0.1, ge=0, lt=1,
-        description="the NLP keeps |f| <= (1 - margin) mu N, so that the orbit and small perturbations of it do not slip")
-    nonnormality: StrictFloat = Field(default=1e-2, ge=0, description="weight of |M|_F^2 in scaled coordinates")
-    gain_weight: StrictFloat = Field(default=1e-3, ge=0, description="weight of the scaled gain |K S|^2")
-    accel_weight: StrictFloat = Field(default=0.0, ge=0, description="weight of the peak hop acceleration (per (m/s^2)^2)")
-    defect_weight: StrictFloat = Field(
-        default=0.0, ge=0, description="robust designs: weight of each scenario's first-cycle defect from the nominal "
-                                       "fixed point with the nominal plate (per 1 deg and 10 deg/s): the integral "
-                                       "action starts from zero, so a large first step is a transient that can drop "
-                                       "the disk")
-    max_iter: StrictInt = Field(default=300, gt=0)
-    tol: StrictFloat = Field(default=1e-10, gt=0)
-    multistarts: StrictInt = Field(
-        default=4, ge=1, description="starting points tried in all: the problem's plate parameters, then seeded "
-                                     "random ones inside the bounds (the least unstable first)")
-    scales: ScalesSpec = ScalesSpec()
-
-    @field_validator("objective")
-    @classmethod
-    def _registered(cls, v: str) -> str:
-        if v not in OBJECTIVE_NAMES:
-            raise ValueError(f"unknown objective; choose one of {', '.join(OBJECTIVE_NAMES)}")
-        return v
-
-
-class PhaseGrid(Frozen):
-    nodes: StrictInt = Field(default=1, ge=1, le=50, description="multiple-shooting intervals")
-    steps: StrictInt = Field(default=4, ge=1, le=500, description="steps of the 8th-order Runge-Kutta method per interval")
-
-
-class DiscretisationSpec(Frozen):
-    """Shooting grid of the contact phases (the flight is integrated exactly in one step)."""
-
-    roll: PhaseGrid = PhaseGrid(nodes=2, steps=4)
-    hop: PhaseGrid = PhaseGrid(nodes=1, steps=4)
-
-
-class SimulationSpec(Frozen):
-    rtol: StrictFloat = Field(default=1e-12, gt=0, lt=1e-3)
-    atol: StrictFloat = Field(default=1e-13, gt=0, lt=1e-3)
-    cycles: StrictInt = Field(default=30, ge=1, le=10000)
+from typing import Any, Iterator, Literal
+
+from pydantic import BaseModel, Field, ValidationError, model_validator
+
+from ..plates import FAMILIES, PEAK_ACCEL, PEAK_JERK, PlateFamily
+from .describe import describe_validation_error
+from .sections import (DesignSpec, DiscretisationSpec, FeedbackSpec, Frozen, IntegralSpec, Interval, JitterSpec,
+                       KeyPathError, LimitsSpec, MonteCarloSpec, NoiseSpec, OBJECTIVE_NAMES, ObjectSpec, PLATE_MODELS,
+                       PhaseGrid, PlateBase, PlateSpec, ProblemError, STATE_NAMES, STATE_UNITS, ScalesSpec,
+                       SimulationSpec, StageSpec, StateSpec, TargetSpec, UncertaintySpec)   # the schema's too: re-exported
 
 
 class Problem(Frozen):
@@ -376,7 +68,6 @@ class Problem(Frozen):
                     raise KeyPathError(("feedback", "parameters"),
                                        f"feedback.parameters names '{k}', not a correctable parameter of plate family "
                                        f"'{fam.name}'; allowed: {', '.join(allowed)}")
-        from .advice import errors
         for path, message in errors(self):
             raise KeyPathError(path, message)
         return self
@@ -391,16 +82,146 @@ class Problem(Frozen):
 
     def with_changes(self, **changes: Any) -> "Problem":
         """A copy with top-level fields replaced, validated again (:class:`ProblemError` if invalid)."""
-        from .load import describe_validation_error
         data = self.model_dump()
         data.update({k: (v.model_dump() if isinstance(v, BaseModel) else v) for k, v in changes.items()})
         try:
             return Problem.model_validate(data)
         except ValidationError as exc:
-            raise ProblemError(describe_validation_error(exc)) from None
+            raise ProblemError(describe_validation_error(exc, Problem)) from None
 
 
-__all__ = ["DesignSpec", "DiscretisationSpec", "FeedbackSpec", "Frozen", "IntegralSpec", "Interval", "JitterSpec",
-           "KeyPathError", "LimitsSpec", "MonteCarloSpec", "NoiseSpec", "OBJECTIVE_NAMES", "ObjectSpec", "PLATE_MODELS", "PhaseGrid",
-           "PlateBase", "PlateSpec", "Problem", "ProblemError", "STATE_NAMES", "STATE_UNITS", "ScalesSpec",
-           "SimulationSpec", "StageSpec", "StateSpec", "TargetSpec", "UncertaintySpec"]
+# --- the rules across sections (Problem._names_of_the_family raises the first) ---------------------------
+
+PLAUSIBLE = {
+    # key: (low, high, unit, what it is)
+    "object.m": (1e-3, 50.0, "kg", "the disk's mass"),
+    "object.r": (1e-3, 1.0, "m", "the disk's radius"),
+    "object.mu": (0.05, 2.0, "", "a friction coefficient"),
+    "object.g": (1.0, 30.0, "m/s^2", "gravity"),
+    "limits.speed": (0.01, 100.0, "m/s", "a stage's speed limit"),
+    "limits.accel": (1.0, 1e5, "m/s^2", "a stage's acceleration limit"),
+    "limits.jerk": (10.0, 1e7, "m/s^3", "a stage's jerk limit"),
+    "limits.stroke": (1e-3, 10.0, "m", "a stage's stroke"),
+    "limits.apex": (1e-3, 20.0, "m", "a flight height"),
+}
+"""Ranges outside which an SI value is probably a unit mistake."""
+UNIT_HINTS = {"m": (("cm", 100.0), ("mm", 1000.0)), "kg": (("g", 1000.0),), "s": (("ms", 1000.0),)}
+DURATION_RANGE = (1e-3, 5.0)
+STROKE_MAX = 1.0
+
+
+def _value(problem: Problem, key: str) -> float | None:
+    """The key's value (SI), ``None`` for an optional key the file leaves out (``limits.jerk``)."""
+    obj = problem
+    for part in key.split("."):
+        obj = getattr(obj, part)
+    return None if obj is None else float(obj)  # type: ignore[arg-type]
+
+
+def _hint(value: float, unit: str, low: float, high: float) -> str:
+    for name, factor in UNIT_HINTS.get(unit, ()):
+        if low <= value / factor <= high:
+            return f"; if you meant {value:g} {name}, write {value / factor:g}"
+    return ""
+
+
+def plausibility(problem: Problem) -> Iterator[tuple[str, str]]:
+    """Values outside the plausible range for SI units, as (key, message) with the likely unit mistake named."""
+    for key, (low, high, unit, what) in PLAUSIBLE.items():
+        v = _value(problem, key)
+        if v is not None and not low <= v <= high:
+            u = f" {unit}" if unit else ""
+            yield key, (f"{key} = {v:g}{u} is outside the plausible range of {what} ({low:g} to {high:g}{u}; the file "
+                        f"is in SI units){_hint(v, unit, low, high)}")
+    ob = problem.object
+    if ob.I is not None:
+        ratio = ob.I / (ob.m * ob.r**2)
+        if not 0.05 <= ratio <= 2.0:
+            yield "object.I", (f"object.I = {ob.I:g} kg m^2 is {ratio:.3g} m r^2; a disk about its centre of mass has "
+                               "about 0.5 m r^2 (check the unit: kg m^2)")
+    fam = problem.plate_family
+    units = fam.units()
+    for k, v in problem.plate.values().items():
+        if units[k] == "s" and not DURATION_RANGE[0] <= v <= DURATION_RANGE[1]:
+            yield f"plate.{k}", (f"plate.{k} = {v:g} s is outside the plausible range of a plate motion's duration "
+                                 f"({DURATION_RANGE[0]:g} to {DURATION_RANGE[1]:g} s){_hint(v, 's', *DURATION_RANGE)}")
+        elif units[k] == "m" and abs(v) > STROKE_MAX:
+            yield f"plate.{k}", (f"plate.{k} = {v:g} m is a stroke of more than {STROKE_MAX:g} m"
+                                 f"{_hint(abs(v), 'm', 0.0, STROKE_MAX)}")
+
+
+def checked_keys(problem: Problem) -> list[str]:
+    """The keys :func:`plausibility` judges: those ``confirm_unusual`` may name."""
+    return list(PLAUSIBLE) + ["object.I"] + [f"plate.{k}" for k in problem.plate_family.names]
+
+
+def unit_errors(problem: Problem) -> Iterator[tuple[tuple[str, ...], str]]:
+    """Implausible SI sizes (probably a unit mistake: ``r: 6`` meaning 6 cm) are errors unless the file lists
+    the key under ``confirm_unusual``: a solve of a 6 m disk runs minutes and fails."""
+    allowed = checked_keys(problem)
+    for i, key in enumerate(problem.confirm_unusual):
+        if key not in allowed:
+            yield ("confirm_unusual", str(i)), (f"confirm_unusual names '{key}', not a key whose size is checked; "
+                                                f"allowed: {', '.join(allowed)}")
+    for key, message in plausibility(problem):
+        if key not in problem.confirm_unusual:
+            yield tuple(key.split(".")), (f"{message}; if the value is meant, add `confirm_unusual: [{key}]` to "
+                                          "the file")
+
+
+def liftoff_errors(problem: Problem) -> Iterator[tuple[tuple[str, str], str]]:
+    """A hop lifts off only when the plate decelerates downwards faster than g (paper model exactly; the
+    rigid model's spin terms are not counted on). Can the limits and bounds allow that at all?"""
+    g = problem.object.g
+    lim = problem.limits
+    if lim.accel <= g:
+        yield ("limits", "accel"), (f"limits.accel = {lim.accel:g} m/s^2 cannot lift the disk off: a hop lifts off only when the plate "
+               f"decelerates faster than g = {g:g} m/s^2; raise limits.accel above {g:g}")
+        return
+    if problem.plate_family.name not in ("quintic", "via"):
+        return
+    pv = problem.plate.values()
+    dy = problem.bounds.get("dy2", (pv["dy2"], pv["dy2"]))[1]
+    dt = problem.bounds.get("dt2", (pv["dt2"], pv["dt2"]))[0]
+    best = PEAK_ACCEL * dy / dt**2
+    bounded = "dy2" in problem.bounds or "dt2" in problem.bounds
+    src = "bounds.dy2 / bounds.dt2" if bounded else "plate.dy2 / plate.dt2"
+    if best <= g:
+        yield ("bounds" if bounded else "plate", "dy2"), (f"the hop cannot lift off: its largest deceleration within {src} is 5.77 dy2/dt2^2 = {best:.3g} m/s^2 "
+               f"<= g = {g:g} m/s^2 (allow a larger rise dy2 or a shorter hop dt2)")
+    if lim.jerk is None:
+        return
+    # the hop is a straight quintic: |jerk| peaks at 60 D/T^3 >= 60 dy2/dt2^3, and its vertical deceleration is at
+    # most 5.77 dy2/dt2^2 = (5.77/60) dt2 * 60 dy2/dt2^3 <= 0.0962 dt2 limits.jerk
+    dy_min = problem.bounds.get("dy2", (pv["dy2"], pv["dy2"]))[0]
+    dt_max = problem.bounds.get("dt2", (pv["dt2"], pv["dt2"]))[1]
+    least = PEAK_JERK * dy_min / dt_max**3
+    if least > lim.jerk:
+        yield ("limits", "jerk"), (f"limits.jerk = {lim.jerk:g} m/s^3 is below the least hop jerk within {src}, "
+                                   f"60 dy2/dt2^3 = {least:.4g} m/s^3 at dy2 = {dy_min:g} m, dt2 = {dt_max:g} s (a "
+                                   "quintic's jerk peaks at its ends); allow a smaller rise dy2 or a longer hop dt2")
+    elif PEAK_ACCEL / PEAK_JERK * lim.jerk * dt_max <= g:
+        yield ("limits", "jerk"), (f"limits.jerk = {lim.jerk:g} m/s^3 cannot lift the disk off: a hop of dt2 <= "
+                                   f"{dt_max:g} s within it decelerates at most (5.77/60) dt2 limits.jerk = "
+                                   f"{PEAK_ACCEL / PEAK_JERK * lim.jerk * dt_max:.3g} m/s^2 <= g = {g:g} m/s^2; allow "
+                                   "a longer hop dt2")
+
+
+def target_errors(problem: Problem) -> Iterator[tuple[tuple[str, str], str]]:
+    th, th_max = problem.target.theta_deg, problem.limits.max_landing_deg
+    if abs(th) > th_max:
+        yield ("target", "theta_deg"), (f"target.theta_deg = {th:g} deg is beyond limits.max_landing_deg = {th_max:g} deg: the disk lands at "
+               f"theta*, and the collision map needs |theta| < 90 deg with a margin for perturbed landings; nearest "
+               f"admissible target {math.copysign(th_max, th):g} deg (or raise limits.max_landing_deg, below 90)")
+
+
+def errors(problem: Problem) -> list[tuple[tuple[str, str], str]]:
+    """Why every solve of this problem would fail, as (key path, message); empty when none is known."""
+    return list(unit_errors(problem)) + list(target_errors(problem)) + list(liftoff_errors(problem))
+
+
+__all__ = ["checked_keys", "DesignSpec", "DiscretisationSpec", "errors", "FeedbackSpec", "Frozen", "IntegralSpec",
+           "Interval", "JitterSpec", "KeyPathError", "LimitsSpec", "MonteCarloSpec", "NoiseSpec", "OBJECTIVE_NAMES",
+           "ObjectSpec", "PhaseGrid", "PLATE_MODELS", "PlateBase", "PlateSpec", "plausibility", "PLAUSIBLE",
+           "Problem", "ProblemError", "ScalesSpec", "SimulationSpec", "StageSpec", "STATE_NAMES", "STATE_UNITS",
+           "StateSpec", "TargetSpec", "UncertaintySpec", "unit_errors"]
