@@ -14,10 +14,12 @@ from __future__ import annotations
 
 __version__ = "0.2.0"
 
-_API = ("analyze", "design", "export", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",
-        "verify", "with_target")
+_API = ("analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files", "export",
+        "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness",
+        "plot_simulation", "problem_warnings", "range_chains", "range_map", "robustness", "save_robustness", "simulate",
+        "theta_grid", "verify", "with_target")
 _TYPES = {"Problem": "problem", "ProblemError": "problem", "Result": "result", "ResultError": "result",
-          "load_result": "result", "DesignError": "optimize.homotopy", "RangeMap": "ranges",
+          "DesignError": "optimize.homotopy", "RangeMap": "ranges",
           "RangeError": "ranges"}
 
 

@@ -5,16 +5,18 @@ name says ``_deg``; results hold radians under unit-stated keys (``Result.units`
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Literal, Mapping, Sequence
 
 import numpy as np
 
-from .problem import Problem, ProblemError
+from .problem import Problem, ProblemError, default_problem_path
 from .problem import load_problem as _load_problem
-from .result import Result, Verification, load_result
+from .result import Result, ResultError, Robustness, Verification, load_result
 
 if TYPE_CHECKING:
+    from .ranges import LimitSweep, RangeMap, ThetaGrid
     from .setpoints import Setpoints
+    from .simulator import Simulation
 
 
 def load_problem(source: str | Path | Mapping[str, Any] | None = None) -> Problem:
@@ -164,7 +166,7 @@ def plot(result: Result | str | Path, out_dir: str | Path | None = None, figures
 def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, theta="-60:60:1", limit=None, *,
               workers: int = 1, scheduler: str | None = None, out: str | Path | None = None, figures: bool = True,
               on_point: Callable[[dict], None] | None = None, on_chain: Callable[[int, int], None] | None = None,
-              nominal: bool = False):
+              nominal: bool = False) -> "RangeMap":
     """The controllable range: a cycle designed and verified at every target inclination of ``theta``
     (``"START:STOP:STEP"`` in deg, stop included, or ``(start, stop, step)``) for every value of one hardware
     limit (``limit="accel=100,200,400"``: ``accel`` m/s^2, ``speed`` m/s, ``stroke`` m, ``apex`` m; None: the
@@ -177,8 +179,125 @@ def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, t
     workers need the usual ``if __name__ == "__main__":`` guard (workers start by spawning)."""
     from .continuation import range_map as _range_map
 
-    return _range_map(_problem(problem), theta, limit, workers=workers, scheduler=scheduler, out=out,
-                      figures=figures, on_point=on_point, on_chain=on_chain, nominal=nominal)
+    rmap = _range_map(_problem(problem), theta, limit, workers=workers, scheduler=scheduler, out=out,
+                      on_point=on_point, on_chain=on_chain, nominal=nominal)
+    if out is not None and figures:
+        from .plots.range import write_range_figures
+        write_range_figures(rmap, out)                   # range.png and range_map.png
+    return rmap
+
+
+def theta_grid(theta: str) -> "ThetaGrid":
+    """The targets a ``--theta`` text names: ``"START:STOP:STEP"`` in deg, stop included. Raises
+    :class:`~optcycle.problem.ProblemError` with one line on anything else."""
+    from .continuation import parse_theta
+
+    return parse_theta(theta)
+
+
+def limit_sweep(limit: str | None) -> "LimitSweep | None":
+    """The hardware limit a ``--limit`` text sweeps (``"accel=100,200,400"``), or None for the problem's own
+    limits. Raises :class:`~optcycle.problem.ProblemError` with one line on a bad text."""
+    from .continuation import parse_limit
+
+    return parse_limit(limit)
+
+
+def range_chains(problem: Problem, grid: "ThetaGrid", sweep: "LimitSweep | None") -> int:
+    """How many continuation chains :func:`range_map` runs for these targets and limit values (up and down from
+    the seed, per limit value): the tasks its workers share."""
+    from .continuation import chains
+
+    return len(chains(problem, grid, sweep))
+
+
+def problem_warnings(problem: Problem | str | Path | Mapping[str, Any] | None) -> list[str]:
+    """What the problem allows but probably does not mean (a starting plate motion that breaks the stage's
+    limits), one line each naming the problem-file key; empty when none. (What would make every solve fail is
+    an error at load.)"""
+    from .problem.advice import warnings
+
+    return warnings(_problem(problem))
+
+
+def check_figures(names: Iterable[str]) -> tuple[str, ...]:
+    """The figure names, checked (what :func:`plot` accepts in ``figures``); raises ``ValueError`` naming the
+    allowed ones."""
+    from .plots import check_names
+
+    return check_names(names)
+
+
+def plot_simulation(problem: Problem, simulation: "Simulation", out_dir: str | Path, svg: bool = False) -> list[Path]:
+    """Write the convergence and plate figures of a traced :func:`simulate` run (``trace=True``) into ``out_dir``;
+    returns the files."""
+    from .plots import write_simulation
+
+    return write_simulation(problem, simulation, out_dir, svg=svg)
+
+
+def plot_robustness(result: Result | str | Path, samples: dict[str, Any], out_dir: str | Path,
+                    svg: bool = False) -> list[Path]:
+    """Write ``robustness.png`` (from a Monte-Carlo's ``samples``: what :func:`robustness` returns second, or what
+    :func:`design`'s ``on_monte_carlo`` receives) and ``basin.png`` (the basin grid, simulated here) into
+    ``out_dir``; returns the files."""
+    from .plots.robustness import write
+
+    return write(_result(result), samples, out_dir, svg=svg)
+
+
+def save_robustness(robustness: Robustness, path: str | Path, result: str | Path) -> Path:
+    """Write ``robustness.json`` atomically: the result file it judges (``result``), then the figures and goals."""
+    from .files import write_json
+
+    return write_json(path, {"result": str(result), **robustness.model_dump(mode="json")})
+
+
+def json_schema(kind: Literal["result", "range"] = "result", out: str | Path | None = None) -> dict[str, Any]:
+    """The JSON Schema of ``cycle.json`` (``kind="result"``) or of ``range.json`` (``"range"``), generated from
+    the typed files; with ``out``, also written there (atomically)."""
+    if kind == "range":
+        from .ranges import json_schema as schema
+    else:
+        from .result import json_schema as schema
+    data = schema()
+    if out is not None:
+        from .files import write_json
+        write_json(out, data)
+    return data
+
+
+def build_gallery(out: str | Path = "results", names: Sequence[str] | None = None, *, ranges: bool = True,
+                  workers: int = 2, say: Callable[[str], None] = print) -> list[Result]:
+    """Design every shipped problem (or those in ``names``) into ``out/<name>/`` with its figures, and map the
+    controllable ranges of the gallery's problems (unless ``ranges`` is false), then the gallery's README.
+    Raises :class:`~optcycle.optimize.homotopy.DesignError` when a problem has no stable cycle."""
+    from .gallery import build
+
+    return build(out, say, list(names) if names else None, ranges=ranges, workers=workers)
+
+
+def discard_partial_files() -> None:
+    """Remove every output file still being written (each is written to a temporary name and renamed when
+    complete): what to call when a run is interrupted."""
+    from .files import discard_partial
+
+    discard_partial()
+
+
+def __getattr__(name: str):
+    """The error types of the heavier layers, imported when first named (``import optcycle.api`` stays light);
+    with :class:`ProblemError` and :class:`ResultError` they are what a caller (the CLI) tells apart."""
+    if name == "DesignError":
+        from .optimize.homotopy import DesignError
+        return DesignError
+    if name == "AnalysisError":
+        from .analysis import AnalysisError
+        return AnalysisError
+    if name == "TaskError":
+        from .parallel import TaskError
+        return TaskError
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def load_range(path: str | Path):
@@ -188,5 +307,7 @@ def load_range(path: str | Path):
     return _load_range(path)
 
 
-__all__ = ["analyze", "design", "export", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",
-           "verify", "with_target"]
+__all__ = ["Problem", "ProblemError", "Result", "ResultError", "analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files",
+           "export", "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness",
+           "plot_simulation", "problem_warnings", "range_chains", "range_map", "robustness", "save_robustness", "simulate",
+           "theta_grid", "verify", "with_target"]

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, Iterator, Sequence
 import numpy as np
 
 from . import api, report
-from .problem import Problem, ProblemError, default_problem_path
+from .api import Problem, ProblemError, default_problem_path
 
 if TYPE_CHECKING:
     from .progress import Progress
@@ -57,9 +57,7 @@ def _emit(args: argparse.Namespace, text: str, data: dict[str, Any]) -> None:
 
 def _warn(args: argparse.Namespace, pb: Problem) -> list[str]:
     """The problem's warnings (probable unit mistakes, a starting plate outside the limits), on stderr."""
-    from .problem.advice import warnings
-
-    found = warnings(pb)
+    found = api.problem_warnings(pb)
     if not getattr(args, "quiet", False):
         for w in found:
             print(f"optcycle: warning: {w}", file=sys.stderr)
@@ -81,11 +79,9 @@ def _validate_result(args: argparse.Namespace) -> int:
     """``validate cycle.json``: the file checked like a problem file (strict schema, one line on any fault), and
     what it records a user must know before running it: the verdict's failures and warnings (among them whether
     the disk gets from the problem's initial state to the cycle) and the Monte-Carlo goals missed."""
-    from .result import ResultError, load_result
-
     try:
-        r = load_result(args.problem)
-    except ResultError as exc:
+        r = api.load_result(args.problem)
+    except api.ResultError as exc:
         raise CliError(f"validate: {exc}", EXIT_INPUT) from None
     v, rob = r.verification, r.robustness
     found = [f"verification: {f}" for f in v.failures] + list(v.warnings)
@@ -138,15 +134,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     s0 = np.array(pb.initial.vector())
     text = "\n".join([
         f"optcycle simulate: {pb.name} (model {pb.model}), open loop from the initial state, {n} cycles",
-        "  plate  " + report.plate_line(_plate(pb)),
+        "  plate  " + report.plate_line(pb.plate_motion()),
         "  start  " + report.state_line(s0),
         report.table(rows, ["k", "theta deg", "dtheta deg/s", "X m", "t_liftoff s", "t_flight s", "checks"]),
     ] + ([f"  stopped: {run.stopped}"] if run.stopped else []))
     figures: list[Path] = []
     if plots:
-        from .plots import write_simulation
         out = Path(args.out) if args.out else Path("results") / pb.name / "simulate"
-        figures = write_simulation(pb, run, out, svg=args.svg)
+        figures = api.plot_simulation(pb, run, out, svg=args.svg)
         text += f"\n  wrote {len(figures)} figures in {out}"
     states = run.states + np.array([0.0, 0.0, X0]) if len(run.records) else np.zeros((0, 3))
     data = {"problem": pb.name, "model": pb.model, "states": states.tolist(), "stopped": run.stopped,
@@ -157,12 +152,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from .analysis import AnalysisError
-
     pb = _load(args)
     try:
         a = api.analyze(pb)
-    except AnalysisError as exc:
+    except api.AnalysisError as exc:
         raise CliError(f"analyze: {exc}", EXIT_NO_CYCLE) from None
     fp, rec = a.fixed_point, a.fixed_point.record
     theta = fp.s[0]
@@ -210,7 +203,6 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_solve(args: argparse.Namespace) -> int:
     import time
 
-    from .optimize.homotopy import DesignError
     from .progress import listening
 
     only = _figures(args)                       # a bad name is bad input before any design
@@ -228,7 +220,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
             result = api.design(pb, say=show.say, nominal=args.nominal,
                                 progress=lambda k: show.counted(k, cycles, "perturbed start, cycle"),
                                 mc_progress=lambda i, n: show.counted(i, n, "run"), on_monte_carlo=mc.append)
-        except DesignError as exc:
+        except api.DesignError as exc:
             raise CliError(f"solve: no stable cycle: {exc}", EXIT_NO_CYCLE) from None
         wall = time.perf_counter() - t0
         path = result.save(out / "cycle.json")
@@ -237,8 +229,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
             show.stage(f"writing figures to {out}")
             figures = api.plot(result, out, figures=only, svg=args.svg)
             if mc and only is None:             # robustness.png and basin.png cannot be named in --figures
-                from .plots.robustness import write
-                figures += write(result, mc[-1], out, svg=args.svg)
+                figures += api.plot_robustness(result, mc[-1], out, svg=args.svg)
         show.close("done")
     data = result.to_dict()
     data["files"] = [str(path)] + [str(f) for f in figures]
@@ -251,11 +242,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:
-    from .result import load_result
-
     path = Path(args.result)
     try:
-        result = load_result(path)
+        result = api.load_result(path)
     except ProblemError as exc:
         raise CliError(f"robustness: {exc}", EXIT_INPUT) from None
     for name in ("runs", "cycles"):
@@ -270,12 +259,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
                        f"{args.cycles or unc.monte_carlo.cycles} cycles")
         rob, mc = api.robustness(result, args.runs, args.cycles, args.seed, models=args.model,
                                  progress=lambda i, n: show.counted(i, n, "run"))
-        from .files import write_json
-        files = [write_json(out / "robustness.json", {"result": str(path), **rob.model_dump(mode="json")})]
+        files = [api.save_robustness(rob, out / "robustness.json", path)]
         if not args.no_plots:
-            from .plots.robustness import write
             show.stage(f"writing figures to {out}")
-            files += write(result, mc, out, svg=args.svg)
+            files += api.plot_robustness(result, mc, out, svg=args.svg)
         show.close("done")
     _emit(args, report.robustness_summary(result, rob) + "\n" + "\n".join(f"  wrote {f}" for f in files),
           {"robustness": rob.model_dump(mode="json"), "files": [str(f) for f in files]})
@@ -283,13 +270,9 @@ def cmd_robustness(args: argparse.Namespace) -> int:
 
 
 def cmd_range(args: argparse.Namespace) -> int:
-    from . import continuation
-    from .continuation import parse_limit, parse_theta
-    from .parallel import TaskError
-
     pb = api.load_problem(args.problem)
-    grid = parse_theta(args.theta)
-    sweep = parse_limit(args.limit)
+    grid = api.theta_grid(args.theta)
+    sweep = api.limit_sweep(args.limit)
     if args.workers is not None and args.scheduler is not None:
         raise ProblemError("--workers and --scheduler: give one (--scheduler uses the cluster's own workers)")
     args.workers = 1 if args.workers is None else args.workers
@@ -304,7 +287,7 @@ def cmd_range(args: argparse.Namespace) -> int:
     n_grid = len(grid.values()) * (len(sweep.values) if sweep else 1)
     if loud:
         sys.stderr.write(f"  {n_grid} targets, continuation chains on {where} ...\n")
-    count, chains = [0], [f"0/{len(continuation.chains(pb, grid, sweep))}"]
+    count, chains = [0], [f"0/{api.range_chains(pb, grid, sweep)}"]
 
     def on_point(ev: dict) -> None:
         count[0] += 1
@@ -320,7 +303,7 @@ def cmd_range(args: argparse.Namespace) -> int:
         rmap = api.range_map(pb, grid, sweep, workers=args.workers, scheduler=args.scheduler, out=out,
                          figures=not args.no_plots, on_point=on_point if loud else None,
                          on_chain=on_chain if loud else None, nominal=args.nominal)
-    except TaskError as exc:
+    except api.TaskError as exc:
         raise CliError(f"range: {exc}", EXIT_INTERNAL) from None
     if loud:
         sys.stderr.write("\n")
@@ -352,12 +335,10 @@ def _bound_text(result) -> str:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from .result import load_result
-
     only = _figures(args)
     path = Path(args.result)
     try:
-        result = load_result(path)
+        result = api.load_result(path)
     except ProblemError as exc:                 # a bad file: one line, exit 2, no figure
         raise CliError(f"plot: {exc}", EXIT_INPUT) from None
     out = Path(args.out) if args.out else path.parent
@@ -367,12 +348,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .result import load_result
-    from .setpoints import COLUMNS
-
     path = Path(args.result)
     try:
-        result = load_result(path)
+        result = api.load_result(path)
     except ProblemError as exc:                 # a bad file: one line, exit 2, nothing written
         raise CliError(f"export: {exc}", EXIT_INPUT) from None
     if not (math.isfinite(args.rate) and args.rate > 0):
@@ -392,19 +370,17 @@ def cmd_export(args: argparse.Namespace) -> int:
     i = sp.info
     _emit(args, f"  wrote {out}: {sp.t.size} samples at {i['rate_hz']:g} Hz, {i['cycles']} cycle(s) of "
                 f"{i['period_s']:.6g} s ({args.format}, world coordinates; columns "
-                + ", ".join(f"{n} {u}" for n, u, _ in COLUMNS) + ")",
+                + ", ".join(f"{n} {u}" for n, u, _ in sp.COLUMNS) + ")",
           {"result": str(path), "file": str(out), "samples": int(sp.t.size), **i})
     return EXIT_OK
 
 
 def cmd_gallery(args: argparse.Namespace) -> int:
-    from . import gallery
-    from .optimize.homotopy import DesignError
-
     say = (lambda msg: None) if args.quiet or args.json else print
     try:
-        results = gallery.build(args.out, say, args.names or None, ranges=not args.no_range, workers=args.workers)
-    except DesignError as exc:
+        results = api.build_gallery(args.out, args.names or None, ranges=not args.no_range, workers=args.workers,
+                                    say=say)
+    except api.DesignError as exc:
         raise CliError(f"gallery: {exc}", EXIT_NO_CYCLE) from None
     if args.json:
         print(json.dumps({"results": [r.name for r in results], "out": args.out}))
@@ -412,14 +388,9 @@ def cmd_gallery(args: argparse.Namespace) -> int:
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
-    from .result import json_schema, write_json_atomic
-
-    if getattr(args, "range", False):
-        from .ranges import json_schema
-    if args.out:
-        write_json_atomic(args.out, json_schema())
-    else:
-        print(json.dumps(json_schema(), indent=2))
+    schema = api.json_schema("range" if getattr(args, "range", False) else "result", out=args.out or None)
+    if not args.out:
+        print(json.dumps(schema, indent=2))
     return EXIT_OK
 
 
@@ -427,17 +398,10 @@ def _figures(args: argparse.Namespace) -> list[str] | None:
     """The figures named by ``--figures NAME,...`` (None: all); an unknown name is bad input."""
     if args.figures is None:
         return None
-    from .plots import check_names
-
     try:
-        return list(check_names(n.strip() for n in args.figures.split(",") if n.strip()))
+        return list(api.check_figures(n.strip() for n in args.figures.split(",") if n.strip()))
     except ValueError as exc:
         raise CliError(f"{args.verb}: --figures: {exc}", EXIT_INPUT) from None
-
-
-def _plate(pb: Problem):
-    from .plates import Plate
-    return Plate(pb.plate_family, pb.plate.values())
 
 
 def _interactive(args: argparse.Namespace) -> bool:
@@ -523,13 +487,11 @@ _INTERRUPTED = threading.Event()
 
 
 def _interrupted(args: argparse.Namespace) -> int:
-    from .files import discard_partial
-
     _INTERRUPTED.set()
 
     if _interactive(args):               # a progress line may be open (it ends in \r, not \n): leave it whole
         sys.stderr.write("\n")
-    discard_partial()
+    api.discard_partial_files()
     for hook in [_shutdown_executors] + list(ON_INTERRUPT):
         try:
             hook()

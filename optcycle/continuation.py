@@ -420,7 +420,7 @@ def parse_limit(text: str | None) -> LimitSweep | None:
 
 def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, theta: str | ThetaGrid | Sequence[float]
               = (-60.0, 60.0, 1.0), limit: str | LimitSweep | None = None, *, workers: int = 1,
-              scheduler: str | None = None, out: str | Path | None = None, figures: bool = True,
+              scheduler: str | None = None, out: str | Path | None = None,
               on_point: Callable[[dict[str, Any]], None] | None = None,
               on_chain: Callable[[int, int], None] | None = None, nominal: bool = False) -> RangeMap:
     """The controllable range of a problem: a cycle designed and verified at every target of ``theta``
@@ -428,8 +428,8 @@ def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, t
     (``"accel=100,200,400"`` or a :class:`LimitSweep`; None: the problem's own limits).
 
     Runs on ``workers`` local Dask worker processes (0: in this process) or on the scheduler at
-    ``scheduler``. With ``out`` writes ``range.json``, ``range.csv``, ``points/.../cycle.json`` and (with
-    ``figures``) ``range.png`` and ``range_map.png`` there. ``on_point`` receives each point as it is
+    ``scheduler``. With ``out`` writes ``range.json``, ``range.csv`` and ``points/.../cycle.json`` there (the
+    figures are :func:`optcycle.api.range_map`'s: plots sit above the sweep). ``on_point`` receives each point as it is
     designed (``chain``, ``theta_deg``, ``value``, ``status``), ``on_chain(done, total)`` each finished
     chain. Raises :class:`ProblemError` (one line) on bad input, an unreachable scheduler included."""
     from . import __version__
@@ -482,13 +482,13 @@ def range_map(problem: Problem | str | Path | Mapping[str, Any] | None = None, t
                                 wall_s=round(wall, 3), chain_wall_s=[round(o["wall_s"], 3) for o in outs],
                                 chain_cpu_s=[round(o["cpu_s"], 3) for o in outs], optcycle=__version__))
     if out is not None:
-        write(rmap, results, out, figures)
+        write(rmap, results, out)
     return rmap
 
 
-def write(rmap: RangeMap, results: Mapping[int, Result], out: str | Path, figures: bool = True) -> list[Path]:
-    """Write the map into ``out``: each designed point's cycle.json, range.json (read back and validated),
-    range.csv and the figures. Returns the files written (points' cycle.json not listed). The ``points/``
+def write(rmap: RangeMap, results: Mapping[int, Result], out: str | Path) -> list[Path]:
+    """Write the map into ``out``: each designed point's cycle.json, range.json (read back and validated) and
+    range.csv. Returns the files written (points' cycle.json not listed). The ``points/``
     folder of an older map in ``out`` (one with a ``range.json``) is replaced."""
     from .ranges import load_range
 
@@ -501,9 +501,6 @@ def write(rmap: RangeMap, results: Mapping[int, Result], out: str | Path, figure
         r.save(out / rmap.points[i].cycle)
     files = [rmap.save(out / "range.json"), rmap.save_csv(out / "range.csv")]
     load_range(out / "range.json")                       # what we wrote reads back, validated
-    if figures:
-        from .plots.range import write_range_figures
-        files += write_range_figures(rmap, out)
     return files
 
 

@@ -26,9 +26,11 @@ def shipped_problems() -> list[Path]:
 
 
 def design(problem: Problem) -> Result:
-    from .api import design as _design
+    """The problem's design as ``optcycle.design(problem)`` makes it (the gallery sits below the API, which
+    offers it as :func:`optcycle.api.build_gallery`)."""
+    from .optimize.solve import Designer
 
-    return _design(problem)
+    return Designer.build(problem).design()
 
 
 RANGES = {"paper_nominal": (("range", "-60:60:1", "accel=100,200,400", False),
@@ -46,6 +48,7 @@ def build_range(name: str, out: str | Path = "results", say: Callable[[str], Non
     import shutil
 
     from .continuation import range_map
+    from .plots.range import write_range_figures
 
     sub, theta, limit, nominal = RANGES[name][which]
     path = next(p for p in shipped_problems() if load_problem(p).name == name)
@@ -55,6 +58,7 @@ def build_range(name: str, out: str | Path = "results", say: Callable[[str], Non
     if (folder / "points").is_dir():
         shutil.rmtree(folder / "points")         # points of an older grid must not linger
     rmap = range_map(load_problem(path), theta, limit, workers=workers, out=folder, nominal=nominal)
+    write_range_figures(rmap, folder)
     say("  " + ", ".join(f"{rmap.label(r.limit_value)}: "
                          + (f"{r.interval[0]:+g} to {r.interval[1]:+g} deg" if r.interval else "none")
                          for r in rmap.reach) + f" ({rmap.run.wall_s:.0f} s)")
@@ -100,10 +104,10 @@ def build(out: str | Path = "results", say: Callable[[str], None] = print,
 def robustness_figures(result: Result, folder: Path) -> list[Path]:
     """``robustness.png`` and ``basin.png`` of a robust result: its own Monte-Carlo (the problem's set, seed and
     size: the figures of ``cycle.json``'s ``robustness`` block) and the basin grid of ``optcycle robustness``."""
-    from . import api
+    from .montecarlo import monte_carlo
     from .plots.robustness import write
 
-    return write(result, api.robustness(result)[1], folder)
+    return write(result, monte_carlo(result), folder)
 
 
 def differences(committed: Result, fresh: Result, rtol: float = 1e-5) -> list[str]:

@@ -18,7 +18,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -50,6 +50,8 @@ class Setpoints:
     X: np.ndarray
     Y: np.ndarray
     info: dict[str, Any] = field(default_factory=dict)
+    COLUMNS: ClassVar[tuple[tuple[str, str, str], ...]] = COLUMNS
+    """The columns (name, unit, description) of :meth:`table` and the files."""
 
     def table(self) -> np.ndarray:
         """The columns of :data:`COLUMNS` side by side (n x 9)."""

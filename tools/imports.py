@@ -30,7 +30,8 @@ PACKAGE = "optcycle"
 # problem schema, which validates a plate's parameters by its family; the multiple-shooting transcription
 # (with its Runge-Kutta tableau and its named blocks of unknowns) sits below the simulator's analysis,
 # whose AD monodromy is the transcription's, and below the NLP that is built on it. The stage's side
-# (controller, setpoints) is model: the feedback law computes with the controller's arithmetic.
+# (controller, setpoints) is model: the feedback law computes with the controller's arithmetic. The
+# gallery builds on the layers below the API, which offers it (``optcycle.api.build_gallery``).
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("plates", "sampled", "files")),
     ("problem", ("problem",)),
@@ -42,7 +43,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("design", ("optimize",)),
     ("sweep", ("continuation", "ranges", "parallel")),
     ("plots", ("plots",)),
-    ("faces", ("api", "cli", "cliparser", "gallery", "__init__", "__main__")),
+    ("gallery", ("gallery",)),
+    ("faces", ("api", "cli", "cliparser", "__init__", "__main__")),
 )
 FORBIDDEN = {"plots": ("design",)}
 """Pairs the order alone allows but the roles do not: figures come from result files and the simulator."""

@@ -6,14 +6,14 @@ from __future__ import annotations
 
 from typing import Iterator
 
-from ..plates import Plate, peaks
+from ..plates import peaks
 from .schema import Problem, checked_keys, errors, plausibility, unit_errors
 
 
 def starting_plate(problem: Problem) -> Iterator[str]:
     """The problem's plate motion (the design's start, or the fixed motion where there are no bounds)
     against the stage's limits."""
-    p = Plate(problem.plate_family, problem.plate.values())
+    p = problem.plate_motion()
     lim = problem.limits
     for seg in ("roll", "hop"):
         pk = peaks(p.segment(seg))

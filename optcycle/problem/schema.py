@@ -14,7 +14,7 @@ from typing import Any, Iterator, Literal
 
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
-from ..plates import FAMILIES, PEAK_ACCEL, PEAK_JERK, PlateFamily
+from ..plates import FAMILIES, PEAK_ACCEL, PEAK_JERK, Plate, PlateFamily
 from .describe import describe_validation_error
 from .sections import (DesignSpec, DiscretisationSpec, FeedbackSpec, Frozen, IntegralSpec, Interval, JitterSpec,
                        KeyPathError, LimitsSpec, MonteCarloSpec, NoiseSpec, OBJECTIVE_NAMES, ObjectSpec, PLATE_MODELS,
@@ -75,6 +75,11 @@ class Problem(Frozen):
     @property
     def plate_family(self) -> PlateFamily:
         return FAMILIES[self.plate.family]
+
+    def plate_motion(self) -> Plate:
+        """The problem's own plate motion (``plate:``): the design's start, or the fixed motion where there are no
+        bounds."""
+        return Plate(self.plate_family, self.plate.values())
 
     def free_parameters(self) -> tuple[str, ...]:
         """Plate parameters with design bounds, in the family's order."""
