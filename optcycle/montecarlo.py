@@ -14,6 +14,7 @@ workers. Work is plain data in and out (:func:`run_one`), so it runs on a Dask c
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence
@@ -39,21 +40,42 @@ class Draw:
     rel: dict[str, float]          # the drawn relative errors
 
 
-def draw(problem: Problem, model: str, rng: np.random.Generator) -> Draw:
-    unc = problem.uncertainty
+PARAMETERS = ("rc", "I", "r")
+
+
+def _machine(problem: Problem, model: str, rel: dict[str, float], mu: float) -> Draw:
     obj = problem.object
     values = {**obj.model_dump(), "I": obj.inertia}
-    rel = {}
-    for k in ("rc", "I", "r"):
-        e = getattr(unc, k) if unc is not None else 0.0
-        rel[k] = float(rng.uniform(-e, e)) if e > 0 else 0.0
+    for k in PARAMETERS:
         values[k] = values[k] * (1 + rel[k])
-    lo, hi = (unc.mu if unc is not None and unc.mu is not None else (obj.mu, obj.mu))
-    mu = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
     values["mu"] = mu
     if values["rc"] >= values["r"]:
         values["rc"] = 0.999 * values["r"]
     return Draw(model, ObjectSpec(**values), mu, rel)
+
+
+def draw(problem: Problem, model: str, rng: np.random.Generator) -> Draw:
+    unc = problem.uncertainty
+    obj = problem.object
+    rel = {}
+    for k in PARAMETERS:
+        e = getattr(unc, k) if unc is not None else 0.0
+        rel[k] = float(rng.uniform(-e, e)) if e > 0 else 0.0
+    lo, hi = (unc.mu if unc is not None and unc.mu is not None else (obj.mu, obj.mu))
+    return _machine(problem, model, rel, float(rng.uniform(lo, hi)) if hi > lo else float(lo))
+
+
+def corners(problem: Problem) -> list[dict[str, float]]:
+    """The set's corners: every sign of each declared relative error (``rc``, ``I``, ``r``), as relative errors
+    (none without a set)."""
+    unc = problem.uncertainty
+    declared = [k for k in PARAMETERS if unc is not None and getattr(unc, k) > 0]
+    return [{k: (sign[declared.index(k)] * getattr(unc, k) if k in declared else 0.0) for k in PARAMETERS}
+            for sign in itertools.product((-1.0, 1.0), repeat=len(declared))] if declared else []
+
+
+def corner_name(rel: dict[str, float]) -> str:
+    return ", ".join(f"{k} {100 * v:+.3g} %" for k, v in rel.items() if v)
 
 
 def _rng(seed: int, run: int, stream: int) -> np.random.Generator:
@@ -77,11 +99,16 @@ def _simulator(problem: Problem, d: Draw):
     return _SIMULATORS[key]
 
 
-def run_one(result: Result, run: int, cycles: int, seed: int, model: str) -> dict[str, Any]:
-    """One Monte-Carlo run (plain data out): the drawn machine, per-cycle errors, slips, the stage."""
+def run_one(result: Result, run: int, cycles: int, seed: int, model: str,
+            corner: dict[str, float] | None = None) -> dict[str, Any]:
+    """One Monte-Carlo run (plain data out): the drawn machine (or the set's ``corner``, relative errors, with
+    the friction at its lowest), per-cycle errors, slips, the stage."""
     pb = result.problem
     unc = pb.uncertainty
-    d = draw(pb, model, _rng(seed, run, 0))
+    if corner is None:
+        d = draw(pb, model, _rng(seed, run, 0))
+    else:
+        d = _machine(pb, model, dict(corner), unc.mu[0] if unc is not None and unc.mu is not None else pb.object.mu)
     sim = _simulator(pb, d)
     law = result.feedback_law()
     plate = result.plate_params()
@@ -169,6 +196,8 @@ def monte_carlo(result: Result, runs: int | None = None, cycles: int | None = No
     transient = min(transient, cycles - 1)
     models = list(models) if models is not None else (list(unc.models) if unc and unc.models else [result.model])
     tasks = [(result, k, cycles, seed, m) for m in models for k in range(runs)]
+    # every corner of the set too, started on the nominal cycle like every run (its own noise streams)
+    tasks += [(result, runs + c, cycles, seed, m, rel) for m in models for c, rel in enumerate(corners(pb))]
     if mapper is None:
         out = []
         for i, t in enumerate(tasks, 1):
@@ -177,9 +206,18 @@ def monte_carlo(result: Result, runs: int | None = None, cycles: int | None = No
                 progress(i, len(tasks))
     else:
         out = mapper(run_one, tasks)
-    per_model = {m: summarise([r for r in out if r["model"] == m], cycles, transient) for m in models}
+    drawn, at_corners = out[:runs * len(models)], out[runs * len(models):]
+    per_model = {m: summarise([r for r in drawn if r["model"] == m], cycles, transient) for m in models}
     return {"runs": runs, "cycles": cycles, "transient": transient, "seed": seed, "models": per_model,
-            "set": None if unc is None else unc.model_dump(mode="json"), "samples": out}
+            "set": None if unc is None else unc.model_dump(mode="json"), "samples": drawn,
+            "corners": [_corner_summary(r) for r in at_corners]}
+
+
+def _corner_summary(r: dict[str, Any]) -> dict[str, Any]:
+    err = np.asarray(r["theta_err"], float)
+    return {"model": r["model"], "corner": corner_name(r["rel"]), "rel": r["rel"], "survived": r["survived"],
+            "stopped": r["stopped"], "cycles": r["cycles"],
+            "max_theta_err_deg": math.degrees(float(err.max())) if err.size else None}
 
 
 BASIN_SETTLE = 1e-2
@@ -265,7 +303,7 @@ def _worst_limits(shares: dict[str, float], n: int = 3) -> str:
 
 def verdict(problem: Problem, mc: dict[str, Any]):
     """The typed robustness block: the figures per model and the goals they miss."""
-    from .result import Robustness, RobustnessStats
+    from .result import CornerRun, Robustness, RobustnessStats
 
     unc = problem.uncertainty
     goals = unc.goals if unc is not None else None
@@ -291,10 +329,16 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                                                                                           f"{goal:g} {unit}")
                 why = f": {_worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
                 failures.append(f"{tag}{what} {v}, goal {sense} {g} (uncertainty.goals.{key}){why}")
+    for c in mc.get("corners", []):
+        if goals is not None and not c["survived"]:
+            tag = f"{c['model']}: " if len(mc["models"]) > 1 else ""
+            failures.append(f"{tag}the set's corner {c['corner']}, started on the nominal cycle, falls in "
+                            f"{c['stopped']} (uncertainty.goals.survival)")
     return Robustness(runs=mc["runs"], cycles=mc["cycles"], transient=mc["transient"], seed=mc["seed"],
                       models={m: RobustnessStats(**st) for m, st in mc["models"].items()},
+                      corners=[CornerRun(**{k: v for k, v in c.items() if k != "rel"}) for c in mc.get("corners", [])],
                       passed=not failures, failures=failures,
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "contracting", "draw", "monte_carlo", "run_one", "summarise", "verdict"]
+__all__ = ["BASIN_CLASSES", "Draw", "basin", "corners", "basin_cycles", "contracting", "draw", "monte_carlo", "run_one", "summarise", "verdict"]

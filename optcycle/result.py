@@ -138,6 +138,18 @@ class RobustnessStats(Strict):
     failures: dict[str, int] = Field(default_factory=dict, description="why runs ended, by phase")
 
 
+class CornerRun(Strict):
+    """A corner of the uncertainty set (the friction at its lowest), run like every Monte-Carlo run: from the
+    nominal fixed point, with sensing noise and timing jitter."""
+
+    model: str
+    corner: str = Field(description="its relative errors, e.g. 'rc +10 %, I -10 %'")
+    survived: StrictBool
+    stopped: str | None = None
+    cycles: int
+    max_theta_err_deg: float | None = Field(default=None, description="largest |theta - target| over the run, deg")
+
+
 class Robustness(Strict):
     """The Monte-Carlo verification against the problem's uncertainty set (docs/model.md section 8)."""
 
@@ -149,6 +161,8 @@ class Robustness(Strict):
     passed: StrictBool
     failures: list[str] = Field(default_factory=list, description="the goals missed")
     goals: dict[str, float] = Field(default_factory=dict)
+    corners: list[CornerRun] = Field(default_factory=list, description="the set's corners, each run once: one "
+                                                                      "that falls misses the survival goal")
 
 
 class Verification(Strict):

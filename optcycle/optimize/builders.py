@@ -4,6 +4,7 @@ and the :class:`Constraints` it adds to; :mod:`optcycle.optimize.nlp` assembles 
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -102,6 +103,25 @@ def gain_variables(V: Layout, name: str, problem: Problem, nfb: int, scales: np.
     kb = np.tile(problem.feedback.max_correction / np.asarray(scales), (nfb, 1)).ravel(order="F")
     V.add(name, K_vec, -kb, kb, 0.0)
     return ca.reshape(K_vec, nfb, n)
+
+
+DEFECT_SCALE = (math.radians(1.0), math.radians(10.0))
+"""The first-cycle defect of a scenario is measured in degrees and ten degrees per second."""
+
+
+def defect_cost(V: Layout, C: Constraints, trs: list[Transcription], s: ca.SX, p: ca.SX
+                ) -> tuple[ca.SX, list[ca.SX]]:
+    """Each scenario's first cycle from the nominal fixed point ``s`` with the nominal plate ``p`` (its own
+    shooting, ``df<j>.cycle``): the mean over scenarios of its squared defect ``P_j(s, p) - s`` in
+    :data:`DEFECT_SCALE` (theta, dtheta). A run starts on the nominal cycle with the integrators at zero, so a
+    large first step is a transient that can drop the disk; ``design.defect_weight`` weighs it. Returns the cost
+    and each scenario's defect ``(theta, dtheta)``, rad and rad/s."""
+    defects = []
+    for j, tr in enumerate(trs, 1):
+        out = tr.function().call({"s": s, "p": p, "w": cycle_variables(V, tr, f"df{j}.cycle")})
+        C.eq(f"df{j}.shooting", out["gaps"])
+        defects.append(out["s_next"][:2] - s[:2])
+    return sum(ca.sumsqr(d / np.array(DEFECT_SCALE)) for d in defects) / max(len(defects), 1), defects
 
 
 def closed_loop(M: ca.SX, B: ca.SX, K: ca.SX, K_i: ca.SX | None, err_idx: list[int]) -> ca.SX:

@@ -32,14 +32,11 @@ from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
-from .builders import (WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, dynamics,
+from .builders import (WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, defect_cost, dynamics,
                        gain_variables, ipopt_options, limits, parameter_names, parameter_values, plate_variables, stability, stage,
                        validity)
 from .objectives import OBJECTIVES
 from .scenarios import Scenario, scenarios
-
-DEFECT_SCALE = (math.radians(1.0), math.radians(10.0))
-"""The first-cycle defect of a scenario is measured in degrees and ten degrees per second."""
 
 
 class StartError(RuntimeError):
@@ -156,19 +153,15 @@ class CycleNLP:
             self.lifted.append(stability(V, C, Ms, gamma, problem, pre))
             maps.append((Md, Ms))
             outs.append(out)
-        defects = []
-        for j, tr in enumerate(self.trs_defect, 1):
-            out_d = tr.function().call({"s": s, "p": pv, "w": cycle_variables(V, tr, f"df{j}.cycle")})
-            C.eq(f"df{j}.shooting", out_d["gaps"])
-            defects.append((out_d["s_next"][:2] - s[:2]) / np.array(DEFECT_SCALE))
+        defect = defect_cost(V, C, self.trs_defect, s, pv)[0] if self.trs_defect else None
 
         # objective; the regularisation weights are NLP parameters (a cold solve starts with weaker ones)
         self.weights = (des.nonnormality, des.gain_weight)
         p = self.cycle.plate(pv)
         effort = p.family.accel2("hop", p) / par["accel"] ** 2
         J = self.objective.cost(gamma, effort, des) + par["w_nonnormal"] * sum(ca.sumsqr(Ms) for _, Ms in maps)
-        if defects:
-            J = J + self.defect_weight * sum(ca.sumsqr(d) for d in defects) / len(defects)
+        if defect is not None:
+            J = J + self.defect_weight * defect
         if self.K is not None:
             gains = self.K if self.K_i is None else ca.horzcat(self.K, self.K_i)
             J = J + par["w_gain"] * ca.sumsqr(ca.mtimes(gains, self.S) / problem.feedback.max_correction)
