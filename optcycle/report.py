@@ -155,6 +155,12 @@ def robustness_summary(r, rob) -> str:
     lines.append(table(rows, ["model", "survive", "cycles slip", "|theta err| deg (median / 95 %)",
                               "|X err| mm (median / 95 %)", "stage m", "cycles to failure", "limits broken"], "    "))
     lines += limit_share_lines(rob)
+    if rob.corners:
+        fell = [c for c in rob.corners if not c.survived]
+        worst = max((c.max_theta_err_deg or 0.0) for c in rob.corners if c.survived) if len(fell) < len(rob.corners) else None
+        lines.append(f"    the set's {len(rob.corners)} corners, started on the nominal cycle: "
+                     + (f"{len(fell)} fall" if fell else "all survive")
+                     + ("" if worst is None else f" (the survivors' largest |theta - target| {worst:.3g} deg)"))
     lines += [f"    MISSED: {f}" for f in rob.failures]
     return "\n".join(lines)
 

@@ -107,3 +107,25 @@ def test_the_gain_summary_states_the_worst_copy_and_the_broken_rows():
     assert gain_text(failed) == ("gains by the H2 NLP on 1 copy (no stabilising gain found, 3 iterations; worst "
                                  "closed-loop radius 1.2, predicted sd(theta) up to inf deg; the smallest worst radius "
                                  "the certifying phase found is 1.2)")
+
+
+def test_the_monte_carlo_runs_every_corner_and_a_fall_misses_the_survival_goal():
+    """paper.yaml's set (rc and I within 10 %): four corners, each sign of each; a corner that falls is a
+    missed goal named by its corner, one that survives is not."""
+    from optcycle import montecarlo
+
+    pb = load_problem()                                   # the shipped paper problem
+    got = sorted(tuple(sorted(c.items())) for c in montecarlo.corners(pb))
+    assert got == sorted(tuple(sorted({"rc": a, "I": b, "r": 0.0}.items())) for a in (-0.1, 0.1) for b in (-0.1, 0.1))
+    st = {"runs": 2, "survival": 1.0, "slip_share": 0.0, "limit_share": 0.0, "limit_shares": {},
+          "theta_err_median_deg": 0.1, "theta_err_p95_deg": 0.2, "X_err_median": 1e-4, "X_err_p95": 2e-4,
+          "stage_excursion": 0.01, "mean_cycles_to_failure": 10.0, "failures": {}}
+    corner = {"model": "paper", "corner": "rc +10 %, I -10 %", "survived": True, "stopped": None, "cycles": 10,
+              "max_theta_err_deg": 3.0}
+    mc = {"runs": 2, "cycles": 10, "transient": 2, "seed": 0, "models": {"paper": st}, "corners": [corner]}
+    assert montecarlo.verdict(pb, mc).passed
+    fell = {**corner, "survived": False, "stopped": "cycle 5: collision: ...", "cycles": 4}
+    v = montecarlo.verdict(pb, {**mc, "corners": [corner, fell]})
+    assert not v.passed and v.failures == ["the set's corner rc +10 %, I -10 %, started on the nominal cycle, falls "
+                                           "in cycle 5: collision: ... (uncertainty.goals.survival)"]
+    assert [c.survived for c in v.corners] == [True, False]
