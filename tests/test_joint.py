@@ -83,20 +83,6 @@ def test_the_joint_design_is_certified_and_spreads_less(started, solved):
         assert float(values[f"{pre}P22"][0]) * J.T[2] ** 2 == pytest.approx(P[2, 2], rel=1e-6)
 
 
-def test_the_corners_first_landings_are_the_simulators(started, solved):
-    """The joint NLP keeps each corner's first cycle from the nominal fixed point with p* (where every
-    Monte-Carlo run starts) near the target (design.defect_weight): its shooting lands where the independent
-    simulator lands."""
-    from optcycle.simulator import Simulator
-
-    J = started["J"]
-    assert J.defect_weight > 0 and len(J.trs_defect) == len(J.scenarios) - 1
-    s0 = np.asarray(solved.values["s"], float)
-    for j, d in enumerate(J.defects(solved), 1):
-        rec = Simulator(J.cycles[j]).cycle_map(s0, solved.plate)
-        assert math.degrees(rec.s1[0] - s0[0]) == pytest.approx(d, abs=1e-6)
-
-
 def test_the_same_start_gives_the_same_gains(started, solved):
     again = started["J"].solve(started["x0"], started["theta"], started["rows"])
     K1, Ki1 = started["J"].gains_of(solved.values)

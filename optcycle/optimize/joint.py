@@ -50,7 +50,7 @@ from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..simulator import Simulator
 from ..transcription import Transcription, grids
-from .builders import (SEGMENT_LIMITS, Constraints, closed_loop, cycle_variables, defect_cost, dynamics, gain_variables,
+from .builders import (SEGMENT_LIMITS, Constraints, closed_loop, cycle_variables, dynamics, gain_variables,
                        ipopt_options, limits, optional_limits, plate_variables, stage, validity)
 from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, predicted, selector
 from .nlp import CycleNLP, Solution
@@ -136,9 +136,6 @@ class JointNLP:
         self.cycles = [Cycle(pb, sc.model, sc.obj) for sc in self.scenarios]
         self.trs = [Transcription(c, grid, dirs) for c in self.cycles]
         self.cycle, self.tr = self.cycles[0], self.trs[0]
-        self.defect_weight = des.defect_weight if len(self.scenarios) > 1 else 0.0
-        self.trs_defect = [Transcription(c, grid, sensitivities=False) for c in self.cycles[1:]] \
-            if self.defect_weight > 0 else []
         self.rows = limited_quantities(pb)
         m = len(self.rows)
         scales = np.array(des.scales.vector())
@@ -240,12 +237,9 @@ class JointNLP:
                            + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1))
             named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
                           f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
-        # each corner's first cycle from the nominal fixed point with p* (the Monte-Carlo's runs start there)
-        defect, defects = defect_cost(V, C, self.trs_defect, s0, pv) if self.trs_defect else (0.0, [])
-        named.update({f"defect{j}": d for j, d in enumerate(defects, 1)})
         y = ca.vertcat(ca.vec(K) * np.repeat(scales, nfb), ca.vec(Ki) * np.repeat(scales[self.err_idx], nfb))
         y = y / fb.max_correction
-        J = cost / nc + self.defect_weight * defect + 1e-6 * ca.sumsqr(y) + W_ELASTIC * ca.sum1(ca.vertcat(*slacks))
+        J = cost / nc + 1e-6 * ca.sumsqr(y) + W_ELASTIC * ca.sum1(ca.vertcat(*slacks))
         self.J = J
         g, self.lbg, self.ubg, self.families = C.build()
         self._par_syms = ca.vertcat(*par.values(), *[ca.vec(R[j][k]) for j in range(nc) for k in ("Rs", "Rp", "Rj")])
@@ -310,9 +304,6 @@ class JointNLP:
             values.update({f"{pre}cycle.{k}": v for k, v in self.trs[j].layout.unpack(w).items()})
             if j:
                 values[f"{pre}q"] = q_j
-        for j, tr in enumerate(self.trs_defect, 1):              # each corner's first cycle from s* with p*
-            rec = Simulator(self.cycles[j]).cycle_map(states[0], plate, strict=False)
-            values.update({f"df{j}.cycle.{k}": v for k, v in tr.layout.unpack(tr.initial_w(rec)).items()})
         nfb = len(self.fb_params)
         values.update(K=np.zeros((nfb, 3)), K_i=np.zeros((nfb, len(self.err_idx))))
         point = SimpleNamespace(x=self.vars.pack(values), values={k: np.atleast_1d(v) for k, v in values.items()},
@@ -419,11 +410,6 @@ class JointNLP:
             par = np.zeros(self._par_syms.numel())
         ev = self.outputs.call({"x": sol.x, "par": par})
         return [(np.asarray(ev[f"M{j}"]), np.asarray(ev[f"B{j}"])) for j in range(len(self.scenarios))]
-
-    def defects(self, sol: Solution) -> list[float]:
-        """Each corner's first landing from the nominal fixed point with ``p*``, off the target, deg."""
-        ev = self.outputs.call({"x": sol.x, "par": getattr(self, "_par_last", np.zeros(self._par_syms.numel()))})
-        return [math.degrees(float(ev[f"defect{j}"][0])) for j in range(1, len(self.trs_defect) + 1)]
 
     def gains_of(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
         nfb = len(self.fb_params)

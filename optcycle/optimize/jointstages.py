@@ -81,11 +81,9 @@ class JointStages:
         info = predicted(gp, K, Ki)
         broke = J.slacks(best)
         region = "" if inside else f", still on its trust region's edge after {rounds} rounds"
-        dfs = J.defects(best)
-        defect = f"; corners' first landing from s* within {max(map(abs, dfs)):.3g} deg" if dfs else ""
         text = (f"; {JOINT_TEXT}{best.status}{region}, {iterations} iterations; worst "
                 f"closed-loop radius {max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} "
-                f"deg{defect}; " + ("every limit held at mean + 3 sd)" if not broke else
+                "deg; " + ("every limit held at mean + 3 sd)" if not broke else
                            "mean + 3 sd beyond its limit: " + ", ".join(
                                f"{k} by {100 * v:.2g} %" for k, v in sorted(broke.items(), key=lambda kv: -kv[1])[:4])
                            + ")"))
