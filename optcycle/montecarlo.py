@@ -63,7 +63,7 @@ def _rng(seed: int, run: int, stream: int) -> np.random.Generator:
 _SIMULATORS: dict[tuple, Any] = {}
 
 
-def _simulator(problem: Problem, d: Draw):
+def simulator_for(problem: Problem, d: Draw):
     """A simulator of the drawn machine (built once per draw and process)."""
     from .cycle import Cycle
     from .simulator import Simulator
@@ -77,15 +77,10 @@ def _simulator(problem: Problem, d: Draw):
     return _SIMULATORS[key]
 
 
-def run_one(result: Result, run: int, cycles: int, seed: int, model: str) -> dict[str, Any]:
-    """One Monte-Carlo run (plain data out): the drawn machine, per-cycle errors, slips, the stage."""
-    pb = result.problem
-    unc = pb.uncertainty
-    d = draw(pb, model, _rng(seed, run, 0))
-    sim = _simulator(pb, d)
-    law = result.feedback_law()
-    plate = result.plate_params()
-    s_star = result.s_star_rel()
+def disturbances(problem: Problem, seed: int, run: int) -> tuple[Callable, Callable]:
+    """Run ``run``'s sensing noise and timing jitter as the ``measure(k, s)`` and ``execute(k, plate)`` that
+    :meth:`~optcycle.simulator.Simulator.run` takes (Gaussian, 1 sigma from ``uncertainty.noise``, ``.jitter``)."""
+    unc = problem.uncertainty
     noise = np.array(unc.noise.vector()) if unc is not None else np.zeros(3)
     jitter = {"dt1": unc.jitter.dt1, "dt2": unc.jitter.dt2} if unc is not None else {}
     rn, rj = _rng(seed, run, 1), _rng(seed, run, 2)
@@ -97,21 +92,37 @@ def run_one(result: Result, run: int, cycles: int, seed: int, model: str) -> dic
         changes = {name: p[name] + sigma * rj.standard_normal() for name, sigma in jitter.items()
                    if sigma > 0 and name in p}
         return p.replace(**changes) if changes else p
+    return measure, execute
 
-    run_ = sim.run(s_star, plate, cycles, feedback=law, measure=measure, execute=execute)
+
+def flags(records: Sequence[Any], d: Draw) -> tuple[list[bool], list[list[str]], list[str]]:
+    """Per simulated cycle whether it slips (``|f|/N`` above the run's ``mu``) and the ``limits.*`` keys it
+    breaks; and every limit key that was checked."""
+    slips = [bool(r.max_friction_ratio > d.mu) for r in records]
+    checks = [[c for c in r.checks if c.key.startswith("limits.")] for r in records]
+    broken = [sorted({c.key for c in cs if not c.ok}) for cs in checks]
+    return slips, broken, sorted({c.key for cs in checks for c in cs})
+
+
+def run_one(result: Result, run: int, cycles: int, seed: int, model: str) -> dict[str, Any]:
+    """One Monte-Carlo run (plain data out): the drawn machine, per-cycle errors, slips, the stage."""
+    pb = result.problem
+    d = draw(pb, model, _rng(seed, run, 0))
+    sim = simulator_for(pb, d)
+    measure, execute = disturbances(pb, seed, run)
+    run_ = sim.run(result.s_star_rel(), result.plate_params(), cycles, feedback=result.feedback_law(),
+                   measure=measure, execute=execute)
     S = run_.states
     target = np.array([result.target["theta"], 0.0, 0.0])
     n_min = pb.limits.n_min * d.obj.m * d.obj.g
-    slips = [bool(r.max_friction_ratio > d.mu) for r in run_.records]
-    checks = [[c for c in r.checks if c.key.startswith("limits.")] for r in run_.records]
-    broken = [sorted({c.key for c in cs if not c.ok}) for cs in checks]
+    slips, broken, checks = flags(run_.records, d)
     return {"run": run, "model": model, "rel": d.rel, "mu": d.mu, "survived": run_.stopped is None,
             "stopped": run_.stopped, "cycles": len(run_.records),
             "theta": S[:, 0].tolist(), "X": (S[:, 2] + result.origin).tolist(),
             "theta_err": np.abs(S[1:, 0] - target[0]).tolist() if len(S) else [],
             "X_err": np.abs(S[1:, 2] - target[2]).tolist() if len(S) else [],
             "slips": slips, "limits": [bool(b) for b in broken], "limit_keys": broken,
-            "limits_checked": sorted({c.key for cs in checks for c in cs}),
+            "limits_checked": checks,
             "excursion": run_.excursion, "n_min": n_min}
 
 
@@ -297,4 +308,5 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "contracting", "draw", "monte_carlo", "run_one", "summarise", "verdict"]
+__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "contracting", "disturbances", "draw", "flags", "monte_carlo",
+           "run_one", "simulator_for", "summarise", "verdict"]

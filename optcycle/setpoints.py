@@ -60,8 +60,10 @@ class Setpoints:
         head = [f"optcycle setpoints: the plate's cycle in world coordinates, from {i.get('source', '?')}",
                 f"rate_hz: {i['rate_hz']:g}   cycles: {i['cycles']}   period_s: {i['period_s']!r}   "
                 f"samples: {self.t.size}",
-                "plate: " + ", ".join(f"{k} = {v!r}" for k, v in i["plate"].items()),
-                f"return: dt3 = {i['dt3']!r} s, dx3 = {i['dx3']!r} m (back to the cycle's start)   "
+                *(["plate: " + ", ".join(f"{k} = {v!r}" for k, v in i["plate"].items()),
+                   f"return: dt3 = {i['dt3']!r} s, dx3 = {i['dx3']!r} m (back to the cycle's start)"] if "plate" in i else
+                  [f"cycle {k + 1}: " + ", ".join(f"{n} = {v!r}" for n, v in c.items()) for k, c in
+                   enumerate(i.get("plates", []))]),
                 f"y1 = {i['y1']!r} m   X0 = {i['X0']!r} m",
                 "columns: " + ", ".join(f"{n} [{u}] {d}" for n, u, d in COLUMNS)]
         rows = "\n".join(",".join(map(repr, row)) for row in self.table().tolist())
@@ -81,18 +83,30 @@ class Setpoints:
 
 def sample(plate: Plate, dt3: float, y1: float, X0: float, rate_hz: float = 1000.0, cycles: int = 1) -> Setpoints:
     """``cycles`` cycles of ``plate``, sampled at ``rate_hz`` from ``t = 0`` (s, m; ``X0`` the stage's start)."""
-    if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(f"rate = {rate_hz!r} Hz: must be a positive number")
     if not (isinstance(cycles, int) and cycles >= 1):
         raise ValueError(f"cycles = {cycles!r}: must be a whole number >= 1")
-    if not (math.isfinite(dt3) and dt3 > 0):
-        raise ValueError(f"dt3 = {dt3!r} s: the return needs a positive duration")
-    segments = cycle_segments(plate, dt3)
-    period = sum(float(s.T) for _, s in segments)
-    t = np.arange(int(math.ceil(cycles * period * rate_hz * (1 - 1e-12))) + 1) / rate_hz
+    sp = sample_sequence([(plate, dt3)] * cycles, y1, X0, rate_hz)
+    info = {**sp.info, "plate": plate.floats(), "dt3": float(dt3), "dx3": -float(plate.travel())}
+    del info["plates"]
+    return Setpoints(sp.t, sp.X, sp.Y, info)
+
+
+def sample_sequence(cycles: list[tuple[Plate, float]], y1: float, X0: float, rate_hz: float = 1000.0) -> Setpoints:
+    """A sequence of cycles, one ``(plate, dt3)`` each (a transition's plan), sampled at ``rate_hz`` from
+    ``t = 0``; every return re-centres the stage, so each cycle starts where the first did."""
+    if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate = {rate_hz!r} Hz: must be a positive number")
+    if not cycles:
+        raise ValueError("cycles: at least one cycle is needed")
+    for _, dt3 in cycles:
+        if not (math.isfinite(dt3) and dt3 > 0):
+            raise ValueError(f"dt3 = {dt3!r} s: the return needs a positive duration")
+    chain = [cycle_segments(plate, dt3) for plate, dt3 in cycles]
+    period = sum(float(s.T) for segments in chain for _, s in segments)
+    t = np.arange(int(math.ceil(period * rate_hz * (1 - 1e-12))) + 1) / rate_hz
     X, Y = np.zeros((t.size, 4)), np.zeros((t.size, 4))
     x0, y0, start = float(X0), float(y1), 0.0
-    for _ in range(cycles):
+    for segments in chain:
         for _, seg in segments:
             T = float(seg.T)
             m = (t >= start) & (t < start + T)
@@ -103,8 +117,9 @@ def sample(plate: Plate, dt3: float, y1: float, X0: float, rate_hz: float = 1000
             ex, ey = end(seg)
             x0, y0, start = x0 + float(ex), y0 + float(ey), start + T
     X[t >= start, 0], Y[t >= start, 0] = x0, y0            # at rest after the last cycle
-    info = {"rate_hz": float(rate_hz), "cycles": cycles, "period_s": period, "plate": plate.floats(),
-            "dt3": float(dt3), "dx3": -float(plate.travel()), "y1": float(y1), "X0": float(X0)}
+    info = {"rate_hz": float(rate_hz), "cycles": len(cycles), "period_s": period,
+            "plates": [{**plate.floats(), "dt3": float(dt3), "dx3": -float(plate.travel())} for plate, dt3 in cycles],
+            "y1": float(y1), "X0": float(X0)}
     return Setpoints(t, X, Y, info)
 
 
@@ -127,4 +142,4 @@ def read(path: str | Path) -> Setpoints:
     return Setpoints(cols[:, 0], cols[:, 1::2], cols[:, 2::2], info)
 
 
-__all__ = ["COLUMNS", "FORMATS", "Setpoints", "cycle_segments", "cycle_setpoints", "read", "sample"]
+__all__ = ["COLUMNS", "FORMATS", "Setpoints", "cycle_segments", "cycle_setpoints", "read", "sample", "sample_sequence"]
