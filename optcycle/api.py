@@ -15,6 +15,7 @@ from .result import Result, Verification, load_result
 
 if TYPE_CHECKING:
     from .setpoints import Setpoints
+    from .transitionfile import Transition
 
 
 def load_problem(source: str | Path | Mapping[str, Any] | None = None) -> Problem:
@@ -188,5 +189,54 @@ def load_range(path: str | Path):
     return _load_range(path)
 
 
+def transition(problem: Problem | str | Path | Mapping[str, Any] | None = None,
+               start: tuple[float, float | None] = (0.0, None), end: tuple[float, float | None] = (0.0, None),
+               cycles: int = 10, *, nominal: bool = False, monte_carlo: bool = True, runs: int | None = None,
+               designs: tuple[Result | None, Result | None] = (None, None), say: Callable[[str], None] | None = None,
+               mc_progress: Callable[[int, int], None] | None = None) -> "Transition":
+    """Move the disk from the designed cycle at ``start`` = ``(theta_deg, X)`` (deg, m; ``X`` None: the problem's
+    target position) to the one at ``end`` within ``cycles`` cycles.
+
+    Both cycles are designed with the problem's own pipeline (:func:`design`; robust with an uncertainty set
+    unless ``nominal``; ``designs`` gives either ready-made, e.g. a committed ``cycle.json``), then the
+    multi-cycle NLP (:mod:`optcycle.optimize.transition`) plans one plate per cycle between their fixed points;
+    the plan runs with the tracking law :data:`optcycle.transition.TRACKING`. Verified by the simulator
+    (``.verification``) and, with an uncertainty set and ``monte_carlo``, judged by ``runs`` Monte-Carlo runs
+    (``.monte_carlo.share``). Raises :class:`~optcycle.transition.TransitionError` (one line) when no plan
+    within ``cycles`` exists, :class:`~optcycle.optimize.homotopy.DesignError` when an end cycle cannot be designed."""
+    from . import transition as tr
+
+    if not (isinstance(cycles, int) and cycles >= 1):
+        raise ProblemError(f"transition: cycles = {cycles!r}: must be a whole number >= 1")
+    pb = _problem(problem)
+    ends = []
+    for (theta, X), given, what in zip((start, end), designs, ("start", "end")):
+        if given is None:
+            if say:
+                say(f"designing the {what} cycle at theta {theta:g} deg")
+            given = design(pb, theta, X, nominal=nominal, say=say)
+        if not given.verification.passed:
+            raise tr.TransitionError(f"transition: the {what} design at theta {given.theta_deg:.4g} deg is not "
+                                     f"verified: {'; '.join(given.verification.failures)[:200]}")
+        ends.append(given)
+    A, B = ends
+    s0 = A.s_star() - np.array([0.0, 0.0, B.origin])
+    plan = tr.plan_between(B.problem, s0, B, cycles, A.plate_params(), say)
+    if not plan.success:
+        raise tr.TransitionError(
+            f"no transition from theta {A.theta_deg:.4g} deg, X {A.origin:g} m to theta {B.theta_deg:.4g} deg, X "
+            f"{B.origin:g} m within {cycles} cycles (IPOPT: {plan.status}); try --cycles {2 * cycles}")
+    first = tr.shifted_law(A, B.origin)
+    if say:
+        say("verifying the plan by simulation")
+    ver, _ = tr.check(B.problem, B, plan, first)
+    mc = None
+    if monte_carlo and B.problem.uncertainty is not None and ver.passed:
+        if say:
+            say("Monte-Carlo of the transition against the uncertainty set ...")
+        mc = tr.monte_carlo(B.problem, B, plan, first, runs, progress=mc_progress)
+    return tr.build("transition", pb, s0, A, B, plan, ver, mc)
+
+
 __all__ = ["analyze", "design", "export", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",
-           "verify", "with_target"]
+           "transition", "verify", "with_target"]

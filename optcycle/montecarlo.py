@@ -77,6 +77,11 @@ def simulator_for(problem: Problem, d: Draw):
     return _SIMULATORS[key]
 
 
+def machine(problem: Problem, model: str, seed: int, run: int) -> Draw:
+    """Run ``run``'s machine (the draw :func:`run_one` makes)."""
+    return draw(problem, model, _rng(seed, run, 0))
+
+
 def disturbances(problem: Problem, seed: int, run: int) -> tuple[Callable, Callable]:
     """Run ``run``'s sensing noise and timing jitter as the ``measure(k, s)`` and ``execute(k, plate)`` that
     :meth:`~optcycle.simulator.Simulator.run` takes (Gaussian, 1 sigma from ``uncertainty.noise``, ``.jitter``)."""
@@ -107,7 +112,7 @@ def flags(records: Sequence[Any], d: Draw) -> tuple[list[bool], list[list[str]],
 def run_one(result: Result, run: int, cycles: int, seed: int, model: str) -> dict[str, Any]:
     """One Monte-Carlo run (plain data out): the drawn machine, per-cycle errors, slips, the stage."""
     pb = result.problem
-    d = draw(pb, model, _rng(seed, run, 0))
+    d = machine(pb, model, seed, run)
     sim = simulator_for(pb, d)
     measure, execute = disturbances(pb, seed, run)
     run_ = sim.run(result.s_star_rel(), result.plate_params(), cycles, feedback=result.feedback_law(),
@@ -308,5 +313,5 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "contracting", "disturbances", "draw", "flags", "monte_carlo",
+__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "contracting", "disturbances", "draw", "flags", "machine", "monte_carlo",
            "run_one", "simulator_for", "summarise", "verdict"]

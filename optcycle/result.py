@@ -374,24 +374,29 @@ def write_json_atomic(path: str | Path, data: Any) -> Path:
 
 def load_result(path: str | Path) -> Result:
     """Read and validate ``cycle.json``; raise :class:`ResultError` with one line naming the cause."""
+    return Result.from_dict(read_json(path, "result", "cycle.json"), str(path))
+
+
+def read_json(path: str | Path, what: str, name: str) -> Any:
+    """The JSON of an output file (``what``: "result", named ``name``: "cycle.json"), strictly (no NaN); raise
+    :class:`ResultError` with one line for a folder, an unreadable, empty or non-JSON file."""
     p = Path(path)
     if p.is_dir():
-        raise ResultError(f"{p}: is a directory, not a result file (cycle.json)")
+        raise ResultError(f"{p}: is a directory, not a {what} file ({name})")
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ResultError(f"{p}: cannot read the result file ({exc.strerror or exc})") from None
+        raise ResultError(f"{p}: cannot read the {what} file ({exc.strerror or exc})") from None
     except UnicodeDecodeError:
-        raise ResultError(f"{p}: not a UTF-8 text file (a result is JSON)") from None
+        raise ResultError(f"{p}: not a UTF-8 text file (a {what} is JSON)") from None
     if not text.strip():
-        raise ResultError(f"{p}: empty file, not an optcycle result (cycle.json)")
+        raise ResultError(f"{p}: empty file, not an optcycle {what} ({name})")
     try:
-        data = json.loads(text, parse_constant=_no_constant)
+        return json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError as exc:
         raise ResultError(f"{p}: not valid JSON (line {exc.lineno}): {exc.msg}") from None
     except ValueError as exc:
         raise ResultError(f"{p}: {exc}") from None
-    return Result.from_dict(data, str(p))
 
 
 def _no_constant(name: str) -> Any:
@@ -404,4 +409,4 @@ def json_schema() -> dict[str, Any]:
 
 
 __all__ = ["BindingOut", "CheckOut", "InitialRun", "Robustness", "RobustnessStats", "Complex", "FeedbackOut", "IntegralOut", "Result", "ResultError", "UNITS", "VERSION",
-           "Verification", "complex_list", "json_schema", "load_result", "write_json_atomic"]
+           "Verification", "complex_list", "json_schema", "load_result", "read_json", "write_json_atomic"]

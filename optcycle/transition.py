@@ -1,0 +1,201 @@
+"""Transitions between designed cycles and start-ups from rest (issue 17 items 4, 5).
+
+A transition designs both end cycles with the problem's own pipeline (:func:`optcycle.api.design`: robust
+where the problem declares an uncertainty set), plans ``N`` cycles between them with the multi-cycle NLP
+(:mod:`optcycle.optimize.transition`: one plate per cycle, the cycle NLP's builders, ``s_0`` the start
+design's fixed point, ``s_N`` the end design's), and runs the plan with a tracking law
+
+    p_k = p_k^plan + K_B (m_k - s_k^plan)          (the end design's K on its corrected parameters)
+
+after which the end design's own law takes over (its integrators from zero). A start-up plans from the
+problem's ``initial:`` state instead of a design. The plan is verified by the independent simulator and,
+with an uncertainty set, judged by a Monte-Carlo whose draws, noise and jitter are :mod:`optcycle.montecarlo`'s.
+States inside are relative to the end design's target position (its section coordinates).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .checks import cycle_checks, failed
+from .cycle import Cycle
+from .feedback import FeedbackLaw
+from .montecarlo import disturbances, flags, machine, simulator_for
+from .optimize.transition import Plan, TransitionNLP, reference
+from .plates import Plate
+from .problem import STATE_NAMES, Problem, ProblemError
+from .result import Result
+from .simulator import Simulation, Simulator
+from .transitionfile import PlanCycle, Transition, TransitionCheck, TransitionMonteCarlo
+from .verification import SETTLED
+
+PRE_CHECK, SETTLE_CHECK = 3, 30
+"""The noise-free check runs the start design's law this many cycles before the plan, the end's after it."""
+SETTLE_MC, JUDGED = 20, 10
+"""A Monte-Carlo run has this many cycles of the end law after the plan; the last ``JUDGED`` decide if it is there."""
+TRACKING = "p_k = p_k^plan + K_B (m_k - s_k^plan) on the end design's corrected parameters, then the end design's law"
+
+
+class TransitionError(ProblemError):
+    """No plan found (the message is one line, with IPOPT's status and what to try)."""
+
+
+@dataclass
+class Schedule:
+    """The plate cycle by cycle: ``pre`` cycles of ``first`` (a law, or a fixed plate), the plan's cycles with
+    the tracking law, then ``then`` (a law, or a fixed plate). Behaves as the simulator's ``feedback``."""
+
+    first: FeedbackLaw | Plate | None
+    pre: int
+    tracking: list[FeedbackLaw | Plate]
+    then: FeedbackLaw | Plate
+    k: int = 0
+    _running: dict = field(default_factory=dict)
+
+    def controller(self) -> "Schedule":
+        return Schedule(self.first, self.pre, self.tracking, self.then)
+
+    def _apply(self, law, m: np.ndarray, name: str) -> Plate:
+        if isinstance(law, Plate):
+            return law
+        if name not in self._running:                  # a design's law keeps its integrators while it runs
+            self._running[name] = law.controller()
+        return self._running[name].plate(m)
+
+    def plate(self, m: np.ndarray) -> Plate:
+        k, self.k = self.k, self.k + 1
+        if k < self.pre:
+            return self._apply(self.first, m, "first")
+        if k < self.pre + len(self.tracking):
+            law = self.tracking[k - self.pre]
+            return law if isinstance(law, Plate) else law.plate(m)
+        return self._apply(self.then, m, "then")
+
+
+def shifted_law(result: Result, origin: float) -> FeedbackLaw | Plate:
+    """A design's law (its plate, open loop) in section coordinates whose origin is the world ``origin``."""
+    law = result.feedback_law()
+    if law is None:
+        return result.plate_params()
+    return FeedbackLaw(law.parameters, law.K, result.s_star() - np.array([0.0, 0.0, origin]), law.p_star, law.integral)
+
+
+def schedule(plan: Plan, start: FeedbackLaw | Plate | None, end: Result, pre: int) -> Schedule:
+    """The run of a plan: ``pre`` cycles of ``start``, the plan tracked with the end design's gain, then its law."""
+    law = end.feedback_law()
+    tracking = [p if law is None else FeedbackLaw(law.parameters, law.K, s, p)
+                for p, s in zip(plan.plates, plan.states[:-1])]
+    return Schedule(start, pre, tracking, law if law is not None else end.plate_params())
+
+
+def plan_between(problem: Problem, s0: np.ndarray, end: Result, cycles: int, start_plate: Plate | None,
+                 say: Callable[[str], None] | None = None) -> Plan:
+    """The multi-cycle NLP from ``s0`` (relative to the end target) into ``end``'s fixed point within ``cycles``,
+    started from the reference schedule (the start plate interpolated to the end's, or the end's throughout)."""
+    if say:
+        say(f"planning {cycles} cycles (multi-cycle NLP)")
+    nlp = TransitionNLP(end.problem, cycles, end.model)
+    ref = reference(start_plate or end.plate_params(), end.plate_params(), cycles)
+    sim = Simulator(nlp.cycle)
+    return nlp.solve(s0, end.s_star_rel(), ref, nlp.initial_guess(sim, s0, end.s_star_rel(), ref))
+
+
+def scaled(problem: Problem, S: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Scaled distance of section states to ``target`` (``design.scales``)."""
+    return np.linalg.norm((np.atleast_2d(S) - target) / np.array(problem.design.scales.vector()), axis=1)
+
+
+def check(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | Plate | None,
+          pre: int = PRE_CHECK, settle: int = SETTLE_CHECK) -> tuple[TransitionCheck, Simulation]:
+    """The noise-free, nominal run of the plan on the independent simulator, and its verdict: it survives, every
+    cycle passes every check, it arrives within ``SETTLED`` (scaled) of the end fixed point after the plan and
+    ends there with ``|theta - theta_B| <= 1e-4`` rad."""
+    sim = Simulator(Cycle(end.problem, end.model))
+    pre = pre if start is not None else 0
+    run = sim.run(plan.states[0], plan.plates[0], pre + len(plan.plates) + settle,
+                  feedback=schedule(plan, start, end, pre))
+    S, sB = run.states - np.array([0.0, 0.0, run.origin]), end.s_star_rel()
+    d = scaled(problem, S, sB)
+    failures = [] if run.stopped is None else [f"the run stopped: {run.stopped}"]
+    bad = [(k + 1, c) for k, r in enumerate(run.records) for c in failed(cycle_checks(r, end.problem))]
+    if bad:
+        failures.append(f"{len({k for k, _ in bad})} cycle(s) violate a check, first cycle {bad[0][0]}: {bad[0][1].text()}")
+    n = pre + len(plan.plates)
+    arrival = float(d[n]) if len(d) > n else None
+    if arrival is not None and arrival > SETTLED:
+        failures.append(f"after the plan the disk is {arrival:.3g} (scaled) from the end cycle, more than {SETTLED:g}")
+    th_err = float(abs(S[-1, 0] - sB[0])) if len(S) else None
+    if run.stopped is None and (d[-1] > SETTLED or th_err > 1e-4):
+        failures.append(f"the end law does not settle the disk: scaled distance {d[-1]:.3g}, theta error {th_err:.2e} rad")
+    out = np.nonzero(d[n:] > SETTLED)[0]                  # cycles after the plan still away from the end cycle
+    settled_after = (None if run.stopped or len(d) <= n or (out.size and out[-1] == len(d) - n - 1)
+                     else int(out[-1] + 1) if out.size else 0)
+    world = run.states + np.array([0.0, 0.0, end.origin])
+    return TransitionCheck(passed=not failures, pre=pre, settle=settle, arrival_distance=arrival,
+                           final_distance=float(d[-1]) if len(d) else None, final_theta_error=th_err,
+                           settled_after=settled_after, states=world.tolist(), failures=failures), run
+
+
+def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | Plate | None, runs: int | None = None,
+                seed: int | None = None, progress: Callable[[int, int], None] | None = None) -> TransitionMonteCarlo:
+    """Drawn machines, noise and jitter (``uncertainty``): the start law for the set's ``transient`` cycles (the
+    drawn machine settles in the start cycle), the plan, then ``SETTLE_MC`` cycles of the end law."""
+    unc = end.problem.uncertainty
+    mc, goals = unc.monte_carlo, unc.goals
+    runs = mc.runs if runs is None else runs
+    seed = mc.seed if seed is None else seed
+    pre = mc.transient if start is not None else 0
+    models = list(unc.models) if unc.models else [end.model]
+    n_total = pre + len(plan.plates) + SETTLE_MC
+    sB = end.s_star_rel()
+    ok, survived, slipped, broke, unreached, reasons, thetas, Xs = 0, 0, 0, 0, 0, {}, [], []
+    tasks = [(m, r) for m in models for r in range(runs)]
+    for i, (model, r) in enumerate(tasks, 1):
+        d = machine(end.problem, model, seed, r)
+        measure, execute = disturbances(end.problem, seed, r)
+        run = simulator_for(end.problem, d).run(plan.states[0], plan.plates[0], n_total,
+                                                feedback=schedule(plan, start, end, pre), measure=measure, execute=execute)
+        slips, broken, _ = flags(run.records[pre:], d)
+        S = run.states
+        late = S[-JUDGED:] if len(S) > JUDGED else S
+        there = (run.stopped is None and math.degrees(np.median(np.abs(late[:, 0] - sB[0]))) <= goals.theta_err_deg
+                 and np.median(np.abs(late[:, 2] - sB[2])) <= goals.X_err)
+        survived += run.stopped is None
+        slipped += any(slips)
+        broke += any(map(bool, broken))
+        unreached += run.stopped is None and not there
+        if run.stopped is not None:
+            why = run.stopped.split(": ", 1)[-1].split(":", 1)[0]
+            reasons[why] = reasons.get(why, 0) + 1
+        ok += bool(there and not any(slips) and not any(map(bool, broken)))
+        thetas.append(S[:, 0].tolist())
+        Xs.append((S[:, 2] + end.origin).tolist())
+        if progress is not None:
+            progress(i, len(tasks))
+    n = len(tasks)
+    return TransitionMonteCarlo(runs=n, seed=seed, pre=pre, settle=SETTLE_MC, share=ok / n, goal=goals.survival,
+                                passed=ok / n >= goals.survival, survived=survived / n, slipped=slipped / n,
+                                limits=broke / n, unreached=unreached / n, failures=reasons, theta=thetas, X=Xs)
+
+
+def build(kind: str, problem: Problem, s0_rel: np.ndarray, start: Result | None, end: Result, plan: Plan,
+          verification: TransitionCheck, mc: TransitionMonteCarlo | None) -> Transition:
+    """The typed ``transition.json`` of a plan (states world)."""
+    origin = np.array([0.0, 0.0, end.origin])
+    world = plan.states + origin
+    return Transition(
+        kind=kind, name=problem.name, model=end.model, cycles=len(plan.plates),
+        start_state=dict(zip(STATE_NAMES, (float(v) for v in s0_rel + origin))), start=start, end=end,
+        tracking=TRACKING if end.feedback is not None else "the planned plates as they are, then the end design's plate",
+        solver={"status": plan.status, "iterations": plan.iterations, "wall_s": plan.wall_s},
+        plan=[PlanCycle(state=dict(zip(STATE_NAMES, map(float, s))), plate=p.floats(), dt3=float(t))
+              for s, p, t in zip(world[:-1], plan.plates, plan.dt3)],
+        verification=verification, monte_carlo=mc, problem=problem)
+
+
+__all__ = ["JUDGED", "Schedule", "SETTLE_MC", "TRACKING", "TransitionError", "build", "check", "monte_carlo",
+           "plan_between", "schedule", "shifted_law"]
