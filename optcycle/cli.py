@@ -250,6 +250,31 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return EXIT_OK if result.passed else EXIT_UNVERIFIED
 
 
+def cmd_transition(args: argparse.Namespace) -> int:
+    from .optimize.homotopy import DesignError
+    from .result import load_result
+    from .transition import TransitionError, parse_target, summary, write
+
+    pb = api.load_problem(args.problem)
+    start, end = parse_target(args.start, "--from"), parse_target(args.end, "--to")
+    designs = tuple(None if f is None else load_result(f) for f in (args.from_result, args.to_result))
+    out = Path(args.out) if args.out else Path("results") / pb.name / "transition"
+    with _display(args) as show:
+        try:
+            tr = api.transition(pb, start, end, args.cycles, nominal=args.nominal, monte_carlo=not args.nominal,
+                                runs=args.runs, designs=designs, say=show.say,
+                                mc_progress=lambda i, n: show.counted(i, n, "run"))
+        except DesignError as exc:
+            raise CliError(f"transition: no end cycle: {exc}", EXIT_NO_CYCLE) from None
+        except TransitionError as exc:
+            raise CliError(str(exc), EXIT_NO_CYCLE) from None
+        files = write(tr, out, plots=not args.no_plots)
+        show.close("done")
+    _emit(args, summary(tr) + f"\n  wrote {', '.join(str(f) for f in files)}",
+          {**tr.model_dump(mode="json", exclude={"start", "end", "problem"}), "files": [str(f) for f in files]})
+    return EXIT_OK if tr.passed else EXIT_UNVERIFIED
+
+
 def cmd_robustness(args: argparse.Namespace) -> int:
     from .result import load_result
 

@@ -77,6 +77,18 @@ def build_parser(c) -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="write no figures")
     r.add_argument("--nominal", action="store_true", help="nominal designs (no scenario copies, no Monte-Carlo) "
                    "for a problem with an uncertainty set, whose points are otherwise robust designs")
+    tr = verb("transition", c.cmd_transition, "plan the move from the designed cycle at one target to the one at "
+              "another within N cycles (a multi-cycle NLP), verify it by simulation and run its Monte-Carlo; "
+              "transition.json, setpoints.csv and transition.png")
+    tr.add_argument("--from", dest="start", required=True, metavar="THETA[,X]", help="start target: deg[, m]")
+    tr.add_argument("--to", dest="end", required=True, metavar="THETA[,X]", help="end target: deg[, m]")
+    tr.add_argument("--cycles", type=int, default=10, metavar="N", help="planned cycles (default 10)")
+    tr.add_argument("--from-result", default=None, metavar="FILE", help="use this cycle.json as the start design")
+    tr.add_argument("--to-result", default=None, metavar="FILE", help="use this cycle.json as the end design")
+    tr.add_argument("--nominal", action="store_true", help="nominal end designs and no Monte-Carlo")
+    tr.add_argument("--runs", type=int, default=None, help="Monte-Carlo runs (default: the problem's)")
+    tr.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<name>/transition)")
+    tr.add_argument("--no-plots", action="store_true", help="write no figure")
     pl = sub.add_parser("plot", help="regenerate every figure of a result file (cycle.json)",
                         description="regenerate every figure of a result file (cycle.json)")
     pl.add_argument("result", help="a result file written by solve (cycle.json)")
@@ -124,13 +136,17 @@ def build_parser(c) -> argparse.ArgumentParser:
     return ap
 
 
+VALUED = ("--theta", "--x", "--from", "--to")
+"""Options whose value may start with a minus sign."""
+
+
 def negative_values(argv: Sequence[str]) -> list[str]:
     """``--theta -60:60:1`` as ``--theta=-60:60:1``: argparse would take a value starting with '-' (that is not
     a plain number) for an option."""
     out, i = [], 0
     while i < len(argv):
-        if argv[i] in ("--theta", "--x") and i + 1 < len(argv) and argv[i + 1][:1] == "-" and \
-                argv[i + 1][1:2].isdigit() or (argv[i] in ("--theta", "--x") and i + 1 < len(argv)
+        if argv[i] in VALUED and i + 1 < len(argv) and argv[i + 1][:1] == "-" and \
+                argv[i + 1][1:2].isdigit() or (argv[i] in VALUED and i + 1 < len(argv)
                                                and argv[i + 1][:2] == "-."):
             out.append(f"{argv[i]}={argv[i + 1]}")
             i += 2

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -197,5 +198,48 @@ def build(kind: str, problem: Problem, s0_rel: np.ndarray, start: Result | None,
         verification=verification, monte_carlo=mc, problem=problem)
 
 
+def parse_target(text: str, option: str) -> tuple[float, float | None]:
+    """``THETA[,X]`` (deg[, m]) of the command line; :class:`~optcycle.problem.ProblemError` with one line."""
+    parts = [s.strip() for s in str(text).split(",")]
+    try:
+        values = [float(s) for s in parts]
+    except ValueError:
+        values = []
+    if len(values) not in (1, 2) or not all(map(math.isfinite, values)):
+        raise ProblemError(f"{option} {text!r}: expected THETA[,X], an inclination in deg and optionally a position in m")
+    return values[0], (values[1] if len(values) == 2 else None)
+
+
+def write(tr: Transition, out: str | Path, plots: bool = True, svg: bool = False) -> list[Path]:
+    """``transition.json``, ``setpoints.csv`` (the planned cycles at 1 kHz) and ``transition.png`` into ``out``."""
+    out = Path(out)
+    files = [tr.save(out / "transition.json"), tr.setpoints().write(out / "setpoints.csv")]
+    if plots:
+        from .plots.transition import write as draw
+
+        files += draw(tr, out, svg)
+    return files
+
+
+def summary(tr: Transition) -> str:
+    """A few lines for the terminal: the plan, the simulator's verdict, the Monte-Carlo."""
+    v, mc = tr.verification, tr.monte_carlo
+    frm = ("rest at theta {:.3g} deg, X {:g} m".format(math.degrees(tr.start_state["theta"]), tr.start_state["X"])
+           if tr.start is None else f"theta {tr.start.theta_deg:.4g} deg, X {tr.start.origin:g} m")
+    lines = [f"{tr.kind}: {tr.name} ({tr.model}) from {frm} to theta {tr.end.theta_deg:.4g} deg, X {tr.end.origin:g} m "
+             f"in {tr.cycles} cycles ({tr.solver['status']}, {tr.solver['iterations']} iterations, "
+             f"{tr.solver['wall_s']:.1f} s)",
+             f"  simulator: {'PASSED' if v.passed else 'FAILED'}; after the plan {v.arrival_distance:.2g} (scaled) from "
+             f"the end cycle, at the end |theta - theta*| {v.final_theta_error:.2g} rad" if v.arrival_distance is not None
+             else f"  simulator: FAILED ({'; '.join(v.failures)})"]
+    lines += [f"  simulator: {f}" for f in v.failures if v.arrival_distance is not None]
+    if mc is not None:
+        lines.append(f"  Monte-Carlo: {100 * mc.share:.3g} % of {mc.runs} runs reach the end cycle without slip or a "
+                     f"broken limit (goal {100 * mc.goal:.3g} %; survived {100 * mc.survived:.3g} %, slipped "
+                     f"{100 * mc.slipped:.3g} %, broke a limit {100 * mc.limits:.3g} %, not there "
+                     f"{100 * mc.unreached:.3g} %)")
+    return "\n".join(lines)
+
+
 __all__ = ["JUDGED", "Schedule", "SETTLE_MC", "TRACKING", "TransitionError", "build", "check", "monte_carlo",
-           "plan_between", "schedule", "shifted_law"]
+           "parse_target", "plan_between", "schedule", "shifted_law", "summary", "write"]
