@@ -225,18 +225,47 @@ def transition(problem: Problem | str | Path | Mapping[str, Any] | None = None,
     if not plan.success:
         raise tr.TransitionError(
             f"no transition from theta {A.theta_deg:.4g} deg, X {A.origin:g} m to theta {B.theta_deg:.4g} deg, X "
-            f"{B.origin:g} m within {cycles} cycles (IPOPT: {plan.status}); try --cycles {2 * cycles}")
-    first = tr.shifted_law(A, B.origin)
+            f"{B.origin:g} m within {cycles} cycle{'' if cycles == 1 else 's'} (IPOPT: {plan.status}); try --cycles {2 * cycles}")
+    return tr.finish(pb, s0, A, B, plan, monte_carlo, runs, say, mc_progress)
+
+
+START_UP_CYCLES = (5, 10, 20, 30)
+"""The plan lengths a start-up tries, fewest first."""
+
+
+def startup(problem: Problem | str | Path | Mapping[str, Any] | None = None, end: tuple[float, float | None] = (0.0, None),
+            cycles: Sequence[int] = START_UP_CYCLES, *, nominal: bool = False, monte_carlo: bool = True,
+            runs: int | None = None, design_: Result | None = None, say: Callable[[str], None] | None = None,
+            mc_progress: Callable[[int, int], None] | None = None) -> "Transition":
+    """The start-up from the problem's ``initial:`` state (by default the disk at rest, upright, at X 0) into the
+    designed cycle at ``end`` = ``(theta_deg, X)``: the multi-cycle NLP of :func:`transition` with ``s_0`` the
+    initial state, tried with each plan length of ``cycles`` in turn; the fewest that solves is planned, verified
+    and (with an uncertainty set) judged by the Monte-Carlo. Raises :class:`~optcycle.transition.TransitionError`
+    naming the longest tried when none solves."""
+    from . import transition as tr
+
+    if not cycles or not all(isinstance(n, int) and n >= 1 for n in cycles):
+        raise ProblemError(f"start-up: cycles = {list(cycles)!r}: whole numbers >= 1")
+    pb = _problem(problem)
+    B = design_ if design_ is not None else design(pb, end[0], end[1], nominal=nominal, say=say)
+    if not B.verification.passed:
+        raise tr.TransitionError(f"start-up: the design at theta {B.theta_deg:.4g} deg is not verified: "
+                                 f"{'; '.join(B.verification.failures)[:200]}")
+    s0 = np.array(pb.initial.vector()) - np.array([0.0, 0.0, B.origin])
+    status = "not tried"
+    for n in sorted(cycles):
+        plan = tr.plan_between(B.problem, s0, B, int(n), None, say)
+        status = plan.status
+        if plan.success:
+            break
+    else:
+        raise tr.TransitionError(
+            f"start-up: no start-up from the initial state (initial:) into theta {B.theta_deg:.4g} deg, X {B.origin:g} m "
+            f"within {max(cycles)} cycles (IPOPT: {status}); try more cycles")
     if say:
-        say("verifying the plan by simulation")
-    ver, _ = tr.check(B.problem, B, plan, first)
-    mc = None
-    if monte_carlo and B.problem.uncertainty is not None and ver.passed:
-        if say:
-            say("Monte-Carlo of the transition against the uncertainty set ...")
-        mc = tr.monte_carlo(B.problem, B, plan, first, runs, progress=mc_progress)
-    return tr.build("transition", pb, s0, A, B, plan, ver, mc)
+        say(f"start-up: {len(plan.plates)} cycles")
+    return tr.finish(pb, s0, None, B, plan, monte_carlo, runs, say, mc_progress)
 
 
 __all__ = ["analyze", "design", "export", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",
-           "transition", "verify", "with_target"]
+           "startup", "transition", "verify", "with_target"]

@@ -256,14 +256,20 @@ def cmd_transition(args: argparse.Namespace) -> int:
     from .transition import TransitionError, parse_target, summary, write
 
     pb = api.load_problem(args.problem)
-    start, end = parse_target(args.start, "--from"), parse_target(args.end, "--to")
+    rest = args.start.strip().lower() == "rest"
+    start, end = None if rest else parse_target(args.start, "--from"), parse_target(args.end, "--to")
     designs = tuple(None if f is None else load_result(f) for f in (args.from_result, args.to_result))
-    out = Path(args.out) if args.out else Path("results") / pb.name / "transition"
+    out = Path(args.out) if args.out else Path("results") / pb.name / ("startup" if rest else "transition")
+    common = {"nominal": args.nominal, "monte_carlo": not args.nominal, "runs": args.runs}
     with _display(args) as show:
+        common.update(say=show.say, mc_progress=lambda i, n: show.counted(i, n, "run"))
         try:
-            tr = api.transition(pb, start, end, args.cycles, nominal=args.nominal, monte_carlo=not args.nominal,
-                                runs=args.runs, designs=designs, say=show.say,
-                                mc_progress=lambda i, n: show.counted(i, n, "run"))
+            if rest:
+                tr = api.startup(pb, end, api.START_UP_CYCLES if args.cycles is None else (args.cycles,),
+                                 design_=designs[1], **common)
+            else:
+                tr = api.transition(pb, start, end, 10 if args.cycles is None else args.cycles, designs=designs,
+                                    **common)
         except DesignError as exc:
             raise CliError(f"transition: no end cycle: {exc}", EXIT_NO_CYCLE) from None
         except TransitionError as exc:

@@ -80,9 +80,11 @@ def build_parser(c) -> argparse.ArgumentParser:
     tr = verb("transition", c.cmd_transition, "plan the move from the designed cycle at one target to the one at "
               "another within N cycles (a multi-cycle NLP), verify it by simulation and run its Monte-Carlo; "
               "transition.json, setpoints.csv and transition.png")
-    tr.add_argument("--from", dest="start", required=True, metavar="THETA[,X]", help="start target: deg[, m]")
+    tr.add_argument("--from", dest="start", required=True, metavar="THETA[,X]|rest",
+                    help="start target: deg[, m]; 'rest': a start-up from the problem's initial: state")
     tr.add_argument("--to", dest="end", required=True, metavar="THETA[,X]", help="end target: deg[, m]")
-    tr.add_argument("--cycles", type=int, default=10, metavar="N", help="planned cycles (default 10)")
+    tr.add_argument("--cycles", type=int, default=None, metavar="N",
+                    help="planned cycles (default 10; a start-up tries 5, 10, 20, 30 and keeps the fewest that solve)")
     tr.add_argument("--from-result", default=None, metavar="FILE", help="use this cycle.json as the start design")
     tr.add_argument("--to-result", default=None, metavar="FILE", help="use this cycle.json as the end design")
     tr.add_argument("--nominal", action="store_true", help="nominal end designs and no Monte-Carlo")

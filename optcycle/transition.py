@@ -183,9 +183,21 @@ def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | 
                                 limits=broke / n, unreached=unreached / n, failures=reasons, theta=thetas, X=Xs)
 
 
-def build(kind: str, problem: Problem, s0_rel: np.ndarray, start: Result | None, end: Result, plan: Plan,
-          verification: TransitionCheck, mc: TransitionMonteCarlo | None) -> Transition:
-    """The typed ``transition.json`` of a plan (states world)."""
+def finish(problem: Problem, s0_rel: np.ndarray, start: Result | None, end: Result, plan: Plan, with_mc: bool = True,
+           runs: int | None = None, say: Callable[[str], None] | None = None,
+           mc_progress: Callable[[int, int], None] | None = None) -> Transition:
+    """Verify a solved plan by simulation, run its Monte-Carlo (an uncertainty set, ``with_mc`` and a passed
+    check) and return the typed ``transition.json`` (a start-up when ``start`` is None)."""
+    first = None if start is None else shifted_law(start, end.origin)
+    if say:
+        say("verifying the plan by simulation")
+    verification, _ = check(end.problem, end, plan, first)
+    mc = None
+    if with_mc and end.problem.uncertainty is not None and verification.passed:
+        if say:
+            say("Monte-Carlo of the plan against the uncertainty set ...")
+        mc = monte_carlo(end.problem, end, plan, first, runs, progress=mc_progress)
+    kind = "start-up" if start is None else "transition"
     origin = np.array([0.0, 0.0, end.origin])
     world = plan.states + origin
     return Transition(
@@ -241,5 +253,5 @@ def summary(tr: Transition) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["JUDGED", "Schedule", "SETTLE_MC", "TRACKING", "TransitionError", "build", "check", "monte_carlo",
+__all__ = ["JUDGED", "Schedule", "SETTLE_MC", "TRACKING", "TransitionError", "check", "finish", "monte_carlo",
            "parse_target", "plan_between", "schedule", "shifted_law", "summary", "write"]

@@ -58,7 +58,7 @@ def write(tr: Transition, out_dir: str | Path, svg: bool = False) -> list[Path]:
         ax.grid(alpha=0.3)
     ax_d.set_xlabel("cycle k (the plan is shaded; before it the start design, after it the end design's law)")
     ax_d.set_xlim(-LEAD - 0.5 if tr.start is not None else -0.5, N + (v.settle if S.size else LEAD) + 0.5)
-    what = ("start-up from theta {:.3g} deg at rest".format(np.degrees(tr.start_state["theta"])) if tr.start is None
+    what = ("from theta {:.3g} deg at rest".format(np.degrees(tr.start_state["theta"])) if tr.start is None
             else f"from {tr.start.theta_deg:.3g} deg, X {tr.start.origin:g} m")
     fig.suptitle(f"{tr.name} ({tr.model}): {tr.kind} {what} to {tr.end.theta_deg:.3g} deg, X {tr.end.origin:g} m "
                  f"in {N} cycles ({tr.solver['status']}; verification {'passed' if v.passed else 'FAILED'})", fontsize=9)

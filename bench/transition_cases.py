@@ -1,0 +1,64 @@
+#!/usr/bin/env python
+"""The issue's transition cases (issue 17 item 4), robust end designs and the Monte-Carlo:
+
+    PYTHONPATH=. python bench/transition_cases.py                        # rigid 5 -> -5, paper 5 -> 15 deg, 10 cycles
+    PYTHONPATH=. python bench/transition_cases.py --case rigid --designs /tmp/designs --runs 40
+
+Each case designs its end cycles (`optcycle solve`'s pipeline, robust; 1.5 to 7 minutes each) unless
+``--designs DIR`` holds them as ``DIR/<problem>_<theta>/cycle.json``, plans the transition, verifies it and runs
+its Monte-Carlo; it writes ``results/<problem>/transition_<a>_<b>/`` and prints one table row per case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from optcycle import api
+from optcycle.result import load_result
+from optcycle.transition import write
+
+CASES = {"rigid": ("problems/rigid.yaml", 5.0, -5.0), "paper": ("problems/paper.yaml", 5.0, 15.0)}
+
+
+def design(path: str, theta: float, designs: Path | None):
+    name = Path(path).stem
+    f = None if designs is None else designs / f"{name}_{theta:g}" / "cycle.json"
+    if f is not None and f.is_file():
+        return load_result(f), 0.0
+    t0 = time.perf_counter()
+    r = api.design(path, theta)
+    if designs is not None:
+        r.save(f)
+    return r, time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", action="append", choices=sorted(CASES), default=None)
+    ap.add_argument("--cycles", type=int, default=10)
+    ap.add_argument("--runs", type=int, default=None, help="Monte-Carlo runs (default: the problem's)")
+    ap.add_argument("--designs", type=Path, default=None, help="folder of ready end designs (written if absent)")
+    ap.add_argument("--out", type=Path, default=Path("results"))
+    args = ap.parse_args()
+    print("| case | cycles | NLP status (iterations, s) | simulator | arrival (scaled) | Monte-Carlo share "
+          "(runs) | slipped | limits | survived | end designs s | plan + checks s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for case in args.case or sorted(CASES, reverse=True):
+        path, a, b = CASES[case]
+        (A, ta), (B, tb) = design(path, a, args.designs), design(path, b, args.designs)
+        t0 = time.perf_counter()
+        tr = api.transition(path, (a, None), (b, None), args.cycles, designs=(A, B), runs=args.runs)
+        wall = time.perf_counter() - t0
+        write(tr, args.out / Path(path).stem / f"transition_{a:g}_{b:g}")
+        v, mc = tr.verification, tr.monte_carlo
+        share = "-" if mc is None else f"{100 * mc.share:.1f} % ({mc.runs})"
+        rest = ["-"] * 3 if mc is None else [f"{100 * x:.1f} %" for x in (mc.slipped, mc.limits, mc.survived)]
+        print(f"| {case} {a:g} -> {b:g} deg | {tr.cycles} | {tr.solver['status']} ({tr.solver['iterations']}, "
+              f"{tr.solver['wall_s']:.1f}) | {'passed' if v.passed else 'FAILED: ' + '; '.join(v.failures)} | "
+              f"{v.arrival_distance:.2g} | {share} | {' | '.join(rest)} | {ta + tb:.0f} | {wall:.0f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
