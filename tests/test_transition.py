@@ -132,3 +132,27 @@ def test_the_verb_writes_its_files_or_one_line(ends, tmp_path, capsys):
     code = main(["transition", PROBLEM, "--from", "5,abc", "--to", "-5", "--out", str(tmp_path / "bad")])
     err = capsys.readouterr().err.strip()
     assert code == 2 and err.count("\n") == 0 and "--from '5,abc'" in err and not (tmp_path / "bad").exists()
+
+
+@pytest.fixture(scope="module")
+def into_cycle():
+    pb = api.load_problem(PROBLEM)
+    return pb, api.design(pb, 5.0, 0.1)
+
+
+def test_start_up_from_rest_reaches_the_cycle_in_the_fewest_cycles_tried(into_cycle):
+    pb, B = into_cycle
+    su = api.startup(pb, (5.0, 0.1), design_=B)
+    assert su.kind == "start-up" and su.start is None and su.cycles == 5          # 5 is the first of the ladder
+    assert su.start_state == {"theta": 0.0, "dtheta": 0.0, "X": 0.0}              # the problem's initial: state
+    assert su.verification.passed and su.verification.pre == 0
+    S = np.asarray(su.verification.states)
+    assert np.allclose(S[0], 0.0) and abs(S[5, 2] - 0.1) < 1e-6 and abs(S[-1, 0] - B.fixed_point["theta"]) < 1e-4
+
+
+def test_a_start_up_that_cannot_be_found_says_so(into_cycle):
+    pb, B = into_cycle
+    far = pb.with_changes(initial={"theta_deg": 0.0, "dtheta_degps": 0.0, "X": -50.0})  # 50 m in one cycle
+    with pytest.raises(TransitionError, match=r"start-up: no start-up from the initial state .* within 1 cycles "
+                                              r"\(IPOPT: .*\); try more cycles"):
+        api.startup(far, (5.0, 0.1), (1,), design_=B)
