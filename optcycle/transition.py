@@ -16,7 +16,7 @@ States inside are relative to the end design's target position (its section coor
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -36,9 +36,12 @@ from .verification import SETTLED
 
 PRE_CHECK, SETTLE_CHECK = 3, 30
 """The noise-free check runs the start design's law this many cycles before the plan, the end's after it."""
-SETTLE_MC, JUDGED = 20, 10
-"""A Monte-Carlo run has this many cycles of the end law after the plan; the last ``JUDGED`` decide if it is there."""
-TRACKING = "p_k = p_k^plan + K_B (m_k - s_k^plan) on the end design's corrected parameters, then the end design's law"
+JUDGED = 10
+"""A Monte-Carlo run is in the end cycle when its median errors over the settle window's last ``JUDGED`` cycles are
+within ``uncertainty.goals``; the window is the set's ``monte_carlo.transient`` (the design's own Monte-Carlo judges
+its errors after as many cycles)."""
+TRACKING = ("p_k = p_k^plan + K_B (m_k - s_k^plan) + K_iB z_k on the end design's corrected parameters, z_{k+1} = "
+            "z_k + (m_k - s_k^plan)[errors], z carried over from the start law (K_i z kept) and into the end law")
 
 
 class TransitionError(ProblemError):
@@ -48,33 +51,46 @@ class TransitionError(ProblemError):
 @dataclass
 class Schedule:
     """The plate cycle by cycle: ``pre`` cycles of ``first`` (a law, or a fixed plate), the plan's cycles with
-    the tracking law, then ``then`` (a law, or a fixed plate). Behaves as the simulator's ``feedback``."""
+    the tracking laws (each at its planned state and plate), then ``then`` (a law, or a fixed plate). Behaves as
+    the simulator's ``feedback``.
+
+    With integral action the correction the integrators have learned (``K_i z``, the plate offset a machine's
+    parameter errors need) is carried from one law to the next rather than dropped: at each hand-over the next
+    law's integrators start at the ``z`` whose ``K_i z`` is the previous law's (least squares), and the tracking
+    laws integrate the errors against the planned states with the end design's ``K_i``."""
 
     first: FeedbackLaw | Plate | None
     pre: int
     tracking: list[FeedbackLaw | Plate]
     then: FeedbackLaw | Plate
     k: int = 0
-    _running: dict = field(default_factory=dict)
+    z: np.ndarray | None = None
+    law: FeedbackLaw | Plate | None = None
 
     def controller(self) -> "Schedule":
         return Schedule(self.first, self.pre, self.tracking, self.then)
 
-    def _apply(self, law, m: np.ndarray, name: str) -> Plate:
-        if isinstance(law, Plate):
-            return law
-        if name not in self._running:                  # a design's law keeps its integrators while it runs
-            self._running[name] = law.controller()
-        return self._running[name].plate(m)
+    def _current(self, k: int) -> FeedbackLaw | Plate:
+        if k < self.pre:
+            return self.first
+        if k < self.pre + len(self.tracking):
+            return self.tracking[k - self.pre]
+        return self.then
 
     def plate(self, m: np.ndarray) -> Plate:
-        k, self.k = self.k, self.k + 1
-        if k < self.pre:
-            return self._apply(self.first, m, "first")
-        if k < self.pre + len(self.tracking):
-            law = self.tracking[k - self.pre]
-            return law if isinstance(law, Plate) else law.plate(m)
-        return self._apply(self.then, m, "then")
+        law, self.k = self._current(self.k), self.k + 1
+        if isinstance(law, Plate):
+            return law
+        if law.integral is None:
+            return law.plate(m)
+        if self.z is None or not isinstance(self.law, FeedbackLaw) or self.law.integral is None:
+            self.z = np.zeros(law.n_integral)
+        elif self.law.integral.K_i is not law.integral.K_i:           # a hand-over: keep K_i z
+            self.z = np.linalg.lstsq(law.integral.K_i, self.law.integral.K_i @ self.z, rcond=None)[0]
+        self.law = law
+        p = law.plate(m, self.z)
+        self.z = self.z + law.error(m)
+        return p
 
 
 def shifted_law(result: Result, origin: float) -> FeedbackLaw | Plate:
@@ -88,7 +104,7 @@ def shifted_law(result: Result, origin: float) -> FeedbackLaw | Plate:
 def schedule(plan: Plan, start: FeedbackLaw | Plate | None, end: Result, pre: int) -> Schedule:
     """The run of a plan: ``pre`` cycles of ``start``, the plan tracked with the end design's gain, then its law."""
     law = end.feedback_law()
-    tracking = [p if law is None else FeedbackLaw(law.parameters, law.K, s, p)
+    tracking = [p if law is None else FeedbackLaw(law.parameters, law.K, s, p, law.integral)
                 for p, s in zip(plan.plates, plan.states[:-1])]
     return Schedule(start, pre, tracking, law if law is not None else end.plate_params())
 
@@ -144,16 +160,17 @@ def check(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | Plate 
 def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | Plate | None, runs: int | None = None,
                 seed: int | None = None, progress: Callable[[int, int], None] | None = None) -> TransitionMonteCarlo:
     """Drawn machines, noise and jitter (``uncertainty``): the start law for the set's ``transient`` cycles (the
-    drawn machine settles in the start cycle), the plan, then ``SETTLE_MC`` cycles of the end law."""
+    drawn machine settles in the start cycle), the plan, then the set's ``transient`` cycles of the end law."""
     unc = end.problem.uncertainty
     mc, goals = unc.monte_carlo, unc.goals
     runs = mc.runs if runs is None else runs
     seed = mc.seed if seed is None else seed
     pre = mc.transient if start is not None else 0
     models = list(unc.models) if unc.models else [end.model]
-    n_total = pre + len(plan.plates) + SETTLE_MC
+    settle = mc.transient
+    n_total = pre + len(plan.plates) + settle
     sB = end.s_star_rel()
-    ok, survived, slipped, broke, unreached, reasons, thetas, Xs = 0, 0, 0, 0, 0, {}, [], []
+    ok, survived, slipped, broke, unreached, reasons, thetas, Xs, outcomes, pooled = 0, 0, 0, 0, 0, {}, [], [], [], []
     tasks = [(m, r) for m in models for r in range(runs)]
     for i, (model, r) in enumerate(tasks, 1):
         d = machine(end.problem, model, seed, r)
@@ -163,8 +180,11 @@ def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | 
         slips, broken, _ = flags(run.records[pre:], d)
         S = run.states
         late = S[-JUDGED:] if len(S) > JUDGED else S
-        there = (run.stopped is None and math.degrees(np.median(np.abs(late[:, 0] - sB[0]))) <= goals.theta_err_deg
-                 and np.median(np.abs(late[:, 2] - sB[2])) <= goals.X_err)
+        err = (math.degrees(np.median(np.abs(late[:, 0] - sB[0]))), np.median(np.abs(late[:, 2] - sB[2])))
+        band = steady_band(end, model)
+        there = run.stopped is None and err[0] <= band[0] and err[1] <= band[1]
+        if run.stopped is None:
+            pooled.append(np.abs(late - sB)[:, [0, 2]])
         survived += run.stopped is None
         slipped += any(slips)
         broke += any(map(bool, broken))
@@ -172,15 +192,41 @@ def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | 
         if run.stopped is not None:
             why = run.stopped.split(": ", 1)[-1].split(":", 1)[0]
             reasons[why] = reasons.get(why, 0) + 1
-        ok += bool(there and not any(slips) and not any(map(bool, broken)))
+        good = bool(there and not any(slips) and not any(map(bool, broken)))
+        ok += good
+        where = len(run.records) + 1 - pre
+        outcomes.append("reached" if good else
+                        f"fell in cycle {where} of the transition ({run.stopped})" if run.stopped and where > 0 else
+                        f"fell in the start cycle, before the plan ({run.stopped})" if run.stopped else
+                        "; ".join(w for w, bad in ((f"slipped in {sum(slips)} cycle(s)", any(slips)),
+                                                   (f"broke {sorted({k for b in broken for k in b})}", any(map(bool, broken))),
+                                                   (f"not there: median errors {err[0]:.2f} deg, {1e3 * err[1]:.2f} mm",
+                                                    not there)) if bad))
         thetas.append(S[:, 0].tolist())
         Xs.append((S[:, 2] + end.origin).tolist())
         if progress is not None:
             progress(i, len(tasks))
     n = len(tasks)
-    return TransitionMonteCarlo(runs=n, seed=seed, pre=pre, settle=SETTLE_MC, share=ok / n, goal=goals.survival,
+    med = np.median(np.vstack(pooled), axis=0) if pooled else np.full(2, np.nan)
+    return TransitionMonteCarlo(theta_err_median_deg=_finite(math.degrees(med[0])), X_err_median=_finite(med[1]),
+                                band_deg=steady_band(end, models[0])[0], band_X=steady_band(end, models[0])[1],runs=n, seed=seed, pre=pre, settle=settle, share=ok / n, goal=goals.survival,
                                 passed=ok / n >= goals.survival, survived=survived / n, slipped=slipped / n,
-                                limits=broke / n, unreached=unreached / n, failures=reasons, theta=thetas, X=Xs)
+                                limits=broke / n, unreached=unreached / n, failures=reasons, outcomes=outcomes,
+                                theta=thetas, X=Xs)
+
+
+def steady_band(end: Result, model: str) -> tuple[float, float]:
+    """Where the end design's own Monte-Carlo keeps the disk (deg, m): the 95th percentiles of its errors after
+    the transient; without one, ``uncertainty.goals``' medians."""
+    st = None if end.robustness is None else end.robustness.models.get(model)
+    goals = end.problem.uncertainty.goals
+    if st is None or st.theta_err_p95_deg is None or st.X_err_p95 is None:
+        return goals.theta_err_deg, goals.X_err
+    return st.theta_err_p95_deg, st.X_err_p95
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 def finish(problem: Problem, s0_rel: np.ndarray, start: Result | None, end: Result, plan: Plan, with_mc: bool = True,
@@ -253,5 +299,5 @@ def summary(tr: Transition) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["JUDGED", "Schedule", "SETTLE_MC", "TRACKING", "TransitionError", "check", "finish", "monte_carlo",
+__all__ = ["JUDGED", "Schedule", "TRACKING", "TransitionError", "check", "finish", "monte_carlo",
            "parse_target", "plan_between", "schedule", "shifted_law", "summary", "write"]

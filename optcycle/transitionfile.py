@@ -52,7 +52,8 @@ class TransitionCheck(Strict):
 class TransitionMonteCarlo(Strict):
     """Runs of drawn machines with noise and jitter (:mod:`optcycle.montecarlo`'s draws): a run succeeds when
     it survives, never slips or breaks a limit from the plan's first cycle on, and is in the end cycle over the
-    settle window's last cycles (median errors within ``uncertainty.goals``)."""
+    settle window's last cycles: its median errors there within ``band_deg``, ``band_X`` (where the end design's
+    own Monte-Carlo keeps the disk: the 95th percentiles of its errors; without one ``uncertainty.goals``)."""
 
     runs: int
     seed: int
@@ -66,6 +67,12 @@ class TransitionMonteCarlo(Strict):
     limits: float = Field(description="share of runs with a broken limit in the transition or the settle window")
     unreached: float = Field(description="share of surviving runs not in the end cycle when the window ends")
     failures: dict[str, int] = Field(default_factory=dict, description="why runs failed")
+    band_deg: float = Field(description="a run is in the end cycle when its median |theta - theta_B| is within this, deg")
+    band_X: float = Field(description="... and its median |X - X_B| within this, m")
+    theta_err_median_deg: float | None = Field(default=None, description="median |theta - theta_B| over every "
+                                                                         "surviving run's judged cycles, deg")
+    X_err_median: float | None = Field(default=None, description="the same of |X - X_B|, m")
+    outcomes: list[str] = Field(default_factory=list, description="each run's outcome: reached, or why not")
     theta: list[list[float]] = Field(default_factory=list, description="every run's theta per cycle, rad")
     X: list[list[float]] = Field(default_factory=list, description="every run's X per cycle, m (world)")
 
