@@ -242,8 +242,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
         show.close("done")
     data = result.to_dict()
     data["files"] = [str(path)] + [str(f) for f in figures]
+    startup = _startup(args, pb, result, out) if getattr(args, "startup", False) else ""
+    if startup:
+        data["startup"] = startup
     _emit(args, report.design_summary(result, wall) + f"\n  wrote {path}" +
-          (f" and {len(figures)} figures in {out}" if figures else ""), data)
+          (f" and {len(figures)} figures in {out}" if figures else "") + (f"\n  {startup}" if startup else ""), data)
     if result.spectral_radius >= 1:
         raise CliError(f"solve: no stable cycle found: the best cycle has spectral radius {result.spectral_radius:.6g}"
                        f"{_bound_text(result)} (written to {path} for inspection)", EXIT_NO_CYCLE)
@@ -279,6 +282,23 @@ def cmd_transition(args: argparse.Namespace) -> int:
     _emit(args, summary(tr) + f"\n  wrote {', '.join(str(f) for f in files)}",
           {**tr.model_dump(mode="json", exclude={"start", "end", "problem"}), "files": [str(f) for f in files]})
     return EXIT_OK if tr.passed else EXIT_UNVERIFIED
+
+
+def _startup(args: argparse.Namespace, pb: Problem, result, out: Path) -> str:
+    """``solve --startup``: the start-up from the problem's initial state into the design (``api.startup``), its
+    files in ``out/startup/``; one line for the summary."""
+    from .transition import TransitionError, write
+
+    if not result.verification.passed:
+        return "start-up: not planned (the design is not verified)"
+    try:
+        su = api.startup(pb, (result.theta_deg, result.origin), design_=result, monte_carlo=not args.nominal)
+    except TransitionError as exc:
+        return str(exc)
+    write(su, out / "startup", plots=not args.no_plots)
+    mc = "" if su.monte_carlo is None else f", Monte-Carlo {100 * su.monte_carlo.share:.3g} % reach it"
+    return (f"start-up: {su.cycles} cycles from the initial state ({su.solver['status']}; simulator "
+            f"{'PASSED' if su.verification.passed else 'FAILED'}{mc}); wrote {out / 'startup'}")
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:

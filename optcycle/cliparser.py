@@ -61,6 +61,8 @@ def build_parser(c) -> argparse.ArgumentParser:
     d.add_argument("--no-plots", action="store_true", help="write cycle.json only")
     d.add_argument("--svg", action="store_true", help="also write SVG figures")
     d.add_argument("--figures", default=None, metavar="NAME,...", help=figures_help)
+    d.add_argument("--startup", action="store_true", help="also plan the start-up from the problem's initial: state "
+                   "into the design (5, 10, 20, 30 cycles tried; `optcycle transition --from rest`), into OUT/startup/")
     r = verb("range", c.cmd_range, "map the controllable range: design and verify a cycle at every target inclination "
              "(and every value of one hardware limit) by continuation, boundaries by bisection, every failure with "
              "its reason; on Dask")

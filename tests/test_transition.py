@@ -156,3 +156,13 @@ def test_a_start_up_that_cannot_be_found_says_so(into_cycle):
     with pytest.raises(TransitionError, match=r"start-up: no start-up from the initial state .* within 1 cycles "
                                               r"\(IPOPT: .*\); try more cycles"):
         api.startup(far, (5.0, 0.1), (1,), design_=B)
+
+
+def test_solve_startup_reports_the_start_up_in_its_summary(tmp_path, capsys):
+    out = tmp_path / "solve"
+    code = main(["solve", PROBLEM, "--x", "0.1", "--startup", "--no-plots", "--json", "--out", str(out)])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["startup"].startswith("start-up: 5 cycles from the initial state (Solve_Succeeded; "
+                                                    "simulator PASSED)")
+    su = load_transition(out / "startup" / "transition.json")
+    assert su.kind == "start-up" and su.end.fixed_point == data["fixed_point"]
