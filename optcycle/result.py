@@ -343,27 +343,28 @@ class Result(Strict):
         """Validate a result's JSON form; raise :class:`ResultError` with one line."""
         if not isinstance(data, dict):
             raise ResultError(f"{source}: not an optcycle result: expected a JSON object, got {type(data).__name__}")
-        v = data.get("version", data.get("schema_version"))
-        if v != VERSION:
-            raise ResultError(f"{source}: version = {v!r}: this optcycle reads cycle.json version {VERSION} "
-                              f"(re-run `optcycle solve` to write one)")
-        try:
-            return cls.model_validate(data)
-        except ValidationError as exc:
-            raise ResultError(f"{source}: {_describe_result_error(exc)}") from None
+        return validated(cls, data, source, data.get("version", data.get("schema_version")), VERSION, "cycle.json",
+                         " (re-run `optcycle solve` to write one)")
 
     def save(self, path: str | Path) -> Path:
         """Write atomically: a half-written ``cycle.json`` never exists."""
         return write_json_atomic(path, self.to_dict())
 
 
+def validated(cls: Any, data: dict, source: str, version: Any, expected: int, name: str, hint: str = "") -> Any:
+    """The output file model ``cls`` of ``data``, whose version must be ``expected``; :class:`ResultError` with one
+    line (``source``: the file) otherwise."""
+    if version != expected:
+        raise ResultError(f"{source}: version = {version!r}: this optcycle reads {name} version {expected}{hint}")
+    try:
+        return cls.model_validate(data)
+    except ValidationError as exc:
+        raise ResultError(f"{source}: {describe_validation_error(exc, cls)}") from None
+
+
 def _at(path: tuple, message: str) -> ValueError:
     from .problem.schema import KeyPathError
     return KeyPathError(tuple(str(p) for p in path), message)
-
-
-def _describe_result_error(exc: ValidationError) -> str:
-    return describe_validation_error(exc, Result)
 
 
 def write_json_atomic(path: str | Path, data: Any) -> Path:
@@ -409,4 +410,5 @@ def json_schema() -> dict[str, Any]:
 
 
 __all__ = ["BindingOut", "CheckOut", "InitialRun", "Robustness", "RobustnessStats", "Complex", "FeedbackOut", "IntegralOut", "Result", "ResultError", "UNITS", "VERSION",
-           "Verification", "complex_list", "json_schema", "load_result", "read_json", "write_json_atomic"]
+           "Verification", "complex_list", "json_schema", "load_result", "read_json", "validated",
+           "write_json_atomic"]

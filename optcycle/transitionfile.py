@@ -13,12 +13,11 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field, StrictBool, ValidationError
+from pydantic import Field, StrictBool
 
 from .plates import FAMILIES, Plate
 from .problem import Problem
-from .problem.load import describe_validation_error
-from .result import UNITS, Result, ResultError, Strict, read_json, write_json_atomic
+from .result import UNITS, Result, ResultError, Strict, read_json, validated, write_json_atomic
 
 VERSION = 1
 """The version of ``transition.json`` this code writes and reads."""
@@ -128,13 +127,7 @@ def load_transition(path: str | Path) -> Transition:
     data = read_json(path, "transition", "transition.json")
     if not isinstance(data, dict) or data.get("format") != "optcycle transition":
         raise ResultError(f"{path}: not an optcycle transition (no \"format\": \"optcycle transition\")")
-    if data.get("version") != VERSION:
-        raise ResultError(f"{path}: version = {data.get('version')!r}: this optcycle reads transition.json "
-                          f"version {VERSION}")
-    try:
-        return Transition.model_validate(data)
-    except ValidationError as exc:
-        raise ResultError(f"{path}: {describe_validation_error(exc, Transition)}") from None
+    return validated(Transition, data, str(path), data.get("version"), VERSION, "transition.json")
 
 
 __all__ = ["PlanCycle", "Transition", "TransitionCheck", "TransitionMonteCarlo", "VERSION", "load_transition"]
