@@ -51,6 +51,8 @@ def main() -> None:
     ap.add_argument("--case", action="append", choices=sorted(CASES), default=None)
     ap.add_argument("--cycles", type=int, default=10)
     ap.add_argument("--runs", type=int, default=None, help="Monte-Carlo runs (default: the problem's)")
+    ap.add_argument("--settle", type=int, default=None, help="cycles of the end law after the plan (default: transient)")
+    ap.add_argument("--startup-cycles", type=int, default=None, help="the start-up's plan length (default: the ladder)")
     ap.add_argument("--designs", type=Path, default=None, help="folder of ready end designs (written if absent)")
     ap.add_argument("--out", type=Path, default=Path("results"))
     args = ap.parse_args()
@@ -63,12 +65,14 @@ def main() -> None:
             B, tb = design(path, b, args.designs)
             ta, B = 0.0, shifted(B, STARTUP_X)
             t0 = time.perf_counter()
-            tr = api.startup(path, (b, STARTUP_X), design_=B, runs=args.runs)
+            ladder = api.START_UP_CYCLES if args.startup_cycles is None else (args.startup_cycles,)
+            tr = api.startup(path, (b, STARTUP_X), ladder, design_=B, runs=args.runs, settle=args.settle)
             folder = "startup"
         else:
             (A, ta), (B, tb) = design(path, a, args.designs), design(path, b, args.designs)
             t0 = time.perf_counter()
-            tr = api.transition(path, (a, None), (b, None), args.cycles, designs=(A, B), runs=args.runs)
+            tr = api.transition(path, (a, None), (b, None), args.cycles, designs=(A, B), runs=args.runs,
+                                settle=args.settle)
             folder = f"transition_{a:g}_{b:g}"
         wall = time.perf_counter() - t0
         write(tr, args.out / Path(path).stem / folder)

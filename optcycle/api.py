@@ -193,7 +193,7 @@ def transition(problem: Problem | str | Path | Mapping[str, Any] | None = None,
                start: tuple[float, float | None] = (0.0, None), end: tuple[float, float | None] = (0.0, None),
                cycles: int = 10, *, nominal: bool = False, monte_carlo: bool = True, runs: int | None = None,
                designs: tuple[Result | None, Result | None] = (None, None), say: Callable[[str], None] | None = None,
-               mc_progress: Callable[[int, int], None] | None = None) -> "Transition":
+               mc_progress: Callable[[int, int], None] | None = None, settle: int | None = None) -> "Transition":
     """Move the disk from the designed cycle at ``start`` = ``(theta_deg, X)`` (deg, m; ``X`` None: the problem's
     target position) to the one at ``end`` within ``cycles`` cycles.
 
@@ -202,8 +202,9 @@ def transition(problem: Problem | str | Path | Mapping[str, Any] | None = None,
     multi-cycle NLP (:mod:`optcycle.optimize.transition`) plans one plate per cycle between their fixed points;
     the plan runs with the tracking law :data:`optcycle.transition.TRACKING`. Verified by the simulator
     (``.verification``) and, with an uncertainty set and ``monte_carlo``, judged by ``runs`` Monte-Carlo runs
-    (``.monte_carlo.share``). Raises :class:`~optcycle.transition.TransitionError` (one line) when no plan
-    within ``cycles`` exists, :class:`~optcycle.optimize.homotopy.DesignError` when an end cycle cannot be designed."""
+    (``.monte_carlo.share``; ``settle`` cycles of the end law after the plan, default the set's transient).
+    Raises :class:`~optcycle.transition.TransitionError` (one line) when no plan within ``cycles`` exists,
+    :class:`~optcycle.optimize.homotopy.DesignError` when an end cycle cannot be designed."""
     from . import transition as tr
 
     if not (isinstance(cycles, int) and cycles >= 1):
@@ -226,7 +227,7 @@ def transition(problem: Problem | str | Path | Mapping[str, Any] | None = None,
         raise tr.TransitionError(
             f"no transition from theta {A.theta_deg:.4g} deg, X {A.origin:g} m to theta {B.theta_deg:.4g} deg, X "
             f"{B.origin:g} m within {cycles} cycle{'' if cycles == 1 else 's'} (IPOPT: {plan.status}); try --cycles {2 * cycles}")
-    return tr.finish(pb, s0, A, B, plan, monte_carlo, runs, say, mc_progress)
+    return tr.finish(pb, s0, A, B, plan, monte_carlo, runs, say, mc_progress, settle)
 
 
 START_UP_CYCLES = (5, 10, 20, 30)
@@ -236,7 +237,7 @@ START_UP_CYCLES = (5, 10, 20, 30)
 def startup(problem: Problem | str | Path | Mapping[str, Any] | None = None, end: tuple[float, float | None] = (0.0, None),
             cycles: Sequence[int] = START_UP_CYCLES, *, nominal: bool = False, monte_carlo: bool = True,
             runs: int | None = None, design_: Result | None = None, say: Callable[[str], None] | None = None,
-            mc_progress: Callable[[int, int], None] | None = None) -> "Transition":
+            mc_progress: Callable[[int, int], None] | None = None, settle: int | None = None) -> "Transition":
     """The start-up from the problem's ``initial:`` state (by default the disk at rest, upright, at X 0) into the
     designed cycle at ``end`` = ``(theta_deg, X)``: the multi-cycle NLP of :func:`transition` with ``s_0`` the
     initial state, tried with each plan length of ``cycles`` in turn; the fewest that solves is planned, verified
@@ -264,7 +265,7 @@ def startup(problem: Problem | str | Path | Mapping[str, Any] | None = None, end
             f"within {max(cycles)} cycles (IPOPT: {status}); try more cycles")
     if say:
         say(f"start-up: {len(plan.plates)} cycles")
-    return tr.finish(pb, s0, None, B, plan, monte_carlo, runs, say, mc_progress)
+    return tr.finish(pb, s0, None, B, plan, monte_carlo, runs, say, mc_progress, settle)
 
 
 __all__ = ["analyze", "design", "export", "load_problem", "load_range", "plot", "range_map", "robustness", "simulate",

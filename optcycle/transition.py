@@ -158,16 +158,18 @@ def check(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | Plate 
 
 
 def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | Plate | None, runs: int | None = None,
-                seed: int | None = None, progress: Callable[[int, int], None] | None = None) -> TransitionMonteCarlo:
+                seed: int | None = None, progress: Callable[[int, int], None] | None = None,
+                settle: int | None = None) -> TransitionMonteCarlo:
     """Drawn machines, noise and jitter (``uncertainty``): the start law for the set's ``transient`` cycles (the
-    drawn machine settles in the start cycle), the plan, then the set's ``transient`` cycles of the end law."""
+    drawn machine settles in the start cycle), the plan, then ``settle`` (default: the set's ``transient``) cycles
+    of the end law."""
     unc = end.problem.uncertainty
     mc, goals = unc.monte_carlo, unc.goals
     runs = mc.runs if runs is None else runs
     seed = mc.seed if seed is None else seed
     pre = mc.transient if start is not None else 0
     models = list(unc.models) if unc.models else [end.model]
-    settle = mc.transient
+    settle = mc.transient if settle is None else int(settle)
     n_total = pre + len(plan.plates) + settle
     sB = end.s_star_rel()
     ok, survived, slipped, broke, unreached, reasons, thetas, Xs, outcomes, pooled = 0, 0, 0, 0, 0, {}, [], [], [], []
@@ -208,8 +210,10 @@ def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | 
             progress(i, len(tasks))
     n = len(tasks)
     med = np.median(np.vstack(pooled), axis=0) if pooled else np.full(2, np.nan)
+    band = steady_band(end, models[0])
     return TransitionMonteCarlo(theta_err_median_deg=_finite(math.degrees(med[0])), X_err_median=_finite(med[1]),
-                                band_deg=steady_band(end, models[0])[0], band_X=steady_band(end, models[0])[1],runs=n, seed=seed, pre=pre, settle=settle, share=ok / n, goal=goals.survival,
+                                band_deg=band[0], band_X=band[1], runs=n, seed=seed, pre=pre, settle=settle,
+                                share=ok / n, goal=goals.survival,
                                 passed=ok / n >= goals.survival, survived=survived / n, slipped=slipped / n,
                                 limits=broke / n, unreached=unreached / n, failures=reasons, outcomes=outcomes,
                                 theta=thetas, X=Xs)
@@ -231,7 +235,7 @@ def _finite(x: float) -> float | None:
 
 def finish(problem: Problem, s0_rel: np.ndarray, start: Result | None, end: Result, plan: Plan, with_mc: bool = True,
            runs: int | None = None, say: Callable[[str], None] | None = None,
-           mc_progress: Callable[[int, int], None] | None = None) -> Transition:
+           mc_progress: Callable[[int, int], None] | None = None, settle: int | None = None) -> Transition:
     """Verify a solved plan by simulation, run its Monte-Carlo (an uncertainty set, ``with_mc`` and a passed
     check) and return the typed ``transition.json`` (a start-up when ``start`` is None)."""
     first = None if start is None else shifted_law(start, end.origin)
@@ -242,7 +246,7 @@ def finish(problem: Problem, s0_rel: np.ndarray, start: Result | None, end: Resu
     if with_mc and end.problem.uncertainty is not None and verification.passed:
         if say:
             say("Monte-Carlo of the plan against the uncertainty set ...")
-        mc = monte_carlo(end.problem, end, plan, first, runs, progress=mc_progress)
+        mc = monte_carlo(end.problem, end, plan, first, runs, progress=mc_progress, settle=settle)
     kind = "start-up" if start is None else "transition"
     origin = np.array([0.0, 0.0, end.origin])
     world = plan.states + origin
