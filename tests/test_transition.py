@@ -132,6 +132,9 @@ def test_the_verb_writes_its_files_or_one_line(ends, tmp_path, capsys):
     code = main(["transition", PROBLEM, "--from", "5,abc", "--to", "-5", "--out", str(tmp_path / "bad")])
     err = capsys.readouterr().err.strip()
     assert code == 2 and err.count("\n") == 0 and "--from '5,abc'" in err and not (tmp_path / "bad").exists()
+    code = main(["transition", PROBLEM, "--from", "5", "--to=-5", "--cycles", "0", "--out", str(tmp_path / "bad")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.count("\n") == 0 and "cycles = 0" in err and not (tmp_path / "bad").exists()
 
 
 @pytest.fixture(scope="module")
