@@ -17,7 +17,8 @@ __version__ = "0.2.0"
 _API = ("analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files", "export",
         "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness",
         "plot_simulation", "problem_warnings", "range_chains", "range_map", "robustness", "save_robustness", "simulate",
-        "theta_grid", "verify", "with_target")
+        "parse_target", "startup", "theta_grid", "transition", "transition_summary", "verify", "with_target",
+        "write_transition")
 _TYPES = {"Problem": "problem", "ProblemError": "problem", "Result": "result", "ResultError": "result",
           "DesignError": "optimize.homotopy", "RangeMap": "ranges",
           "RangeError": "ranges"}

@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from .ranges import LimitSweep, RangeMap, ThetaGrid
     from .setpoints import Setpoints
     from .simulator import Simulation
+    from .transitionfile import Transition
 
 
 def load_problem(source: str | Path | Mapping[str, Any] | None = None) -> Problem:
@@ -297,6 +298,9 @@ def __getattr__(name: str):
     if name == "TaskError":
         from .parallel import TaskError
         return TaskError
+    if name == "TransitionError":
+        from .transitions import TransitionError
+        return TransitionError
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -307,7 +311,113 @@ def load_range(path: str | Path):
     return _load_range(path)
 
 
+def transition(problem: Problem | str | Path | Mapping[str, Any] | None = None,
+               start: tuple[float, float | None] = (0.0, None), end: tuple[float, float | None] = (0.0, None),
+               cycles: int = 10, *, nominal: bool = False, monte_carlo: bool = True, runs: int | None = None,
+               designs: tuple[Result | None, Result | None] = (None, None), say: Callable[[str], None] | None = None,
+               mc_progress: Callable[[int, int], None] | None = None, settle: int | None = None) -> "Transition":
+    """Move the disk from the designed cycle at ``start`` = ``(theta_deg, X)`` (deg, m; ``X`` None: the problem's
+    target position) to the one at ``end`` within ``cycles`` cycles.
+
+    Both cycles are designed with the problem's own pipeline (:func:`design`; robust with an uncertainty set
+    unless ``nominal``; ``designs`` gives either ready-made, e.g. a committed ``cycle.json``), then the
+    multi-cycle NLP (:mod:`optcycle.optimize.transition`) plans one plate per cycle between their fixed points;
+    the plan runs with the tracking law :data:`optcycle.transitions.TRACKING`. Verified by the simulator
+    (``.verification``) and, with an uncertainty set and ``monte_carlo``, judged by ``runs`` Monte-Carlo runs
+    (``.monte_carlo.share``; ``settle`` cycles of the end law after the plan, default the set's transient).
+    Raises :class:`~optcycle.transitions.TransitionError` (one line) when no plan within ``cycles`` exists,
+    :class:`~optcycle.optimize.homotopy.DesignError` when an end cycle cannot be designed."""
+    from . import transitions as tr
+
+    if not (isinstance(cycles, int) and cycles >= 1):
+        raise ProblemError(f"transition: cycles = {cycles!r}: must be a whole number >= 1")
+    pb = _problem(problem)
+    ends = []
+    for (theta, X), given, what in zip((start, end), designs, ("start", "end")):
+        if given is None:
+            if say:
+                say(f"designing the {what} cycle at theta {theta:g} deg")
+            given = design(pb, theta, X, nominal=nominal, say=say)
+        if not given.verification.passed:
+            raise tr.TransitionError(f"transition: the {what} design at theta {given.theta_deg:.4g} deg is not "
+                                     f"verified: {'; '.join(given.verification.failures)[:200]}")
+        ends.append(given)
+    A, B = ends
+    s0 = A.s_star() - np.array([0.0, 0.0, B.origin])
+    plan = tr.plan_between(B.problem, s0, B, cycles, A.plate_params(), say)
+    if not plan.success:
+        raise tr.TransitionError(
+            f"no transition from theta {A.theta_deg:.4g} deg, X {A.origin:g} m to theta {B.theta_deg:.4g} deg, X "
+            f"{B.origin:g} m within {cycles} cycle{'' if cycles == 1 else 's'} (IPOPT: {plan.status}); try --cycles {2 * cycles}")
+    return tr.finish(pb, s0, A, B, plan, monte_carlo, runs, say, mc_progress, settle)
+
+
+START_UP_CYCLES = (5, 10, 20, 30)
+"""The plan lengths a start-up tries, fewest first."""
+
+
+def startup(problem: Problem | str | Path | Mapping[str, Any] | None = None, end: tuple[float, float | None] = (0.0, None),
+            cycles: Sequence[int] = START_UP_CYCLES, *, nominal: bool = False, monte_carlo: bool = True,
+            runs: int | None = None, design_: Result | None = None, say: Callable[[str], None] | None = None,
+            mc_progress: Callable[[int, int], None] | None = None, settle: int | None = None) -> "Transition":
+    """The start-up from the problem's ``initial:`` state (by default the disk at rest, upright, at X 0) into the
+    designed cycle at ``end`` = ``(theta_deg, X)``: the multi-cycle NLP of :func:`transition` with ``s_0`` the
+    initial state, tried with each plan length of ``cycles`` in turn; the fewest that solves is planned, verified
+    and (with an uncertainty set) judged by the Monte-Carlo. Raises :class:`~optcycle.transitions.TransitionError`
+    naming the longest tried when none solves."""
+    from . import transitions as tr
+
+    if not cycles or not all(isinstance(n, int) and n >= 1 for n in cycles):
+        raise ProblemError(f"start-up: cycles = {list(cycles)!r}: whole numbers >= 1")
+    pb = _problem(problem)
+    B = design_ if design_ is not None else design(pb, end[0], end[1], nominal=nominal, say=say)
+    if not B.verification.passed:
+        raise tr.TransitionError(f"start-up: the design at theta {B.theta_deg:.4g} deg is not verified: "
+                                 f"{'; '.join(B.verification.failures)[:200]}")
+    s0 = np.array(pb.initial.vector()) - np.array([0.0, 0.0, B.origin])
+    status = "not tried"
+    for n in sorted(cycles):
+        plan = tr.plan_between(B.problem, s0, B, int(n), None, say)
+        status = plan.status
+        if plan.success:
+            break
+    else:
+        raise tr.TransitionError(
+            f"start-up: no start-up from the initial state (initial:) into theta {B.theta_deg:.4g} deg, X {B.origin:g} m "
+            f"within {max(cycles)} cycles (IPOPT: {status}); try more cycles")
+    if say:
+        say(f"start-up: {len(plan.plates)} cycles")
+    return tr.finish(pb, s0, None, B, plan, monte_carlo, runs, say, mc_progress, settle)
+
+
+
+def parse_target(text: str, option: str) -> tuple[float, float | None]:
+    """``THETA[,X]`` of the command line (deg, m) as ``(theta_deg, X or None)``; :class:`ProblemError` if not."""
+    from .transitions import parse_target as parse
+
+    return parse(text, option)
+
+
+def write_transition(tr: "Transition", out: str | Path, plots: bool = True, svg: bool = False) -> list[Path]:
+    """A transition's (or start-up's) ``transition.json``, ``setpoints.csv`` (its planned cycles at 1 kHz) and
+    ``transition.png`` into ``out``; the files written."""
+    out = Path(out)
+    files = [tr.save(out / "transition.json"), tr.setpoints().write(out / "setpoints.csv")]
+    if plots:
+        from .plots.transition import write as draw
+
+        files += draw(tr, out, svg)
+    return files
+
+
+def transition_summary(tr: "Transition") -> str:
+    """A few lines for the terminal: the plan, the simulator's verdict, the Monte-Carlo."""
+    from .transitions import summary
+
+    return summary(tr)
+
 __all__ = ["Problem", "ProblemError", "Result", "ResultError", "analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files",
            "export", "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness",
            "plot_simulation", "problem_warnings", "range_chains", "range_map", "robustness", "save_robustness", "simulate",
-           "theta_grid", "verify", "with_target"]
+           "parse_target", "startup", "theta_grid", "transition", "transition_summary", "verify", "with_target",
+           "write_transition"]

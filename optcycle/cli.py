@@ -233,12 +233,57 @@ def cmd_solve(args: argparse.Namespace) -> int:
         show.close("done")
     data = result.to_dict()
     data["files"] = [str(path)] + [str(f) for f in figures]
+    startup = _startup(args, pb, result, out) if getattr(args, "startup", False) else ""
+    if startup:
+        data["startup"] = startup
     _emit(args, report.design_summary(result, wall) + f"\n  wrote {path}" +
-          (f" and {len(figures)} figures in {out}" if figures else ""), data)
+          (f" and {len(figures)} figures in {out}" if figures else "") + (f"\n  {startup}" if startup else ""), data)
     if result.spectral_radius >= 1:
         raise CliError(f"solve: no stable cycle found: the best cycle has spectral radius {result.spectral_radius:.6g}"
                        f"{_bound_text(result)} (written to {path} for inspection)", EXIT_NO_CYCLE)
     return EXIT_OK if result.passed else EXIT_UNVERIFIED
+
+
+def cmd_transition(args: argparse.Namespace) -> int:
+    pb = api.load_problem(args.problem)
+    rest = args.start.strip().lower() == "rest"
+    start, end = None if rest else api.parse_target(args.start, "--from"), api.parse_target(args.end, "--to")
+    designs = tuple(None if f is None else api.load_result(f) for f in (args.from_result, args.to_result))
+    out = Path(args.out) if args.out else Path("results") / pb.name / ("startup" if rest else "transition")
+    common = {"nominal": args.nominal, "monte_carlo": not args.nominal, "runs": args.runs}
+    with _display(args) as show:
+        common.update(say=show.say, mc_progress=lambda i, n: show.counted(i, n, "run"))
+        try:
+            if rest:
+                tr = api.startup(pb, end, api.START_UP_CYCLES if args.cycles is None else (args.cycles,),
+                                 design_=designs[1], **common)
+            else:
+                tr = api.transition(pb, start, end, 10 if args.cycles is None else args.cycles, designs=designs,
+                                    **common)
+        except api.DesignError as exc:
+            raise CliError(f"transition: no end cycle: {exc}", EXIT_NO_CYCLE) from None
+        except api.TransitionError as exc:
+            raise CliError(str(exc), EXIT_NO_CYCLE) from None
+        files = api.write_transition(tr, out, plots=not args.no_plots)
+        show.close("done")
+    _emit(args, api.transition_summary(tr) + f"\n  wrote {', '.join(str(f) for f in files)}",
+          {**tr.model_dump(mode="json", exclude={"start", "end", "problem"}), "files": [str(f) for f in files]})
+    return EXIT_OK if tr.passed else EXIT_UNVERIFIED
+
+
+def _startup(args: argparse.Namespace, pb: Problem, result, out: Path) -> str:
+    """``solve --startup``: the start-up from the problem's initial state into the design (``api.startup``), its
+    files in ``out/startup/``; one line for the summary."""
+    if not result.verification.passed:
+        return "start-up: not planned (the design is not verified)"
+    try:
+        su = api.startup(pb, (result.theta_deg, result.origin), design_=result, monte_carlo=not args.nominal)
+    except api.TransitionError as exc:
+        return str(exc)
+    api.write_transition(su, out / "startup", plots=not args.no_plots)
+    mc = "" if su.monte_carlo is None else f", Monte-Carlo {100 * su.monte_carlo.share:.3g} % reach it"
+    return (f"start-up: {su.cycles} cycles from the initial state ({su.solver['status']}; simulator "
+            f"{'PASSED' if su.verification.passed else 'FAILED'}{mc}); wrote {out / 'startup'}")
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:

@@ -85,7 +85,7 @@ def _rng(seed: int, run: int, stream: int) -> np.random.Generator:
 _SIMULATORS: dict[tuple, Any] = {}
 
 
-def _simulator(problem: Problem, d: Draw):
+def simulator_for(problem: Problem, d: Draw):
     """A simulator of the drawn machine (built once per draw and process)."""
     from .cycle import Cycle
     from .simulator import Simulator
@@ -99,20 +99,20 @@ def _simulator(problem: Problem, d: Draw):
     return _SIMULATORS[key]
 
 
-def run_one(result: Result, run: int, cycles: int, seed: int, model: str,
-            corner: dict[str, float] | None = None) -> dict[str, Any]:
-    """One Monte-Carlo run (plain data out): the drawn machine (or the set's ``corner``, relative errors, with
-    the friction at its lowest), per-cycle errors, slips, the stage."""
-    pb = result.problem
-    unc = pb.uncertainty
+def machine(problem: Problem, model: str, seed: int, run: int, corner: dict[str, float] | None = None) -> Draw:
+    """Run ``run``'s machine (the draw :func:`run_one` makes), or the set's ``corner`` (relative errors) with the
+    friction at its lowest."""
     if corner is None:
-        d = draw(pb, model, _rng(seed, run, 0))
-    else:
-        d = _machine(pb, model, dict(corner), unc.mu[0] if unc is not None and unc.mu is not None else pb.object.mu)
-    sim = _simulator(pb, d)
-    law = result.feedback_law()
-    plate = result.plate_params()
-    s_star = result.s_star_rel()
+        return draw(problem, model, _rng(seed, run, 0))
+    unc = problem.uncertainty
+    return _machine(problem, model, dict(corner),
+                    unc.mu[0] if unc is not None and unc.mu is not None else problem.object.mu)
+
+
+def disturbances(problem: Problem, seed: int, run: int) -> tuple[Callable, Callable]:
+    """Run ``run``'s sensing noise and timing jitter as the ``measure(k, s)`` and ``execute(k, plate)`` that
+    :meth:`~optcycle.simulator.Simulator.run` takes (Gaussian, 1 sigma from ``uncertainty.noise``, ``.jitter``)."""
+    unc = problem.uncertainty
     noise = np.array(unc.noise.vector()) if unc is not None else np.zeros(3)
     jitter = {"dt1": unc.jitter.dt1, "dt2": unc.jitter.dt2} if unc is not None else {}
     rn, rj = _rng(seed, run, 1), _rng(seed, run, 2)
@@ -124,21 +124,39 @@ def run_one(result: Result, run: int, cycles: int, seed: int, model: str,
         changes = {name: p[name] + sigma * rj.standard_normal() for name, sigma in jitter.items()
                    if sigma > 0 and name in p}
         return p.replace(**changes) if changes else p
+    return measure, execute
 
-    run_ = sim.run(s_star, plate, cycles, feedback=law, measure=measure, execute=execute)
+
+def flags(records: Sequence[Any], d: Draw) -> tuple[list[bool], list[list[str]], list[str]]:
+    """Per simulated cycle whether it slips (``|f|/N`` above the run's ``mu``) and the ``limits.*`` keys it
+    breaks; and every limit key that was checked."""
+    slips = [bool(r.max_friction_ratio > d.mu) for r in records]
+    checks = [[c for c in r.checks if c.key.startswith("limits.")] for r in records]
+    broken = [sorted({c.key for c in cs if not c.ok}) for cs in checks]
+    return slips, broken, sorted({c.key for cs in checks for c in cs})
+
+
+def run_one(result: Result, run: int, cycles: int, seed: int, model: str,
+            corner: dict[str, float] | None = None) -> dict[str, Any]:
+    """One Monte-Carlo run (plain data out): the drawn machine (or the set's ``corner``, :func:`machine`),
+    per-cycle errors, slips, the stage."""
+    pb = result.problem
+    d = machine(pb, model, seed, run, corner)
+    sim = simulator_for(pb, d)
+    measure, execute = disturbances(pb, seed, run)
+    run_ = sim.run(result.s_star_rel(), result.plate_params(), cycles, feedback=result.feedback_law(),
+                   measure=measure, execute=execute)
     S = run_.states
     target = np.array([result.target["theta"], 0.0, 0.0])
     n_min = pb.limits.n_min * d.obj.m * d.obj.g
-    slips = [bool(r.max_friction_ratio > d.mu) for r in run_.records]
-    checks = [[c for c in r.checks if c.key.startswith("limits.")] for r in run_.records]
-    broken = [sorted({c.key for c in cs if not c.ok}) for cs in checks]
+    slips, broken, checks = flags(run_.records, d)
     return {"run": run, "model": model, "rel": d.rel, "mu": d.mu, "survived": run_.stopped is None,
             "stopped": run_.stopped, "cycles": len(run_.records),
             "theta": S[:, 0].tolist(), "X": (S[:, 2] + result.origin).tolist(),
             "theta_err": np.abs(S[1:, 0] - target[0]).tolist() if len(S) else [],
             "X_err": np.abs(S[1:, 2] - target[2]).tolist() if len(S) else [],
             "slips": slips, "limits": [bool(b) for b in broken], "limit_keys": broken,
-            "limits_checked": sorted({c.key for cs in checks for c in cs}),
+            "limits_checked": checks,
             "excursion": run_.excursion, "n_min": n_min}
 
 
@@ -341,4 +359,5 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["BASIN_CLASSES", "Draw", "basin", "corners", "basin_cycles", "contracting", "draw", "monte_carlo", "run_one", "summarise", "verdict"]
+__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "corners", "contracting", "disturbances", "draw", "flags", "machine", "monte_carlo",
+           "run_one", "simulator_for", "summarise", "verdict"]

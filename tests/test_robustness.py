@@ -220,7 +220,7 @@ def test_the_designer_hands_out_the_monte_carlo_it_judged(shipped, monkeypatch):
     seen, counts, said = [], [], []
     d.on_monte_carlo, d.mc_progress, d.say = seen.append, lambda i, n: counts.append((i, n)), said.append
     result, _ = d.design_with_solution()
-    assert counts == [(1, 2), (2, 2)]
+    assert counts == [(k, 6) for k in range(1, 7)]             # its 2 drawn runs and the set's 4 corners
     assert len(seen) == 1 and [r["run"] for r in seen[0]["samples"]] == [0, 1]
     assert result.robustness == verdict(pb, seen[0])
     assert said == ["verifying by simulation", "Monte-Carlo against the uncertainty set ..."]
