@@ -272,3 +272,14 @@ def test_robustness_of_a_problem_without_a_set_is_an_error(tmp_path, capsys):
     assert main(["robustness", str(ROOT / "results" / "paper_open_loop" / "cycle.json"), "--no-plots",
                  "--out", str(tmp_path)]) == 2
     assert "declares no uncertainty set" in capsys.readouterr().err
+
+
+def test_the_shipped_designs_corners_survive_as_the_readme_says(shipped):
+    """results/paper: every corner of the set, started on the nominal cycle, survives its 150 cycles; the README
+    quotes the largest excursion among them."""
+    cs = shipped.robustness.corners
+    assert sorted(c.corner for c in cs) == sorted(f"rc {a} %, I {b} %" for a in ("-10", "+10") for b in ("-10", "+10"))
+    assert all(c.survived and c.cycles == shipped.robustness.cycles for c in cs)
+    worst = max(c.max_theta_err_deg for c in cs)
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"every corner survives (the largest excursion {worst:.2g} deg)" in readme
