@@ -102,11 +102,13 @@ def roll_friction_ratio_upright(m, r, rc, I, g, dt1, dx1) -> float:
     return (1 - r * (r - rc) / (I / m + r**2)) * (10 / math.sqrt(3)) * abs(dx1) / dt1**2 / g
 
 
-def meets_goals(goals: dict, stats: dict) -> bool:
+def meets_goals(goals: dict, stats: dict, corners: list[dict] = ()) -> bool:
     """docs/model.md section 8: one model's Monte-Carlo figures against ``uncertainty.goals`` (survival at least
     its goal; slip, the median errors, the stage's excursion and the share of cycles breaking a limit at most; a
-    figure not measured, None, misses its goal)."""
+    figure not measured, None, misses its goal); and every corner run of the set survives."""
     if any(stats[k] is None for k in ("theta_err_median_deg", "X_err_median")):
+        return False
+    if not all(c["survived"] for c in corners):
         return False
     return (stats["survival"] >= goals["survival"] and stats["slip_share"] <= goals["slip"]
             and stats["theta_err_median_deg"] <= goals["theta_err_deg"] and stats["X_err_median"] <= goals["X_err"]

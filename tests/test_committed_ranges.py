@@ -60,8 +60,9 @@ def test_every_robust_point_states_its_own_monte_carlo_and_the_verdict_of_its_go
         assert (p["survival"], p["slip_share"], p["theta_err_deg"]) == \
             (st.survival, st.slip_share, st.theta_err_median_deg), p["theta_deg"]
         goals = r.problem.uncertainty.goals.model_dump()
-        assert p["goals_met"] == rob.passed == all(meets_goals(goals, s.model_dump()) for s in rob.models.values()), \
-            p["theta_deg"]
+        corners = [c.model_dump() for c in rob.corners]
+        assert p["goals_met"] == rob.passed == all(meets_goals(goals, s.model_dump(), corners)
+                                                   for s in rob.models.values()), p["theta_deg"]
     assert any(p["goals_met"] for p in verified) and not all(p["goals_met"] for p in verified)
 
 

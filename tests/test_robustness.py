@@ -257,7 +257,7 @@ def test_robustness_verb_writes_its_files(tmp_path, capsys, monkeypatch):
     # the verdict is the goals judged by hand on the file's own figures, and the exit code is the verdict's
     goals = load_result(RESULT).problem.uncertainty.goals.model_dump()
     assert data["goals"] == goals
-    assert data["passed"] == all(meets_goals(goals, st) for st in data["models"].values())
+    assert data["passed"] == all(meets_goals(goals, st, data.get("corners", [])) for st in data["models"].values())
     assert code == (0 if data["passed"] else 3)
     st = data["models"]["paper"]
     assert f"{100 * st['survival']:.3g} %" in text and ("goals MET" if data["passed"] else "goals MISSED") in text
