@@ -14,7 +14,6 @@ workers. Work is plain data in and out (:func:`run_one`), so it runs on a Dask c
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence
@@ -22,6 +21,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from .problem import ObjectSpec, Problem
+from .problem.sections import UNCERTAIN
 from .result import Result
 
 MC_RTOL, MC_ATOL = 1e-9, 1e-11
@@ -40,13 +40,10 @@ class Draw:
     rel: dict[str, float]          # the drawn relative errors
 
 
-PARAMETERS = ("rc", "I", "r")
-
-
 def _machine(problem: Problem, model: str, rel: dict[str, float], mu: float) -> Draw:
     obj = problem.object
     values = {**obj.model_dump(), "I": obj.inertia}
-    for k in PARAMETERS:
+    for k in UNCERTAIN:
         values[k] = values[k] * (1 + rel[k])
     values["mu"] = mu
     if values["rc"] >= values["r"]:
@@ -58,7 +55,7 @@ def draw(problem: Problem, model: str, rng: np.random.Generator) -> Draw:
     unc = problem.uncertainty
     obj = problem.object
     rel = {}
-    for k in PARAMETERS:
+    for k in UNCERTAIN:
         e = getattr(unc, k) if unc is not None else 0.0
         rel[k] = float(rng.uniform(-e, e)) if e > 0 else 0.0
     lo, hi = (unc.mu if unc is not None and unc.mu is not None else (obj.mu, obj.mu))
@@ -69,9 +66,7 @@ def corners(problem: Problem) -> list[dict[str, float]]:
     """The set's corners: every sign of each declared relative error (``rc``, ``I``, ``r``), as relative errors
     (none without a set)."""
     unc = problem.uncertainty
-    declared = [k for k in PARAMETERS if unc is not None and getattr(unc, k) > 0]
-    return [{k: (sign[declared.index(k)] * getattr(unc, k) if k in declared else 0.0) for k in PARAMETERS}
-            for sign in itertools.product((-1.0, 1.0), repeat=len(declared))] if declared else []
+    return [] if unc is None else [{k: c.get(k, 0.0) for k in UNCERTAIN} for c in unc.corners()]
 
 
 def corner_name(rel: dict[str, float]) -> str:

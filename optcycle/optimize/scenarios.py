@@ -8,13 +8,9 @@ the target, with its own corrected parameters).
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 from ..problem import ObjectSpec, Problem
-
-PARAMETERS = ("rc", "I", "r")
-"""Object parameters an uncertainty set may perturb (relative errors)."""
 
 
 @dataclass(frozen=True)
@@ -25,11 +21,11 @@ class Scenario:
     nominal: bool = False
 
 
-def _perturbed(obj: ObjectSpec, signs: dict[str, float], rel: dict[str, float]) -> ObjectSpec:
+def _perturbed(obj: ObjectSpec, corner: dict[str, float]) -> ObjectSpec:
     values = obj.model_dump()
     values["I"] = obj.inertia
-    for k, sgn in signs.items():
-        values[k] = values[k] * (1 + sgn * rel[k])
+    for k, e in corner.items():
+        values[k] = values[k] * (1 + e)
     return ObjectSpec(**values)
 
 
@@ -41,18 +37,16 @@ def scenarios(problem: Problem, model: str, robust: bool) -> list[Scenario]:
     unc = problem.uncertainty
     if not robust or unc is None:
         return out
-    rel = {k: getattr(unc, k) for k in PARAMETERS if getattr(unc, k) > 0}
     models = list(unc.models) or [model]
     for m in [model] + [x for x in models if x != model]:
         if m != model:
             out.append(Scenario(m, m, obj))
         if m not in models:
             continue
-        for signs in itertools.product((-1.0, 1.0), repeat=len(rel)):
-            sg = dict(zip(rel, signs))
-            label = ",".join(f"{k}{'+' if s > 0 else '-'}{100 * rel[k]:g}%" for k, s in sg.items())
-            out.append(Scenario(f"{m}:{label}" if m != model else label, m, _perturbed(obj, sg, rel)))
+        for corner in unc.corners():
+            label = ",".join(f"{k}{'+' if e > 0 else '-'}{100 * abs(e):g}%" for k, e in corner.items())
+            out.append(Scenario(f"{m}:{label}" if m != model else label, m, _perturbed(obj, corner)))
     return out
 
 
-__all__ = ["PARAMETERS", "Scenario", "scenarios"]
+__all__ = ["Scenario", "scenarios"]

@@ -8,6 +8,7 @@ Units are SI (kg, m, s, N) except angles, which are in degrees in the file (keys
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Annotated, Any, Literal, Union
 
@@ -233,6 +234,10 @@ class GoalsSpec(Frozen):
                                                                       "key: accel, speed, stroke, apex, ...)")
 
 
+UNCERTAIN = ("rc", "I", "r")
+"""The object's parameters an uncertainty set may perturb (relative errors)."""
+
+
 class UncertaintySpec(Frozen):
     """What a real machine differs by: relative parameter errors (uniform within +-), a range of mu, the models
     that must hold, sensing noise and timing jitter; and the Monte-Carlo that judges a design against them."""
@@ -254,6 +259,14 @@ class UncertaintySpec(Frozen):
         if v is not None and not 0 < v[0] <= v[1]:
             raise ValueError(f"mu = {list(v)}: need 0 < min <= max")
         return v
+
+    def corners(self) -> list[dict[str, float]]:
+        """The set's corners: every sign of each declared relative error (``rc``, ``I``, ``r`` in that order, the
+        first varying slowest), each as ``{parameter: signed relative error}`` of the declared ones; none when
+        none is declared. The robust NLP's scenario copies and the Monte-Carlo's corner runs are these."""
+        declared = [k for k in UNCERTAIN if getattr(self, k) > 0]
+        return [{k: sign * getattr(self, k) for k, sign in zip(declared, signs)}
+                for signs in itertools.product((-1.0, 1.0), repeat=len(declared))] if declared else []
 
 
 class ScalesSpec(Frozen):
