@@ -212,6 +212,16 @@ def range_chains(problem: Problem, grid: "ThetaGrid", sweep: "LimitSweep | None"
     return len(chains(problem, grid, sweep))
 
 
+def result_warnings(result: Result | str | Path) -> list[str]:
+    """What a result records that a user must know before running it, one line each: the verification's
+    failures and warnings (among them a start-up that does not get from the problem's initial state to the
+    cycle) and the Monte-Carlo's missed goals; empty when none."""
+    r = _result(result)
+    v, rob = r.verification, r.robustness
+    return ([f"verification: {f}" for f in v.failures] + list(v.warnings)
+            + ([] if rob is None else [f"Monte-Carlo: {f}" for f in rob.failures]))
+
+
 def problem_warnings(problem: Problem | str | Path | Mapping[str, Any] | None) -> list[str]:
     """What the problem allows but probably does not mean (a starting plate motion that breaks the stage's
     limits), one line each naming the problem-file key; empty when none. (What would make every solve fail is
@@ -418,6 +428,6 @@ def transition_summary(tr: "Transition") -> str:
 
 __all__ = ["Problem", "ProblemError", "Result", "ResultError", "analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files",
            "export", "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness",
-           "plot_simulation", "problem_warnings", "range_chains", "range_map", "robustness", "save_robustness", "simulate",
+           "plot_simulation", "problem_warnings", "range_chains", "result_warnings", "range_map", "robustness", "save_robustness", "simulate",
            "parse_target", "startup", "theta_grid", "transition", "transition_summary", "verify", "with_target",
            "write_transition"]

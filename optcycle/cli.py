@@ -84,9 +84,7 @@ def _validate_result(args: argparse.Namespace) -> int:
     except api.ResultError as exc:
         raise CliError(f"validate: {exc}", EXIT_INPUT) from None
     v, rob = r.verification, r.robustness
-    found = [f"verification: {f}" for f in v.failures] + list(v.warnings)
-    if rob is not None:
-        found += [f"Monte-Carlo: {f}" for f in rob.failures]
+    found = api.result_warnings(r)
     if not getattr(args, "quiet", False):
         for w in found:
             print(f"optcycle: warning: {w}", file=sys.stderr)
