@@ -101,7 +101,7 @@ def machine(problem: Problem, model: str, seed: int, run: int, corner: dict[str,
         return draw(problem, model, _rng(seed, run, 0))
     unc = problem.uncertainty
     return _machine(problem, model, dict(corner),
-                    unc.mu[0] if unc is not None and unc.mu is not None else problem.object.mu)
+                    problem.object.mu if unc is None else unc.lowest_mu(problem.object.mu))
 
 
 def disturbances(problem: Problem, seed: int, run: int) -> tuple[Callable, Callable]:
@@ -221,9 +221,40 @@ def monte_carlo(result: Result, runs: int | None = None, cycles: int | None = No
         out = mapper(run_one, tasks)
     drawn, at_corners = out[:runs * len(models)], out[runs * len(models):]
     per_model = {m: summarise([r for r in drawn if r["model"] == m], cycles, transient) for m in models}
+    holds = {m: _largest_share(result, runs, cycles, seed, m, mapper)
+             for m in models if any(not r["survived"] for r in at_corners if r["model"] == m)}
     return {"runs": runs, "cycles": cycles, "transient": transient, "seed": seed, "models": per_model,
             "set": None if unc is None else unc.model_dump(mode="json"), "samples": drawn,
-            "corners": [_corner_summary(r) for r in at_corners]}
+            "corners": [_corner_summary(r) for r in at_corners], "corners_hold": holds}
+
+
+HOLD_STEPS = 5
+"""Bisection steps for the largest share of the set whose corners all survive (resolution 1/32 of the set)."""
+
+
+def _largest_share(result: Result, runs: int, cycles: int, seed: int, model: str,
+                   mapper: Callable[[Callable, list], list] | None) -> float:
+    """The largest share ``f`` of the declared set (found by bisection, :data:`HOLD_STEPS` steps) at which
+    every corner, scaled to ``f`` times its relative errors, survives when run as the corner runs are (the same
+    noise streams, the friction at its lowest). 0.0 when none tried does."""
+    rels = corners(result.problem)
+    lo, hi = 0.0, 1.0
+    for _ in range(HOLD_STEPS):
+        f = (lo + hi) / 2
+        tasks = [(result, runs + c, cycles, seed, model, {k: f * v for k, v in rel.items()})
+                 for c, rel in enumerate(rels)]
+        out = [run_one(*t) for t in tasks] if mapper is None else mapper(run_one, tasks)
+        lo, hi = (f, hi) if all(r["survived"] for r in out) else (lo, f)
+    return lo
+
+
+def hold_text(unc: Any, share: float) -> str:
+    """What a share of the set that holds means in the set's own terms, e.g. 'every corner survives within 69 %
+    of the set: rc, I within 6.9 %'."""
+    within = ", ".join(f"{k} within {100 * share * getattr(unc, k):.2g} %" for k in UNCERTAIN if getattr(unc, k) > 0)
+    if share <= 0:
+        return f"no share of the set down to 1/{2 ** HOLD_STEPS} of it has every corner surviving"
+    return f"every corner survives within {100 * share:.3g} % of the set: {within}"
 
 
 def _corner_summary(r: dict[str, Any]) -> dict[str, Any]:
@@ -342,14 +373,18 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                                                                                           f"{goal:g} {unit}")
                 why = f": {_worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
                 failures.append(f"{tag}{what} {v}, goal {sense} {g} (uncertainty.goals.{key}){why}")
+    holds = mc.get("corners_hold", {})
     for c in mc.get("corners", []):
         if goals is not None and not c["survived"]:
             tag = f"{c['model']}: " if len(mc["models"]) > 1 else ""
+            share = holds.get(c["model"])
+            held = "" if share is None else f"; {hold_text(unc, share)}"
             failures.append(f"{tag}the set's corner {c['corner']}, started on the nominal cycle, falls in "
-                            f"{c['stopped']} (uncertainty.goals.survival)")
+                            f"{c['stopped']} (uncertainty.goals.survival){held}")
     return Robustness(runs=mc["runs"], cycles=mc["cycles"], transient=mc["transient"], seed=mc["seed"],
                       models={m: RobustnessStats(**st) for m, st in mc["models"].items()},
                       corners=[CornerRun(**{k: v for k, v in c.items() if k != "rel"}) for c in mc.get("corners", [])],
+                      corners_hold=holds,
                       passed=not failures, failures=failures,
                       goals={} if goals is None else goals.model_dump())
 

@@ -163,6 +163,10 @@ class Robustness(Strict):
     goals: dict[str, float] = Field(default_factory=dict)
     corners: list[CornerRun] = Field(default_factory=list, description="the set's corners, each run once: one "
                                                                       "that falls misses the survival goal")
+    corners_hold: dict[str, float] = Field(
+        default_factory=dict, exclude_if=lambda v: not v,
+        description="per model with a corner that falls: the largest share of the declared set (bisection, 1/32) at "
+                    "which every corner, scaled to it, survives")
 
 
 class Verification(Strict):

@@ -129,3 +129,31 @@ def test_the_monte_carlo_runs_every_corner_and_a_fall_misses_the_survival_goal()
     assert not v.passed and v.failures == ["the set's corner rc +10 %, I -10 %, started on the nominal cycle, falls "
                                            "in cycle 5: collision: ... (uncertainty.goals.survival)"]
     assert [c.survived for c in v.corners] == [True, False]
+    held = montecarlo.verdict(pb, {**mc, "corners": [corner, fell], "corners_hold": {"paper": 0.6875}})
+    assert held.failures == ["the set's corner rc +10 %, I -10 %, started on the nominal cycle, falls in cycle 5: "
+                             "collision: ... (uncertainty.goals.survival); every corner survives within 68.8 % of "
+                             "the set: rc within 6.9 %, I within 6.9 %"]
+    assert held.corners_hold == {"paper": 0.6875}
+
+
+def test_the_largest_share_of_the_set_that_holds_is_bisected_on_the_corner_runs(monkeypatch):
+    """A machine whose every corner survives up to 7 % errors and falls beyond: the share found is the largest
+    bisection point at or below 0.7 of paper.yaml's 10 % set, each step running every corner scaled to it with
+    the corner runs' own noise streams (run numbers after the drawn runs)."""
+    from types import SimpleNamespace
+
+    from optcycle import montecarlo
+
+    pb = load_problem()
+    calls = []
+
+    def fake_run(result, run, cycles, seed, model, rel):
+        calls.append((run, rel))
+        return {"survived": max(abs(v) for v in rel.values()) <= 0.07 + 1e-12}
+    monkeypatch.setattr(montecarlo, "run_one", fake_run)
+    share = montecarlo._largest_share(SimpleNamespace(problem=pb), 20, 150, 0, "paper", None)
+    step = 1 / 2 ** montecarlo.HOLD_STEPS
+    assert 0.7 - step < share <= 0.7
+    assert len(calls) == 4 * montecarlo.HOLD_STEPS
+    assert sorted({run for run, _ in calls}) == [20, 21, 22, 23]
+    assert montecarlo.hold_text(pb.uncertainty, 0.0).startswith("no share of the set")

@@ -260,6 +260,10 @@ class UncertaintySpec(Frozen):
             raise ValueError(f"mu = {list(v)}: need 0 < min <= max")
         return v
 
+    def lowest_mu(self, mu: float) -> float:
+        """The friction coefficient at the set's low end (``mu``, the object's, when the set declares none)."""
+        return mu if self.mu is None else self.mu[0]
+
     def corners(self) -> list[dict[str, float]]:
         """The set's corners: every sign of each declared relative error (``rc``, ``I``, ``r`` in that order, the
         first varying slowest), each as ``{parameter: signed relative error}`` of the declared ones; none when
