@@ -11,7 +11,7 @@ import numpy as np
 
 from .problem import Problem, ProblemError, default_problem_path
 from .problem import load_problem as _load_problem
-from .result import Result, ResultError, Robustness, Verification, load_result
+from .result import Result, ResultError, Robustness, Verification, load_result, result_data
 
 if TYPE_CHECKING:
     from .ranges import LimitSweep, RangeMap, ThetaGrid
@@ -427,7 +427,7 @@ def transition_summary(tr: "Transition") -> str:
     return summary(tr)
 
 __all__ = ["Problem", "ProblemError", "Result", "ResultError", "analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files",
-           "export", "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness",
+           "export", "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness", "result_data",
            "plot_simulation", "problem_warnings", "range_chains", "result_warnings", "range_map", "robustness", "save_robustness", "simulate",
            "parse_target", "startup", "theta_grid", "transition", "transition_summary", "verify", "with_target",
            "write_transition"]

@@ -64,23 +64,12 @@ def _warn(args: argparse.Namespace, pb: Problem) -> list[str]:
     return found
 
 
-def _result_file(path: str | None) -> bool:
-    """Is ``path`` a result file (``cycle.json``: JSON holding a ``fixed_point``) rather than a problem file?"""
-    if path is None or not str(path).endswith(".json") or not Path(path).is_file():
-        return False
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
-        return False
-    return isinstance(data, dict) and "fixed_point" in data
-
-
-def _validate_result(args: argparse.Namespace) -> int:
+def _validate_result(args: argparse.Namespace, data: Any) -> int:
     """``validate cycle.json``: the file checked like a problem file (strict schema, one line on any fault), and
     what it records a user must know before running it: the verdict's failures and warnings (among them whether
     the disk gets from the problem's initial state to the cycle) and the Monte-Carlo goals missed."""
     try:
-        r = api.load_result(args.problem)
+        r = api.load_result(args.problem, data)
     except api.ResultError as exc:
         raise CliError(f"validate: {exc}", EXIT_INPUT) from None
     v, rob = r.verification, r.robustness
@@ -103,8 +92,9 @@ def _validate_result(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    if _result_file(args.problem):
-        return _validate_result(args)
+    data = api.result_data(args.problem)
+    if data is not None:
+        return _validate_result(args, data)
     pb = _load(args)
     found = _warn(args, pb)
     fb = "none (open loop)" if pb.feedback is None else ", ".join(pb.feedback.parameters)

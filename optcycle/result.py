@@ -391,9 +391,23 @@ def write_json_atomic(path: str | Path, data: Any) -> Path:
     return write_json(path, data)
 
 
-def load_result(path: str | Path) -> Result:
-    """Read and validate ``cycle.json``; raise :class:`ResultError` with one line naming the cause."""
-    return Result.from_dict(read_json(path, "result", "cycle.json"), str(path))
+def load_result(path: str | Path, data: Any = None) -> Result:
+    """Read and validate ``cycle.json``; raise :class:`ResultError` with one line naming the cause. ``data``: its
+    JSON already read (:func:`result_data`), validated without reading the file again."""
+    return Result.from_dict(read_json(path, "result", "cycle.json") if data is None else data, str(path))
+
+
+def result_data(path: str | Path | None) -> Any:
+    """The JSON of ``path`` when it is a result file (a ``.json`` file holding a ``fixed_point``), else ``None``
+    (a problem file, or nothing a result reader can parse: the problem reader then says why). Read once, for the
+    verbs that take either."""
+    if path is None or not str(path).endswith(".json") or not Path(path).is_file():
+        return None
+    try:
+        data = read_json(path, "result", "cycle.json")
+    except ResultError:
+        return None
+    return data if isinstance(data, dict) and "fixed_point" in data else None
 
 
 def read_json(path: str | Path, what: str, name: str) -> Any:

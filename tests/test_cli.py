@@ -215,7 +215,15 @@ def test_validate_a_result_names_a_start_up_that_does_not_reach_the_cycle(capsys
     assert err.startswith("optcycle: warning: start-up: the disk does not get from the problem's initial state "
                           "(initial:) to the designed cycle: the run stops in cycle 1: plate parameters outside "
                           "their domain: dy2 = -0.0"), err
-    code, out, err = _run(capsys, ["validate", str(shipped), "--json"])
+    from optcycle import result as result_module
+    reads = []
+    real_read = result_module.read_json
+    result_module.read_json = lambda *a, **k: reads.append(a[0]) or real_read(*a, **k)
+    try:
+        code, out, err = _run(capsys, ["validate", str(shipped), "--json"])
+    finally:
+        result_module.read_json = real_read
+    assert reads == [str(shipped)]                      # the file is read once: sniffed and validated from one read
     got = json.loads(out)
     assert code == 0 and err == "" and got["kind"] == "result" and got["initial_reaches"] is True
     assert got["verified"] is True and got["goals_met"] is True
