@@ -38,8 +38,8 @@ PRE_CHECK, SETTLE_CHECK = 3, 30
 """The noise-free check runs the start design's law this many cycles before the plan, the end's after it."""
 JUDGED = 10
 """A Monte-Carlo run is in the end cycle when its median errors over the settle window's last ``JUDGED`` cycles are
-within ``uncertainty.goals``; the window is the set's ``monte_carlo.transient`` (the design's own Monte-Carlo judges
-its errors after as many cycles)."""
+within the end design's own Monte-Carlo 95th percentiles, or within what the same machine shows when started on the
+end cycle (:func:`monte_carlo`); the window is the set's ``monte_carlo.transient``."""
 TRACKING = ("p_k = p_k^plan + K_B (m_k - s_k^plan) + K_iB z_k on the end design's corrected parameters, z_{k+1} = "
             "z_k + (m_k - s_k^plan)[errors], z carried over from the start law (K_i z kept) and into the end law")
 
@@ -181,12 +181,17 @@ def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | 
                                                 feedback=schedule(plan, start, end, pre), measure=measure, execute=execute)
         slips, broken, _ = flags(run.records[pre:], d)
         S = run.states
-        late = S[-JUDGED:] if len(S) > JUDGED else S
-        err = (math.degrees(np.median(np.abs(late[:, 0] - sB[0]))), np.median(np.abs(late[:, 2] - sB[2])))
-        band = steady_band(end, model)
+        err = late_errors(S, sB)
+        # the band: where the end design's Monte-Carlo keeps the disk, or where this machine keeps it on the end
+        # cycle itself (the same draw, noise and jitter, started on the cycle), whichever is wider
+        measure, execute = disturbances(end.problem, seed, r)
+        own = simulator_for(end.problem, d).run(sB, end.plate_params(), n_total, feedback=end.feedback_law(),
+                                                measure=measure, execute=execute)
+        own_err = late_errors(own.states, sB) if own.stopped is None else (math.inf, math.inf)
+        band = tuple(max(b, o) for b, o in zip(steady_band(end, model), own_err))
         there = run.stopped is None and err[0] <= band[0] and err[1] <= band[1]
         if run.stopped is None:
-            pooled.append(np.abs(late - sB)[:, [0, 2]])
+            pooled.append(np.abs(late_window(S) - sB)[:, [0, 2]])
         survived += run.stopped is None
         slipped += any(slips)
         broke += any(map(bool, broken))
@@ -202,8 +207,9 @@ def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | 
                         f"fell in the start cycle, before the plan ({run.stopped})" if run.stopped else
                         "; ".join(w for w, bad in ((f"slipped in {sum(slips)} cycle(s)", any(slips)),
                                                    (f"broke {sorted({k for b in broken for k in b})}", any(map(bool, broken))),
-                                                   (f"not there: median errors {err[0]:.2f} deg, {1e3 * err[1]:.2f} mm",
-                                                    not there)) if bad))
+                                                   (f"not there: median errors {err[0]:.2f} deg, {1e3 * err[1]:.2f} mm "
+                                                    f"(this machine on the end cycle: {own_err[0]:.2f} deg, "
+                                                    f"{1e3 * own_err[1]:.2f} mm)", not there)) if bad))
         thetas.append(S[:, 0].tolist())
         Xs.append((S[:, 2] + end.origin).tolist())
         if progress is not None:
@@ -217,6 +223,17 @@ def monte_carlo(problem: Problem, end: Result, plan: Plan, start: FeedbackLaw | 
                                 passed=ok / n >= goals.survival, survived=survived / n, slipped=slipped / n,
                                 limits=broke / n, unreached=unreached / n, failures=reasons, outcomes=outcomes,
                                 theta=thetas, X=Xs)
+
+
+def late_window(S: np.ndarray) -> np.ndarray:
+    """A run's last :data:`JUDGED` landings (all of a shorter run's)."""
+    return S[-JUDGED:] if len(S) > JUDGED else S
+
+
+def late_errors(S: np.ndarray, s_end: np.ndarray) -> tuple[float, float]:
+    """A run's median ``|theta - theta_B|`` (deg) and ``|X - X_B|`` (m) over its last :data:`JUDGED` landings."""
+    late = late_window(S)
+    return math.degrees(float(np.median(np.abs(late[:, 0] - s_end[0])))), float(np.median(np.abs(late[:, 2] - s_end[2])))
 
 
 def steady_band(end: Result, model: str) -> tuple[float, float]:

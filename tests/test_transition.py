@@ -169,3 +169,24 @@ def test_solve_startup_reports_the_start_up_in_its_summary(tmp_path, capsys):
                                                     "simulator PASSED)")
     su = load_transition(out / "startup" / "transition.json")
     assert su.kind == "start-up" and su.end.fixed_point == data["fixed_point"]
+
+
+@pytest.mark.parametrize("folder", ["rigid/transition_5_-5", "paper/transition_5_15", "paper/startup"])
+def test_a_committed_transitions_share_is_its_runs_outcomes_and_every_miss_names_its_machines_own_errors(folder):
+    """results/<folder>/transition.json: the share is the count of runs 'reached' over the runs, judged against the
+    goal; a run 'not there' states its errors and the same machine's on the end cycle, and is beyond both the band
+    and those (docs/transition.md, the Monte-Carlo)."""
+    import re
+    from pathlib import Path
+
+    from optcycle.transitionfile import load_transition
+
+    path = Path(__file__).resolve().parents[1] / "results" / folder / "transition.json"
+    mc = load_transition(path).monte_carlo
+    assert mc.share == pytest.approx(sum(o == "reached" for o in mc.outcomes) / mc.runs)
+    assert mc.passed == (mc.share >= mc.goal) and mc.runs == 60
+    for o in mc.outcomes:
+        if o.startswith("not there"):
+            th, X, own_th, own_X = map(float, re.findall(r"([\d.]+) (?:deg|mm)", o))
+            assert (th > max(mc.band_deg, own_th) - 0.005
+                    or X > max(1e3 * mc.band_X, own_X) - 0.005), o
