@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -51,7 +51,26 @@ def error(index: Sequence[int], s_star: np.ndarray, m: Sequence[float]) -> np.nd
     return np.asarray(m, float)[i] - np.asarray(s_star, float)[i]
 
 
-class Controller:
+class Running:
+    """A law ``step(m, z) -> (p_k, z_{k+1})`` run cycle after cycle, its integrator state ``z`` kept between them:
+    the one stateful loop, for the stage's :class:`Controller` and the simulator's
+    :meth:`optcycle.feedback.FeedbackLaw.controller` alike."""
+
+    def __init__(self, step: Callable[[Sequence[float], np.ndarray], tuple[Any, np.ndarray]], z0: Sequence[float]) -> None:
+        self.step = step
+        self.z = np.asarray(z0, float).copy()
+
+    def plate(self, m: Sequence[float]) -> Any:
+        """The next cycle's plate parameters for the landing just measured; the integrators advance."""
+        p, self.z = self.step(m, self.z)
+        return p
+
+    def reset(self, z: Sequence[float] | None = None) -> None:
+        """Start again with the integrators at ``z`` (default zero)."""
+        self.z = np.zeros_like(self.z) if z is None else np.asarray(z, float).copy()
+
+
+class Controller(Running):
     """The law of one ``cycle.json`` (its plain JSON data), with the integrator state ``z`` between cycles."""
 
     def __init__(self, data: Mapping[str, Any], source: str = "<dict>") -> None:
@@ -73,7 +92,7 @@ class Controller:
             raise ValueError(f"{source}: not an optcycle result's feedback law ({type(exc).__name__}: {exc})") from None
         self.source = source
         self.index = [STATE.index(e) for e in self.errors]
-        self.z = np.zeros(len(self.errors))
+        super().__init__(self.law, np.zeros(len(self.errors)))
 
     @classmethod
     def load(cls, path: str | Path) -> "Controller":
@@ -88,15 +107,6 @@ class Controller:
             p[name] += float(c)
         z_next = np.asarray(z, float) + (error(self.index, self.s_star, m) if self.index else 0.0)
         return p, z_next
-
-    def plate(self, m: Sequence[float]) -> dict[str, float]:
-        """The next cycle's plate parameters for the landing just measured; the integrators advance."""
-        p, self.z = self.law(m, self.z)
-        return p
-
-    def reset(self, z: Sequence[float] | None = None) -> None:
-        """Start again with the integrators at ``z`` (default zero)."""
-        self.z = np.zeros(len(self.errors)) if z is None else np.asarray(z, float).copy()
 
     def setpoints(self, plate: Mapping[str, float], rate_hz: float = 1000.0) -> Any:
         """One cycle's setpoints (world coordinates, times from the landing) for the parameters :meth:`plate`

@@ -11,7 +11,7 @@ and ``K_i`` per rad and per m. Without integral action the law is proportional o
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -60,21 +60,13 @@ class FeedbackLaw:
             return np.zeros(0)
         return controller.error(self.integral.index, self.s_star, m)
 
-    def controller(self, z0: np.ndarray | None = None) -> "Controller":
-        return Controller(self, np.zeros(self.n_integral) if z0 is None else np.asarray(z0, float).copy())
+    def step(self, m: np.ndarray, z: np.ndarray) -> tuple[Plate, np.ndarray]:
+        """The pure law: ``(p_k, z_{k+1})`` for measured state ``m`` and integrators ``z``."""
+        return self.plate(m, z), np.asarray(z, float) + self.error(m)
+
+    def controller(self, z0: np.ndarray | None = None) -> controller.Running:
+        """The running law (:class:`optcycle.controller.Running`): the integrators kept between cycles."""
+        return controller.Running(self.step, np.zeros(self.n_integral) if z0 is None else z0)
 
 
-@dataclass
-class Controller:
-    """The running law: remembers the integrator state between cycles."""
-
-    law: FeedbackLaw
-    z: np.ndarray = field(default_factory=lambda: np.zeros(0))
-
-    def plate(self, m: np.ndarray) -> Plate:
-        p = self.law.plate(m, self.z)
-        self.z = self.z + self.law.error(m)
-        return p
-
-
-__all__ = ["Controller", "FeedbackLaw", "Integral"]
+__all__ = ["FeedbackLaw", "Integral"]
