@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from pathlib import Path, PurePosixPath
 from typing import Annotated, Any, Literal
@@ -34,7 +33,7 @@ from pydantic import ConfigDict, Field, StrictBool, ValidationError, field_valid
 from .problem import Problem, ProblemError
 from .problem.describe import describe_validation_error
 from .problem.schema import Frozen
-from .result import write_json_atomic
+from .result import read_json, write_json_atomic
 
 VERSION = 1
 """The version of ``range.json`` this code writes and reads."""
@@ -311,25 +310,8 @@ def load_range(path: str | Path) -> RangeMap:
     p = Path(path)
     if p.is_dir():
         p = p / "range.json"
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise RangeError(f"{p}: cannot read the range file ({exc.strerror or exc})") from None
-    except UnicodeDecodeError:
-        raise RangeError(f"{p}: not a UTF-8 text file (a range map is JSON)") from None
-    if not text.strip():
-        raise RangeError(f"{p}: empty file, not an optcycle range map (range.json)")
-    try:
-        data = json.loads(text, parse_constant=_no_constant)
-    except json.JSONDecodeError as exc:
-        raise RangeError(f"{p}: not valid JSON (line {exc.lineno}): {exc.msg}") from None
-    except ValueError as exc:
-        raise RangeError(f"{p}: {exc}") from None
+    data = read_json(p, "range map", "range.json", RangeError)
     return RangeMap.from_dict(data, str(p))
-
-
-def _no_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a number a range map may hold (NaN and infinities are rejected)")
 
 
 # --- the reachable set -----------------------------------------------------------------------------

@@ -410,26 +410,27 @@ def result_data(path: str | Path | None) -> Any:
     return data if isinstance(data, dict) and "fixed_point" in data else None
 
 
-def read_json(path: str | Path, what: str, name: str) -> Any:
+def read_json(path: str | Path, what: str, name: str, error: type[Exception] = ResultError) -> Any:
     """The JSON of an output file (``what``: "result", named ``name``: "cycle.json"), strictly (no NaN); raise
-    :class:`ResultError` with one line for a folder, an unreadable, empty or non-JSON file."""
+    ``error`` (:class:`ResultError`) with one line for a folder, an unreadable, empty or non-JSON file. The one
+    reader of result, transition and range files."""
     p = Path(path)
     if p.is_dir():
-        raise ResultError(f"{p}: is a directory, not a {what} file ({name})")
+        raise error(f"{p}: is a directory, not a {what} file ({name})")
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ResultError(f"{p}: cannot read the {what} file ({exc.strerror or exc})") from None
+        raise error(f"{p}: cannot read the {what} file ({exc.strerror or exc})") from None
     except UnicodeDecodeError:
-        raise ResultError(f"{p}: not a UTF-8 text file (a {what} is JSON)") from None
+        raise error(f"{p}: not a UTF-8 text file (a {what} is JSON)") from None
     if not text.strip():
-        raise ResultError(f"{p}: empty file, not an optcycle {what} ({name})")
+        raise error(f"{p}: empty file, not an optcycle {what} ({name})")
     try:
         return json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError as exc:
-        raise ResultError(f"{p}: not valid JSON (line {exc.lineno}): {exc.msg}") from None
+        raise error(f"{p}: not valid JSON (line {exc.lineno}): {exc.msg}") from None
     except ValueError as exc:
-        raise ResultError(f"{p}: {exc}") from None
+        raise error(f"{p}: {exc}") from None
 
 
 def _no_constant(name: str) -> Any:

@@ -386,7 +386,7 @@ class Simulator:
 
     def _contact_quantities(self, samples, dense, p: Plate, t_lo: float) -> dict[str, float]:
         """Normal force, friction ratio where the cone is checked, and the slip window before lift-off."""
-        n_min, mu = self.cycle.n_min, self.mu
+        n_min = self.cycle.n_min
         # the phase that ends at lift-off has N > 0 by its guard, and N = 0 at its end by definition
         N_all = np.concatenate([samples[ph.name][2] for ph in CONTACT if ph.end != "t_liftoff"])
         ratios = {}

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -310,4 +309,4 @@ def summary(tr: Transition) -> str:
 
 
 __all__ = ["JUDGED", "Schedule", "TRACKING", "TransitionError", "check", "finish", "monte_carlo",
-           "parse_target", "plan_between", "schedule", "shifted_law", "summary", "write"]
+           "late_errors", "late_window", "parse_target", "plan_between", "schedule", "shifted_law", "steady_band", "summary"]

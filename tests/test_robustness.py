@@ -13,7 +13,6 @@ from PIL import Image
 
 import optcycle
 from optcycle.cli import main
-from optcycle.feedback import FeedbackLaw, Integral
 from optcycle.problem import ProblemError
 from optcycle.result import load_result
 from optcycle.montecarlo import draw, monte_carlo, summarise, verdict
