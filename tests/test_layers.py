@@ -75,3 +75,19 @@ def test_the_analysis_sees_a_circle(tmp_path, imports):
         ("optcycle.plates", "optcycle.problem", "function"), ("optcycle.plates", "optcycle.problem.schema", "function"),
         ("optcycle.problem.schema", "optcycle.cli", "typing")}
     assert {e.dst for e in a.cli_imports} == {"optcycle.problem", "optcycle.problem.schema"}   # the package runs too
+
+
+def test_every_name_a_module_exports_exists():
+    """Each module's ``__all__`` names only what it defines or imports (a missing one breaks ``import *``)."""
+    import importlib
+    import pkgutil
+
+    import optcycle
+
+    missing = []
+    for info in pkgutil.walk_packages(optcycle.__path__, "optcycle."):
+        if info.name.endswith("__main__"):
+            continue
+        mod = importlib.import_module(info.name)
+        missing += [f"{info.name}.{n}" for n in getattr(mod, "__all__", ()) if not hasattr(mod, n)]
+    assert missing == []
