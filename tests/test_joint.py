@@ -172,3 +172,35 @@ def test_a_map_step_continues_the_neighbours_joint_design(started, solved):
     assert result.verification.passed
     assert math.degrees(result.fixed_point["theta"]) == pytest.approx(7.5, abs=1e-9)
     assert sol.x.size == started["J"].lbx.size and sol.plate_solution is None
+
+
+def test_the_shot_corner_cycles_start_on_the_simulators_run_and_the_symbolic_law_is_the_controllers(started):
+    """The joint NLP with each corner's first cycles shot (optcycle.optimize.transients), at its start from the
+    sequential design: the shot cycles' shooting gaps and landings hold on the independent simulator's run from
+    the nominal fixed point under the start gains, so the NLP's symbolic law (plate from K, K_i, the measured
+    state and the integrators) is the controller's arithmetic, cycle after cycle."""
+    from optcycle.optimize.transients import CYCLES
+
+    J = started["J"]
+    Js = JointNLP(J.problem, J.model, shots=True)
+    values = J.vars.unpack(started["x0"])
+    states = [np.asarray(values["s" if j == 0 else f"sc{j}.s"]) for j in range(len(J.scenarios))]
+    qs = [np.array([started["plate"][k] for k in J.fb_params])] + [np.asarray(values[f"sc{j}.q"])
+                                                                   for j in range(1, len(J.scenarios))]
+    x0, rows, _, _ = Js.start(started["plate"], states, qs, started["K"], started["Ki"])
+    g = np.asarray(Js.outputs.call({"x": x0, "par": Js.parameters(started["theta"], rows, 1.0)})["g"]).ravel()
+    shot = [f for f in Js.families if ".tr" in f.name and f.name.rsplit(".", 1)[-1] in ("shooting", "landing")]
+    assert len(shot) == 2 * CYCLES * (len(J.scenarios) - 1)
+    worst = max(float(np.max(np.abs(g[f.start:f.stop]))) for f in shot)
+    assert worst < 1e-7
+    assert [v for v in Js.violated(g, tol=1e-7) if ".tr" in v] == []
+
+
+def test_where_every_corner_survives_the_joint_design_is_kept(started, solved):
+    """The shipped target: every corner's noise-free run from the nominal cycle survives under the joint design's
+    law, so no shot cycles are added and the design is the joint NLP's own."""
+    d = started["designer"]
+    J = started["J"]
+    assert d._falling_corners(J, solved) == []
+    kept = d._corner_safe(J, solved, None, "text", started["theta"])
+    assert kept[0] is solved and kept[1] is J and kept[3] == "text"

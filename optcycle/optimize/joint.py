@@ -57,10 +57,13 @@ from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn, schur_cohn_start
 from .robust import JITTER, gain_problem, gains_of, limited_quantities
 from .scenarios import scenarios
+from .transients import SymbolicLaw, law_of, shoot, start_values
 
-PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu")
-"""The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient, then the optional
-limits the problem declares (:func:`.builders.optional_limits`). The rows' sensitivities follow them."""
+PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu", "mu_low", "w_shot")
+"""The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient and the set's lowest
+one (the corners' shot cycles, :mod:`.transients`), the share of the corners' start-up cost that is the shot
+cycles' (the rest the linear Gramian's; both unused without shot cycles), then the optional limits the problem
+declares (:func:`.builders.optional_limits`). The rows' sensitivities follow them."""
 
 
 def param_names(problem: Problem) -> tuple[str, ...]:
@@ -115,8 +118,11 @@ class JointNLP:
     copy_plate = CycleNLP.copy_plate
     violated = CycleNLP.violated
 
-    def __init__(self, problem: Problem, model: str | None = None) -> None:
+    def __init__(self, problem: Problem, model: str | None = None, shots: bool = False) -> None:
+        """``shots``: with each corner copy's first cycles from the nominal fixed point shot as a run makes them
+        (:mod:`.transients`), their start-up cost weighed by the parameter ``w_shot``."""
         self.problem = pb = problem
+        self.shots = shots
         self.model = model or problem.model
         fb, unc, des = pb.feedback, pb.uncertainty, pb.design
         if fb is None or fb.integral is None or unc is None:
@@ -136,6 +142,7 @@ class JointNLP:
         self.cycles = [Cycle(pb, sc.model, sc.obj) for sc in self.scenarios]
         self.trs = [Transcription(c, grid, dirs) for c in self.cycles]
         self.cycle, self.tr = self.cycles[0], self.trs[0]
+        self.trs_shot = [None] + [Transcription(c, grid, sensitivities=False) for c in self.cycles[1:]] if shots else []
         self.rows = limited_quantities(pb)
         m = len(self.rows)
         scales = np.array(des.scales.vector())
@@ -168,6 +175,7 @@ class JointNLP:
         cost, slacks, self._lifted, named = 0, [], [], {}
         q0 = pv[idx]
         nc = len(self.scenarios)
+        law = SymbolicLaw(pv, idx, q0, K, Ki, s0, self.err_idx)
         for j, (sc, tr) in enumerate(zip(self.scenarios, self.trs)):
             pre = "" if j == 0 else f"sc{j}."
             if j == 0:
@@ -209,6 +217,12 @@ class JointNLP:
             C.eq(f"{pre}startup_state", ca.mtimes(Ki.T, ca.mtimes(Ki, z) - (q_j - q0) - ca.mtimes(K, ds0)))
             x0 = ca.vertcat(ds0, -z) / self.T
             startup = ca.mtimes([x0.T, Gs, x0])
+            if j and shots:             # the copy's first cycles as a run makes them (:mod:`.transients`)
+                th_tr, shot = shoot(V, C, self.trs_shot[j], self.cycles[j].plate, law, pb, sc.model, par,
+                                    lambda m_, z_, s_j=s_j, z=z: ca.vertcat(m_ - s_j, z_ - z) / self.T, Gs, Qe,
+                                    th_max, pre)
+                named.update({f"shot_theta{j}": th_tr, f"startup_linear{j}": startup, f"startup_shot{j}": shot})
+                startup = (1 - par["w_shot"]) * startup + par["w_shot"] * shot
             # the rows' spreads
             RpK = ca.mtimes(R[j]["Rp"], K)
             H = ca.horzcat(R[j]["Rs"] + RpK, ca.mtimes(R[j]["Rp"], Ki))
@@ -278,10 +292,13 @@ class JointNLP:
         return other
 
     # ----------------------------------------------------------------------------------------------
-    def parameters(self, theta: float, rows: Rounds) -> np.ndarray:
-        lim = self.problem.limits
-        head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, self.problem.object.mu,
-                *optional_limits(self.problem).values()]
+    def parameters(self, theta: float, rows: Rounds, shot: float = 0.0) -> np.ndarray:
+        """The NLP's parameters at the target ``theta`` (rad) with the rows' sensitivities ``rows`` and the share
+        ``shot`` of the corners' start-up cost that is their shot cycles'."""
+        lim, unc = self.problem.limits, self.problem.uncertainty
+        mu = self.problem.object.mu
+        head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, mu,
+                mu if unc is None else unc.lowest_mu(mu), shot, *optional_limits(self.problem).values()]
         tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
         return np.concatenate([np.array(head, float), *tail])
 
@@ -334,6 +351,9 @@ class JointNLP:
             ds0 = np.asarray(states[0]) - np.asarray(states[j])
             r = (np.asarray(qs[j]) - np.asarray(qs[0])) + K @ ds0
             values[f"{pre}z"] = np.linalg.lstsq(Ki, r, rcond=None)[0]
+            if j and self.shots:
+                law = law_of(self.fb_params, self.integral.errors, K, Ki, states[0], plate)
+                values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law, states[0], pre))
         # slacks: what the start breaks of each chance constraint (its value on the orbit plus 3 predicted sd
         # beyond its limit, relative to it), and a little more: a slack on its bound would make the barrier's
         # gradient mu / slack huge
@@ -371,12 +391,14 @@ class JointNLP:
                ((np.abs(ubx[sl] - x) < tol * (1 + np.abs(x))) & (ubx[sl] < self.ubx[sl]))
         return bool(np.any(edge & (lbx[sl] < ubx[sl])))
 
-    def solve(self, x0: np.ndarray, theta: float, rows: Rounds, box: float | None = None) -> Solution:
-        """Solve from ``x0`` at the target ``theta`` (rad) with the rows' sensitivities ``rows`` and the plate
-        inside the trust region ``box`` (:meth:`box`). One solver serves every
+    def solve(self, x0: np.ndarray, theta: float, rows: Rounds, box: float | None = None, shot: float = 0.0
+              ) -> Solution:
+        """Solve from ``x0`` at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the plate
+        inside the trust region ``box`` (:meth:`box`) and the share ``shot`` of the corners' start-up cost that is
+        their shot cycles' (with :attr:`shots`). One solver serves every
         solve (its exact Hessian is the build's cost): a later round starts from the previous solution at IPOPT's
         small initial barrier."""
-        par = self._par_last = self.parameters(theta, rows)
+        par = self._par_last = self.parameters(theta, rows, shot)
         lbx, ubx = self.box(x0, box)
         args = {"x0": x0, "p": par, "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
         solver = self.solver

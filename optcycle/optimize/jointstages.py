@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..result import JOINT_TEXT
-from ..simulator import PhaseError
+from ..simulator import PhaseError, Simulator
 from . import robust
 from .gains import predicted
 from .homotopy import DesignError, status_text
@@ -15,10 +15,20 @@ from .joint import JointNLP, Rounds
 from .ladder import _copy_orbit
 from .nlp import Solution
 from .starts import StartError
+from .transients import CYCLES as SHOT_CYCLES
+from .transients import law_of
 
 JOINT_ROUNDS = 8
 """Joint NLP solves at most: each inside a trust region on the plate, with the rows' sensitivities re-linearised
 at the previous solution; the last one ends inside its region (a local optimum) or the rounds end."""
+SHOT_RAMP = (0.1, 0.3, 1.0)
+"""The share of each corner's start-up cost that is its shot cycles' (:mod:`.transients`), raised in these steps,
+each solve started from the last. Measured at paper 10 deg (2026-12-17): started at 1.0 from the linear design
+IPOPT ran to its iteration limit (1700 to 2000 iterations, steps of norm 1e3); this ramp solved every step
+(460, 46 and 875 iterations) and the falling corner survived from the first step on."""
+CORNER_CYCLES = 30
+"""Cycles of each corner's noise-free run from the nominal fixed point that decide whether the shot cycles are
+needed (a run that falls within them is a corner the linear design loses)."""
 JOINT_BOX = 0.25
 """The trust region's half-width after a failed solve without one, as a fraction of each plate parameter's
 bounds' width; quartered after a failed solve, doubled after one that ends on its edge."""
@@ -47,33 +57,13 @@ class JointStages:
         best, found, text = self._joint_rounds(J, x0, rows, gp, theta)
         if best is None:
             return sol, nlp, gains, how + f"; the joint NLP did not solve ({text}: kept the sequential design)"
-        return best, J, found, how + text
+        return self._corner_safe(J, best, found, how + text, theta)
 
     def _joint_rounds(self, J, x0: np.ndarray, rows, gp, theta: float):
         """The joint NLP's rounds (docs/model.md section 9): ``(solution, gains, text)``, or ``(None, None,
         why)`` when no round solves."""
         self._say("plate and gains together: the joint NLP")
-        best, iterations, box, x, inside, rounds, js = None, 0, None, x0, False, 0, None
-        for rounds in range(1, JOINT_ROUNDS + 1):
-            centre = x
-            js = J.solve(centre, theta, rows, box)
-            iterations += js.iterations
-            if not js.success:                            # a smaller step from the last good point
-                box = JOINT_BOX if box is None else box / 4
-                if box < JOINT_BOX / 16:
-                    break
-                continue
-            best, x = js, js.x
-            try:
-                gp = robust.gain_problem(J, js, J.maps(js))
-            except PhaseError:
-                break
-            rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies],
-                          [c.rows.Rj for c in gp.copies])
-            if box is None or not J.at_box(js, box, centre):
-                inside = True
-                break                                     # a local optimum (inside the trust region)
-            box = min(2 * box, 1.0)                       # a step that solved on the edge: a larger region
+        best, gp, iterations, inside, rounds, js = self._rounds(J, x0, rows, gp, theta)
         if best is None:
             return None, None, status_text(js.status) if js is not None else "no round"
         best.iterations = iterations
@@ -89,6 +79,83 @@ class JointStages:
                            + ")"))
         return best, (K, Ki), text
 
+    def _rounds(self, J, x0: np.ndarray, rows, gp, theta: float, shot: float = 0.0):
+        """Joint NLP solves in trust-region rounds, the rows re-linearised at each solution: ``(best, gp,
+        iterations, inside, rounds, last)``; ``best`` None when no round solves."""
+        best, iterations, box, x, inside, rounds, js = None, 0, None, x0, False, 0, None
+        for rounds in range(1, JOINT_ROUNDS + 1):
+            centre = x
+            js = J.solve(centre, theta, rows, box, shot)
+            iterations += js.iterations
+            if not js.success:                            # a smaller step from the last good point
+                box = JOINT_BOX if box is None else box / 4
+                if box < JOINT_BOX / 16:
+                    break
+                continue
+            best, x = js, js.x
+            try:
+                gp = robust.gain_problem(J, js, J.maps(js))
+            except PhaseError:
+                break
+            rows = _rows(gp)
+            if box is None or not J.at_box(js, box, centre):
+                inside = True
+                break                                     # a local optimum (inside the trust region)
+            box = min(2 * box, 1.0)                       # a step that solved on the edge: a larger region
+        if best is not None:
+            best.iterations = iterations
+        return best, gp, iterations, inside, rounds, js
+
+    def _falling_corners(self, J, sol: Solution) -> list[str]:
+        """The corner copies whose noise-free run from the nominal fixed point under the solution's law falls
+        within :data:`CORNER_CYCLES` cycles."""
+        K, Ki = J.gains_of(sol.values)
+        s0 = np.asarray(sol.values["s"], float)
+        law = law_of(J.fb_params, J.integral.errors, K, Ki, s0, sol.plate)
+        return [J.scenarios[j].name for j in range(1, len(J.scenarios))
+                if Simulator(J.cycles[j]).run(s0, sol.plate, CORNER_CYCLES, feedback=law).stopped is not None]
+
+    def _corner_safe(self, J, best: Solution, gains, text: str, theta: float):
+        """Where a corner's run from the nominal cycle falls under the joint design's law, the joint NLP again
+        with each corner's first :data:`.transients.CYCLES` cycles shot, their start-up cost raised along
+        :data:`SHOT_RAMP` from the joint design (docs/model.md section 9). Returns ``(solution, NLP, gains,
+        text)``: the joint design itself, said in the text, where no step solves."""
+        fallen = self._falling_corners(J, best)
+        if not fallen:
+            return best, J, gains, text
+        self._say(f"corner(s) {', '.join(fallen)} fall from the nominal cycle: each corner's first cycles shot")
+        if self.joint_shot is None or self.joint_shot.problem is not self.problem:
+            self.joint_shot = JointNLP(self.problem, J.model, shots=True)
+        Js = self.joint_shot
+        v = best.values
+        states = [np.asarray(v["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(J.scenarios))]
+        qs = [np.array([best.plate[k] for k in J.fb_params])] + [np.asarray(v[f"sc{j}.q"], float)
+                                                                 for j in range(1, len(J.scenarios))]
+        head = f"; the corners' runs from the nominal cycle fell ({', '.join(fallen)}): their first {SHOT_CYCLES} cycles shot"
+        try:
+            x, rows, gp, _ = Js.start(best.plate, states, qs, *J.gains_of(v))
+        except (PhaseError, np.linalg.LinAlgError) as exc:
+            return best, J, gains, text + head + f", no start ({exc}): kept the joint design"
+        done, iterations, last = None, 0, None
+        for w in SHOT_RAMP:
+            sol, gp_w, it, _, _, js = self._rounds(Js, x, rows, gp, theta, w)
+            iterations += it
+            if sol is None:
+                last = status_text(js.status) if js is not None else "no round"
+                break
+            done, x, gp, rows = (sol, w), sol.x, gp_w, _rows(gp_w)
+        if done is None:
+            return best, J, gains, text + head + f", which did not solve ({last}): kept the joint design"
+        sol, w = done
+        K, Ki = Js.gains_of(sol.values)
+        info = predicted(gp, K, Ki)
+        still = self._falling_corners(Js, sol)
+        return sol, Js, (K, Ki), text + head + (
+            f" (share {w:g} of their start-up cost, {sol.status}, {iterations} iterations; worst closed-loop radius "
+            f"{max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} deg; "
+            + (f"still falling: {', '.join(still)}" if still else "every corner's run survives") + ")"
+            + (f"; a step beyond did not solve ({last})" if last else ""))
+
     def _continue_joint(self, warm: Solution, theta: float):
         """The joint NLP from a neighbour's joint design at another target (a range map's step): its rows
         re-linearised there, then the rounds. ``None`` when it does not solve."""
@@ -100,11 +167,11 @@ class JointStages:
             gp = robust.gain_problem(J, warm, J.maps(warm))
         except PhaseError:
             return None
-        rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies], [c.rows.Rj for c in gp.copies])
+        rows = _rows(gp)
         best, gains, text = self._joint_rounds(J, warm.x, rows, gp, theta)
         if best is None:
             return None
-        return best, J, gains, "warm start from the neighbour's joint design" + text
+        return self._corner_safe(J, best, gains, "warm start from the neighbour's joint design" + text, theta)
 
     def _rescuable(self, fallback: bool) -> bool:
         pb = self.problem
@@ -137,5 +204,11 @@ class JointStages:
         if best is None:
             raise exc
         why = exc.message.rstrip(".")
-        return best, J, gains, (f"{nhow}; no robust plate ({why}): from the nominal design, every copy at the target "
-                                f"with its own corrections, gains by the H2 NLP on every copy" + text)
+        return self._corner_safe(J, best, gains, (f"{nhow}; no robust plate ({why}): from the nominal design, every "
+                                                  f"copy at the target with its own corrections, gains by the H2 NLP "
+                                                  f"on every copy" + text), theta)
+
+
+def _rows(gp) -> Rounds:
+    """The rows' sensitivities of every copy of a gain problem, as the joint NLP's parameters take them."""
+    return Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies], [c.rows.Rj for c in gp.copies])

@@ -37,6 +37,7 @@ class Designer(JointStages):
     mc_progress: Callable[[int, int], None] | None = None       # runs done of all, when run here
     on_monte_carlo: Callable[[dict], None] | None = None        # given the Monte-Carlo's data (its figures want it)
     joint: Any = None                             # the joint NLP (built on first use); False: the sequential design
+    joint_shot: Any = None                        # the joint NLP with the corners' first cycles shot (on first use)
 
     def _say(self, msg: str) -> None:
         if self.say is not None:
