@@ -87,33 +87,53 @@ def test_a_weaker_stage_reaches_less_and_its_points_keep_its_limit():
     assert spans[values[0]] != spans[values[-1]]                      # the weakest stage ends inside the grid
 
 
-def test_why_the_committed_10_deg_corner_falls_gains_too_strong_where_its_first_landing_puts_the_disk():
-    """docs/model.md section 9, checked on the committed 10 deg point: the corner rc +10 %, I -10 % started on the
-    nominal cycle lands near 17 deg, where the next landing's sensitivity to the hop rise dy2 is about twice what it
-    is at the target; with the design's gains the noise-free run falls, with half the proportional gains it
-    survives. The Monte-Carlo names the share of the set that does hold."""
+def test_why_the_committed_15_deg_corner_falls_gains_too_strong_where_its_first_landing_puts_the_disk():
+    """docs/model.md section 9, checked on the committed 15 deg point (where the shot corner cycles did not solve
+    and the joint design was kept): the corner rc +10 %, I -10 % started on the nominal cycle lands near 27.5 deg,
+    where the next landing's sensitivity to the hop rise dy2 is about twice what it is at the target; with the
+    design's gains the noise-free run falls, with a quarter of the proportional gains it survives. The Monte-Carlo
+    names the share of the set that does hold."""
     import numpy as np
 
     from optcycle.cycle import Cycle
     from optcycle.optimize.scenarios import _perturbed
     from optcycle.simulator import Simulator
 
-    r = load_result(ROBUST / _point(_map(ROBUST), 10.0)["cycle"])
+    r = load_result(ROBUST / _point(_map(ROBUST), 15.0)["cycle"])
+    assert "their first 3 cycles shot, which did not solve" in r.solver["start"]
     pb, law, plate, s = r.problem, r.feedback_law(), r.plate_params(), r.s_star_rel()
     sim = Simulator(Cycle(pb, r.model, _perturbed(pb.object, {"rc": 0.1, "I": -0.1})))
     first = sim.cycle_map(s, plate).s1
-    assert math.degrees(first[0]) == pytest.approx(16.9, abs=0.2)
+    assert math.degrees(first[0]) == pytest.approx(27.5, abs=0.3)
 
     def d_dy2(theta_deg: float) -> float:
         m = np.array(first, float)
         m[0] = math.radians(theta_deg)
         up, down = (sim.cycle_map(m, plate.replace(dy2=plate["dy2"] + h)).s1[0] for h in (1e-6, -1e-6))
         return (up - down) / 2e-6
-    assert d_dy2(16.9) > 1.8 * d_dy2(10.0) > 0
+    assert d_dy2(27.5) > 1.8 * d_dy2(15.0) > 0
     assert sim.run(s, plate, 30, feedback=law).stopped is not None
-    half = type(law)(law.parameters, law.K / 2, law.s_star, law.p_star, law.integral)
-    assert sim.run(s, plate, 30, feedback=half).stopped is None
-    assert r.robustness.corners_hold == {"paper": 0.875}
-    assert any("every corner survives within 87.5 % of the set: rc within 8.8 %, I within 8.8 %" in f
+    quarter = type(law)(law.parameters, law.K / 4, law.s_star, law.p_star, law.integral)
+    assert sim.run(s, plate, 30, feedback=quarter).stopped is None
+    assert r.robustness.corners_hold == {"paper": 0.5625}
+    assert any("every corner survives within 56.2 % of the set: rc within 5.6 %, I within 5.6 %" in f
                for f in r.robustness.failures)
-    assert load_result(ROBUST / _point(_map(ROBUST), 15.0)["cycle"]).robustness.corners_hold == {"paper": 0.5625}
+
+
+def test_the_committed_10_deg_design_shot_its_corners_first_cycles_and_every_corner_survives():
+    """The committed 10 deg point: its joint design's corner fell from the nominal cycle, so the corners' first
+    cycles were shot (docs/model.md section 9); under the committed law every corner's noise-free run from the
+    nominal fixed point survives (the independent simulator), and its Monte-Carlo meets every goal."""
+    from optcycle.cycle import Cycle
+    from optcycle.optimize.scenarios import _perturbed
+    from optcycle.simulator import Simulator
+
+    r = load_result(ROBUST / _point(_map(ROBUST), 10.0)["cycle"])
+    assert "the corners' runs from the nominal cycle fell (rc+10%,I-10%): their first 3 cycles shot (share 1" in \
+        r.solver["start"]
+    pb, law, plate, s = r.problem, r.feedback_law(), r.plate_params(), r.s_star_rel()
+    for c in pb.uncertainty.corners():
+        assert Simulator(Cycle(pb, r.model, _perturbed(pb.object, c))).run(s, plate, 30, feedback=law).stopped is None
+    assert r.solver["status"] == "Solve_Succeeded" and r.verification.passed
+    assert r.robustness.passed and all(c.survived for c in r.robustness.corners)
+    assert r.robustness.models["paper"].theta_err_median_deg < 0.5
