@@ -183,10 +183,7 @@ def test_the_shot_corner_cycles_start_on_the_simulators_run_and_the_symbolic_law
 
     J = started["J"]
     Js = JointNLP(J.problem, J.model, shots=True)
-    values = J.vars.unpack(started["x0"])
-    states = [np.asarray(values["s" if j == 0 else f"sc{j}.s"]) for j in range(len(J.scenarios))]
-    qs = [np.array([started["plate"][k] for k in J.fb_params])] + [np.asarray(values[f"sc{j}.q"])
-                                                                   for j in range(1, len(J.scenarios))]
+    states, qs = J.orbits_of(J.vars.unpack(started["x0"]), started["plate"])
     x0, rows, _, _ = Js.start(started["plate"], states, qs, started["K"], started["Ki"])
     g = np.asarray(Js.outputs.call({"x": x0, "par": Js.parameters(started["theta"], rows, 1.0)})["g"]).ravel()
     shot = [f for f in Js.families if ".tr" in f.name and f.name.rsplit(".", 1)[-1] in ("shooting", "landing")]

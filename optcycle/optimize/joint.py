@@ -433,6 +433,14 @@ class JointNLP:
         ev = self.outputs.call({"x": sol.x, "par": par})
         return [(np.asarray(ev[f"M{j}"]), np.asarray(ev[f"B{j}"])) for j in range(len(self.scenarios))]
 
+    def orbits_of(self, values: dict, plate) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Every copy's section state and corrected parameters at a solution's ``values`` (the nominal copy's are
+        ``plate``'s), as :meth:`start` takes them."""
+        states = [np.asarray(values["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(self.scenarios))]
+        qs = [np.array([plate[k] for k in self.fb_params])] + [np.asarray(values[f"sc{j}.q"], float)
+                                                                for j in range(1, len(self.scenarios))]
+        return states, qs
+
     def gains_of(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
         nfb = len(self.fb_params)
         return (np.asarray(values["K"], float).reshape((nfb, 3), order="F"),

@@ -128,9 +128,7 @@ class JointStages:
             self.joint_shot = JointNLP(self.problem, J.model, shots=True)
         Js = self.joint_shot
         v = best.values
-        states = [np.asarray(v["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(J.scenarios))]
-        qs = [np.array([best.plate[k] for k in J.fb_params])] + [np.asarray(v[f"sc{j}.q"], float)
-                                                                 for j in range(1, len(J.scenarios))]
+        states, qs = J.orbits_of(v, best.plate)
         head = f"; the corners' runs from the nominal cycle fell ({', '.join(fallen)}): their first {SHOT_CYCLES} cycles shot"
         try:
             x, rows, gp, _ = Js.start(best.plate, states, qs, *J.gains_of(v))

@@ -187,15 +187,20 @@ class StageSpec(Frozen):
                                                            "started (the stage knows its position): no random walk")
 
 
-class NoiseSpec(Frozen):
+class _StateSizes(Frozen):
+    """Sizes of the section state given per component as ``theta_deg``, ``dtheta_degps``, ``X`` (m)."""
+
+    def vector(self) -> tuple[float, float, float]:
+        """The sizes in rad, rad/s, m."""
+        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
+
+
+class NoiseSpec(_StateSizes):
     """Sensing noise of the measured section state, 1 sigma."""
 
     theta_deg: StrictFloat = Field(default=0.0, ge=0)
     dtheta_degps: StrictFloat = Field(default=0.0, ge=0)
     X: StrictFloat = Field(default=0.0, ge=0, description="m")
-
-    def vector(self) -> tuple[float, float, float]:
-        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
 
 
 class JitterSpec(Frozen):
@@ -273,15 +278,12 @@ class UncertaintySpec(Frozen):
                 for signs in itertools.product((-1.0, 1.0), repeat=len(declared))] if declared else []
 
 
-class ScalesSpec(Frozen):
+class ScalesSpec(_StateSizes):
     """Typical sizes of state errors: they scale the monodromy for the non-normality and gain terms."""
 
     theta_deg: StrictFloat = Field(default=2.0, gt=0)
     dtheta_degps: StrictFloat = Field(default=60.0, gt=0)
     X: StrictFloat = Field(default=0.002, gt=0, description="m")
-
-    def vector(self) -> tuple[float, float, float]:
-        return (math.radians(self.theta_deg), math.radians(self.dtheta_degps), self.X)
 
 
 class DesignSpec(Frozen):
