@@ -159,6 +159,32 @@ def test_no_robust_plate_falls_back_to_the_joint_nlp_from_the_nominal_design(sta
     assert sol.x.size != d.nlp.lbx.size
 
 
+def test_a_joint_nlp_that_does_not_solve_from_the_sequential_design_starts_from_the_nominal_one(started,
+                                                                                               monkeypatch):
+    """Where the joint NLP does not solve from the sequential design (forced: its first rounds fail), the
+    design does not keep the sequential one: the joint NLP starts again from the nominal design, solves, and the
+    result says both, verified."""
+    real, calls = Designer._joint_rounds, []
+
+    def first_fails(self, J, x0, rows, gp, theta):
+        calls.append(1)
+        if len(calls) == 1:
+            return None, None, "forced by the test"
+        return real(self, J, x0, rows, gp, theta)
+
+    monkeypatch.setattr(Designer, "_joint_rounds", first_fails)
+    d = started["designer"]
+    d.monte_carlo, d.joint = False, started["J"]
+    result, _ = d.design_with_solution()
+    start = result.solver["start"]
+    assert "; the joint NLP did not solve from the sequential design (forced by the test); then the nominal " \
+           "design: " in start
+    assert ": from the nominal design, every copy at the target with its own corrections" in start
+    assert start.index("gains by the H2 NLP on") < start.index("forced by the test")      # the sequential text kept
+    assert "plate and gains together by the joint NLP (Solve_Succeeded" in start
+    assert len(calls) == 2 and result.solver["status"] == "Solve_Succeeded" and result.verification.passed
+
+
 def test_a_map_step_continues_the_neighbours_joint_design(started, solved):
     """A range map's next target starts from the neighbour's joint design (gains included), not from a cold
     sequential design: the joint NLP's rounds from there solve, the result is verified, and it is itself the

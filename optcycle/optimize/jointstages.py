@@ -53,11 +53,21 @@ class JointStages:
         try:
             x0, rows, gp, _ = J.start(sol.plate, states, qs, *gains)
         except (PhaseError, np.linalg.LinAlgError) as exc:
-            return sol, nlp, gains, how + f"; the joint NLP had no start ({exc})"
+            why = f"the joint NLP had no start from the sequential design ({exc})"
+            return self._or_from_nominal(sol, gains, how, why, theta)
         best, found, text = self._joint_rounds(J, x0, rows, gp, theta)
         if best is None:
-            return sol, nlp, gains, how + f"; the joint NLP did not solve ({text}: kept the sequential design)"
+            why = f"the joint NLP did not solve from the sequential design ({text})"
+            return self._or_from_nominal(sol, gains, how, why, theta)
         return self._corner_safe(J, best, found, how + text, theta)
+
+    def _or_from_nominal(self, sol: Solution, gains, how: str, why: str, theta: float):
+        """Where the joint NLP does not solve from the sequential design, the joint NLP from the nominal design
+        (:meth:`_from_nominal`); the sequential design, said in the text, where that does not solve either."""
+        try:
+            return self._from_nominal(theta, DesignError(why), "", before=how)
+        except DesignError:
+            return sol, self.nlp, gains, how + f"; {why}: kept the sequential design"
 
     def _joint_rounds(self, J, x0: np.ndarray, rows, gp, theta: float):
         """The joint NLP's rounds (docs/model.md section 9): ``(solution, gains, text)``, or ``(None, None,
@@ -176,11 +186,14 @@ class JointStages:
         return (fallback and self.nlp.plate_only and len(self.nlp.scenarios) > 1 and self.joint is not False
                 and pb.feedback is not None and pb.feedback.integral is not None)
 
-    def _from_nominal(self, theta: float, exc: DesignError):
+    def _from_nominal(self, theta: float, exc: DesignError, lead: str = "no robust plate", before: str = ""):
         """No robust plate: the nominal design, each copy's orbit at the target with its own corrected
         parameters, gains for every copy, then the joint NLP from there (elastic: the most robust cycle it can
-        hold, the chance constraints it cannot named). Raises ``exc`` when there is no nominal design either."""
-        self._say("no robust plate: the nominal design first, then the joint NLP from it")
+        hold, the chance constraints it cannot named); where the joint NLP does not solve, the nominal design with
+        the gains of every copy where they hold every copy (or its own gains where the joint NLP has no start).
+        Raises ``exc`` where there is no nominal design, or no gain of it that holds every copy. ``before``: the
+        design's text so far (a sequential design the joint NLP did not solve from)."""
+        self._say(f"{lead or exc.message}: the nominal design first, then the joint NLP from it")
         nominal = type(self).build(self.problem, self.nlp.model, nominal=True)
         nominal.say = self.say
         try:
@@ -190,21 +203,27 @@ class JointStages:
         J = self._joint_nlp()
         s0, plate = np.asarray(nsol.values["s"], float), nsol.plate
         states, qs = [s0], [np.array([plate[k] for k in J.fb_params])]
-        for j in range(1, len(J.scenarios)):
-            s_j, _, q_j = _copy_orbit(J, j, plate, s0, None)
-            states.append(np.asarray(s_j, float))
-            qs.append(np.asarray(q_j, float))
-        try:
-            x0, rows, gp, _ = J.start(plate, states, qs)
-        except (PhaseError, np.linalg.LinAlgError):
-            raise exc from None
-        best, gains, text = self._joint_rounds(J, x0, rows, gp, theta)
-        if best is None:
-            raise exc
         why = exc.message.rstrip(".")
-        return self._corner_safe(J, best, gains, (f"{nhow}; no robust plate ({why}): from the nominal design, every "
-                                                  f"copy at the target with its own corrections, gains by the H2 NLP "
-                                                  f"on every copy" + text), theta)
+        head = f"{nhow}; {lead} ({why})" if lead else f"{before}; {why}; then the nominal design: {nhow}"
+        try:
+            for j in range(1, len(J.scenarios)):
+                s_j, _, q_j = _copy_orbit(J, j, plate, s0, None)
+                states.append(np.asarray(s_j, float))
+                qs.append(np.asarray(q_j, float))
+            x0, rows, gp, found = J.start(plate, states, qs)
+        except (PhaseError, np.linalg.LinAlgError) as err:
+            sol, gains, how = nominal._gains(nsol, head, theta)
+            return sol, nominal.nlp, gains, how + (f"; the joint NLP had no start from the nominal design ({err}): "
+                                                   "kept the nominal design")
+        best, gains, text = self._joint_rounds(J, x0, rows, gp, theta)
+        head += ": from the nominal design, every copy at the target with its own corrections, gains by the H2 NLP " \
+                "on every copy"
+        if best is None:
+            if max(predicted(gp, *found)["radii"]) >= 1.0:
+                raise exc                                 # those gains do not hold every copy: nothing better
+            return nsol, nominal.nlp, found, head + (f"; the joint NLP from there did not solve ({text}): kept the "
+                                                     "nominal design with those gains")
+        return self._corner_safe(J, best, gains, head + text, theta)
 
 
 def _rows(gp) -> Rounds:
