@@ -150,6 +150,19 @@ class CornerRun(Strict):
     max_theta_err_deg: float | None = Field(default=None, description="largest |theta - target| over the run, deg")
 
 
+class GoalFloor(Strict):
+    """The smallest spread of an error after one cycle that the stage's timing jitter alone gives, over the plate
+    motions the floor NLP finds inside the bounds and limits (:mod:`optcycle.optimize.floor`, a local minimum):
+    whatever the gains, the Monte-Carlo's median error is predicted at least ``median``."""
+
+    unit: Literal["deg", "m"]
+    sd: float = Field(description="one cycle's spread from the jitter (sd), in unit")
+    median: float = Field(description="the median |error| of a Gaussian of that spread, in unit")
+    status: str = Field(description="the floor NLP's IPOPT status")
+    plate: dict[str, float] = Field(description="the plate with the smallest spread found")
+    at_bounds: list[str] = Field(default_factory=list, description="plate parameters of that plate at their bounds")
+
+
 class Robustness(Strict):
     """The Monte-Carlo verification against the problem's uncertainty set (docs/model.md section 8)."""
 
@@ -167,6 +180,10 @@ class Robustness(Strict):
         default_factory=dict, exclude_if=lambda v: not v,
         description="per model with a corner that falls: the largest share of the declared set (bisection, 1/32) at "
                     "which every corner, scaled to it, survives")
+    floors: dict[str, dict[str, GoalFloor]] = Field(
+        default_factory=dict, exclude_if=lambda v: not v,
+        description="per model and missed error goal (theta_err_deg, X_err): its floor, the certificate where it "
+                    "lies above the goal")
 
 
 class Verification(Strict):

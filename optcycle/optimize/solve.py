@@ -16,8 +16,10 @@ from ..simulator import PhaseError, Simulator
 from ..verification import RESIDUAL_TOL, Design, verify
 from . import explain, robust
 from .gains import broken as gains_broken, closed_map
-from .jointstages import JointStages
+from .floor import ROWS as FLOOR_GOALS
+from .floor import floors
 from .homotopy import DesignError, solve_from, status_text
+from .jointstages import JointStages
 from .nlp import CycleNLP, Solution
 from .ladder import rungs, start_from
 from .starts import StartError, multistart
@@ -181,12 +183,17 @@ class Designer(JointStages):
         result = self.result(final, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
                              initial_run, nlp=final_nlp)
         if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
-            from ..montecarlo import monte_carlo, verdict
+            from ..montecarlo import missed_goals, monte_carlo, verdict
 
             self._say("Monte-Carlo against the uncertainty set ...")
             mc = monte_carlo(result, mapper=self.mapper, progress=self.mc_progress)
             if self.on_monte_carlo is not None:
                 self.on_monte_carlo(mc)
+            missed = [g for g in missed_goals(pb, mc, result.model) if g in FLOOR_GOALS]
+            if missed:
+                self._say(f"the floor of {', '.join(missed)}: the smallest spread the timing jitter leaves")
+                found = floors(pb, result.model, missed, theta, final.plate, np.asarray(final.values["s"], float))
+                mc = {**mc, "floors": {result.model: found}} if found else mc
             result = result.model_copy(update={"robustness": verdict(pb, mc)})
         return result, sol
 

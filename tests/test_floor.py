@@ -1,0 +1,96 @@
+"""A target's floor (optcycle.optimize.floor): the smallest one-cycle spread the timing jitter leaves, checked by
+the independent simulator, and how the Monte-Carlo's verdict states it."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import optcycle
+from optcycle.cycle import Cycle
+from optcycle.montecarlo import missed_goals, verdict
+from optcycle.optimize.floor import MEDIAN, FloorNLP
+from optcycle.result import Result
+from optcycle.simulator import Simulator
+
+ROOT = Path(__file__).resolve().parents[1]
+POINT = ROOT / "results" / "paper" / "range_robust" / "points" / "theta_+20.00" / "cycle.json"
+"""A committed robust design whose theta goal is missed (paper 20 deg)."""
+
+
+def jitter_sd(problem, model, plate, s) -> tuple[float, float]:
+    """The simulator's one-cycle spread of theta (deg) and X (m) from the declared jitter, by central
+    differences of its cycle map along dt1, dt2."""
+    sim = Simulator(Cycle(problem, model))
+    var = np.zeros(3)
+    for k in ("dt1", "dt2"):
+        sig = getattr(problem.uncertainty.jitter, k)
+        h = 1e-6
+        up = sim.cycle_map(s, plate.replace(**{k: plate[k] + h})).s1
+        dn = sim.cycle_map(s, plate.replace(**{k: plate[k] - h})).s1
+        var += ((np.asarray(up) - np.asarray(dn)) / (2 * h) * sig) ** 2
+    return math.degrees(math.sqrt(var[0])), math.sqrt(var[2])
+
+
+@pytest.fixture(scope="module")
+def point():
+    r = optcycle.load_result(POINT)
+    return r, FloorNLP(r.problem, r.model)
+
+
+@pytest.mark.parametrize("goal", ["theta_err_deg", "X_err"])
+def test_the_floor_is_a_cycle_at_the_target_whose_jitter_spread_the_simulator_measures(point, goal):
+    """At the plate the floor NLP returns, the independent simulator finds the cycle at the target (a fixed point
+    with theta = theta*, X = 0), and its own finite differences along the jittered durations give the floor's
+    spread; the floor is no larger than the design's own spread (it starts there); every plate parameter it
+    names at a bound is there."""
+    r, F = point
+    plate, s = r.plate_params(), r.s_star_rel()
+    floor, x = F.solve(goal, float(s[0]), plate, s)
+    assert floor["status"] == "Solve_Succeeded"
+    fp, fs = F.point(x)
+    sim = Simulator(F.cycle)
+    assert np.max(np.abs(np.asarray(sim.cycle_map(fs, fp).s1) - fs)) < 1e-8
+    assert fs[0] == pytest.approx(s[0], abs=1e-9) and abs(fs[2]) < 1e-9
+    sd_th, sd_X = jitter_sd(r.problem, r.model, fp, fs)
+    measured = sd_th if goal == "theta_err_deg" else sd_X
+    assert floor["sd"] == pytest.approx(measured, rel=1e-4)
+    assert floor["median"] == pytest.approx(MEDIAN * floor["sd"])
+    own = jitter_sd(r.problem, r.model, plate, s)[0 if goal == "theta_err_deg" else 1]
+    assert floor["sd"] <= own * (1 + 1e-6)
+    bounds = r.problem.bounds
+    for k in floor["at_bounds"]:
+        assert min(abs(floor["plate"][k] - b) for b in bounds[k]) < 1e-6 * (bounds[k][1] - bounds[k][0])
+
+
+def test_a_missed_error_goal_names_its_floor_and_the_result_keeps_it(point):
+    """The verdict of a Monte-Carlo whose theta goal is missed, with a floor above the goal, says so in the
+    failure (the floor's spread, its median, the bounds it rests on) and keeps the floor in the typed result,
+    which a result file reads back; a floor below the goal is said to be below it."""
+    r, F = point
+    rob = r.robustness
+    mc = {"runs": rob.runs, "cycles": rob.cycles, "transient": rob.transient, "seed": rob.seed,
+          "models": {m: st.model_dump() for m, st in rob.models.items()}, "corners": []}
+    st = mc["models"][r.model]
+    goal = st["theta_err_median_deg"] / 2                      # a goal the shipped design misses
+    pb = r.problem.model_copy(update={"uncertainty": r.problem.uncertainty.model_copy(update={
+        "goals": r.problem.uncertainty.goals.model_copy(update={"theta_err_deg": goal})})})
+    assert missed_goals(pb, mc, r.model) == ["theta_err_deg"]
+    floor, _ = F.solve("theta_err_deg", float(r.s_star_rel()[0]), r.plate_params(), r.s_star_rel())
+    cases = ((2 * goal / floor["median"], "Solve_Succeeded", "its floor is above the goal"),
+             (0.5 * goal / floor["median"], "Solve_Succeeded", "its floor is below the goal"),
+             (2 * goal / floor["median"], "Maximum_Iterations_Exceeded", "its floor not found"))
+    for scale, status, words in cases:
+        fl = {**floor, "sd": floor["sd"] * scale, "median": floor["median"] * scale, "status": status}
+        v = verdict(pb, {**mc, "floors": {r.model: {"theta_err_deg": fl}}})
+        assert not v.passed
+        text = [f for f in v.failures if "uncertainty.goals.theta_err_deg" in f]
+        assert len(text) == 1 and words in text[0]
+        assert f"{fl['median']:.3g} deg" in text[0]
+        assert (f"{fl['sd']:.3g} deg (sd)" in text[0]) == (words == "its floor is above the goal")
+        assert v.floors[r.model]["theta_err_deg"].median == pytest.approx(fl["median"])
+        back = Result.model_validate_json(r.model_copy(update={"robustness": v}).model_dump_json())
+        assert back.robustness.floors == v.floors
+    plain = verdict(pb, mc)
+    assert not plain.floors and "floors" not in plain.model_dump(mode="json")
