@@ -29,6 +29,7 @@ from ..simulator import PhaseError, Simulator
 from ..transcription import Transcription, grids
 from .builders import Constraints, cycle_variables, dynamics, ipopt_options, limits, optional_limits, \
     plate_variables, stage, validity
+from .joint import JointNLP
 from .nlp import CycleNLP
 from .robust import JITTER
 
@@ -45,6 +46,7 @@ class FloorNLP:
     """The floor NLP of one problem (a set with timing jitter) and model, built once for every goal."""
 
     bounds = CycleNLP.bounds
+    box = JointNLP.box
 
     def __init__(self, problem: Problem, model: str | None = None) -> None:
         pb = self.problem = problem
@@ -105,7 +107,7 @@ class FloorNLP:
         row = 0 if goal == "theta_err_deg" else 1
         x, status = x0, "no minimum below the design's own spread"
         for box in (None, BOX):
-            lbx, ubx = self._box(x0, box)
+            lbx, ubx = self.box(x0, box)
             sol = self.solver(x0=x0, p=[theta, float(row)], lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             st = self.solver.stats()["return_status"]
             xs = np.asarray(sol["x"]).ravel()
@@ -126,15 +128,6 @@ class FloorNLP:
         at = [k for k, v, a, b, f in zip(self._names, p, lo, hi, free) if f and min(v - a, b - v) <= 1e-6 * (b - a)]
         return {"unit": "deg" if row == 0 else "m", "sd": sd, "median": MEDIAN * sd, "status": status,
                 "plate": {k: float(v) for k, v in zip(self._names, p)}, "at_bounds": at}, x
-
-    def _box(self, x0: np.ndarray, size: float | None) -> tuple[np.ndarray, np.ndarray]:
-        lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        if size is not None:
-            sl = self.vars.slice("p")
-            width = np.where(np.isfinite(ubx[sl] - lbx[sl]), ubx[sl] - lbx[sl], 0.0)
-            lbx[sl] = np.maximum(lbx[sl], x0[sl] - size * width)
-            ubx[sl] = np.minimum(ubx[sl], x0[sl] + size * width)
-        return lbx, ubx
 
     def _on_edge(self, x: np.ndarray, lbx: np.ndarray, ubx: np.ndarray) -> bool:
         """Does ``x``'s plate rest on a box bound that is not one of the problem's own?"""
