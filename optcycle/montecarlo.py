@@ -381,8 +381,8 @@ def floor_text(floor: dict[str, Any], goal: float) -> str:
     if floor["median"] <= goal:
         return (f"its floor is below the goal (the timing jitter alone, at the floor NLP's plate: a median of "
                 f"{fmt(floor['median'])}), so the goal is not shown out of reach")
-    held = f", with {', '.join(floor['at_bounds'])} at {'its bound' if len(floor['at_bounds']) == 1 else 'their bounds'}" \
-        if floor["at_bounds"] else ""
+    at = floor["at_bounds"]
+    held = f", with {', '.join(at)} at {'its bound' if len(at) == 1 else 'their bounds'}" if at else ""
     return (f"its floor is above the goal: the timing jitter alone spreads {what} by {fmt(floor['sd'])} (sd) one "
             f"cycle after a landing on every plate motion near this design inside the bounds and limits (the floor "
             f"NLP's local minimum{held}), a predicted median of at least {fmt(floor['median'])} whatever the gains")

@@ -47,6 +47,7 @@ class FloorNLP:
 
     bounds = CycleNLP.bounds
     box = JointNLP.box
+    at_box = JointNLP.at_box
 
     def __init__(self, problem: Problem, model: str | None = None) -> None:
         pb = self.problem = problem
@@ -80,12 +81,11 @@ class FloorNLP:
         f = (1 - row) * var[0] / scale[0] + row * var[1] / scale[1]
         g, self.lbg, self.ubg, _ = C.build()
         self.var = ca.Function("floor_variance", [V.x], [ca.vertcat(*var)])
-        self.g = ca.Function("floor_g", [V.x, ca.vertcat(theta, row)], [g])
         self.solver = ca.nlpsol("optcycle_floor", "ipopt", {"x": V.x, "p": ca.vertcat(theta, row), "f": f, "g": g},
                                 {**ipopt_options(pb), "ipopt.tol": TOL, "ipopt.max_iter": 500,
                                  "ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-9, "ipopt.bound_frac": 1e-9,
                                  "show_eval_warnings": False})
-        self.err_idx, self.fb_params = [], ()
+        self.err_idx, self.fb_params = [], ()                   # no gains, no corrected copies: bounds() needs both
         self.lbx, self.ubx = self.bounds(pb)                    # the plate's (alpha free for a closed stage)
         self._names = list(pb.plate.values())
 
@@ -111,7 +111,7 @@ class FloorNLP:
             sol = self.solver(x0=x0, p=[theta, float(row)], lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             st = self.solver.stats()["return_status"]
             xs = np.asarray(sol["x"]).ravel()
-            on_edge = box is not None and self._on_edge(xs, lbx, ubx)
+            on_edge = box is not None and self.at_box(xs, box, x0)
             if st == "Solve_Succeeded" and self.variance(xs)[row] <= self.variance(x0)[row] and not on_edge:
                 x, status = xs, st
                 break
@@ -129,13 +129,6 @@ class FloorNLP:
         return {"unit": "deg" if row == 0 else "m", "sd": sd, "median": MEDIAN * sd, "status": status,
                 "plate": {k: float(v) for k, v in zip(self._names, p)}, "at_bounds": at}, x
 
-    def _on_edge(self, x: np.ndarray, lbx: np.ndarray, ubx: np.ndarray) -> bool:
-        """Does ``x``'s plate rest on a box bound that is not one of the problem's own?"""
-        sl = self.vars.slice("p")
-        tol = 1e-7 * (1 + np.abs(x[sl]))
-        return bool(np.any(((np.abs(x[sl] - lbx[sl]) < tol) & (lbx[sl] > self.lbx[sl]))
-                           | ((np.abs(ubx[sl] - x[sl]) < tol) & (ubx[sl] < self.ubx[sl]))))
-
     def point(self, x: np.ndarray) -> tuple[Any, np.ndarray]:
         """The plate and the fixed point (section state) of the NLP's point ``x``."""
         v = self.vars.unpack(x)
@@ -148,11 +141,8 @@ class FloorNLP:
 
 def floors(problem: Problem, model: str, goals: list[str], theta: float, plate, s: np.ndarray
            ) -> dict[str, dict[str, Any]]:
-    """The floors of the missed ``goals`` that have one (:data:`ROWS`) at a design; empty without jitter or
-    where the design's cycle cannot be simulated."""
-    goals = [g for g in goals if g in ROWS]
-    if not goals:
-        return {}
+    """The floors of ``goals`` (keys of :data:`ROWS`) at a design; empty without jitter or where the design's
+    cycle cannot be simulated."""
     try:
         nlp = FloorNLP(problem, model)
         return {g: nlp.solve(g, theta, plate, s)[0] for g in goals}

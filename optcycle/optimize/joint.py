@@ -382,11 +382,11 @@ class JointNLP:
             ubx[sl] = np.minimum(ubx[sl], x0[sl] + size * width)
         return lbx, ubx
 
-    def at_box(self, sol: Solution, size: float, x0: np.ndarray, tol: float = 1e-6) -> bool:
-        """Does the solution's plate rest on the trust region's edge (not on the problem's own bounds)?"""
+    def at_box(self, x: np.ndarray, size: float, x0: np.ndarray, tol: float = 1e-6) -> bool:
+        """Does the plate of the point ``x`` rest on the trust region's edge (not on the problem's own bounds)?"""
         lbx, ubx = self.box(x0, size)
         sl = self.vars.slice("p")
-        x = sol.x[sl]
+        x = x[sl]
         edge = ((np.abs(x - lbx[sl]) < tol * (1 + np.abs(x))) & (lbx[sl] > self.lbx[sl])) | \
                ((np.abs(ubx[sl] - x) < tol * (1 + np.abs(x))) & (ubx[sl] < self.ubx[sl]))
         return bool(np.any(edge & (lbx[sl] < ubx[sl])))

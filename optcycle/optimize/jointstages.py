@@ -108,7 +108,7 @@ class JointStages:
             except PhaseError:
                 break
             rows = _rows(gp)
-            if box is None or not J.at_box(js, box, centre):
+            if box is None or not J.at_box(js.x, box, centre):
                 inside = True
                 break                                     # a local optimum (inside the trust region)
             box = min(2 * box, 1.0)                       # a step that solved on the edge: a larger region
