@@ -84,7 +84,8 @@ def robustness(result: Result | str | Path, runs: int | None = None, cycles: int
 
     ``models`` (default: the set's) runs the machines of other models, e.g. a ``paper`` design on ``rigid``.
     Returns ``(Robustness, samples)``: the typed figures and goals, and every run's cycles (plain data)."""
-    from .montecarlo import monte_carlo, verdict
+    from .montecarlo import monte_carlo
+    from .verdict import verdict
 
     r = _result(result)
     if r.problem.uncertainty is None:

@@ -248,15 +248,6 @@ def _largest_share(result: Result, runs: int, cycles: int, seed: int, model: str
     return lo
 
 
-def hold_text(unc: Any, share: float) -> str:
-    """What a share of the set that holds means in the set's own terms, e.g. 'every corner survives within 69 %
-    of the set: rc, I within 6.9 %'."""
-    within = ", ".join(f"{k} within {100 * share * getattr(unc, k):.2g} %" for k in UNCERTAIN if getattr(unc, k) > 0)
-    if share <= 0:
-        return f"no share of the set down to 1/{2 ** HOLD_STEPS} of it has every corner surviving"
-    return f"every corner survives within {100 * share:.3g} % of the set: {within}"
-
-
 def _corner_summary(r: dict[str, Any]) -> dict[str, Any]:
     err = np.asarray(r["theta_err"], float)
     return {"model": r["model"], "corner": corner_name(r["rel"]), "rel": r["rel"], "survived": r["survived"],
@@ -339,97 +330,5 @@ def basin(result: Result, offsets_deg: Sequence[float], offsets_degps: Sequence[
     return out
 
 
-def _worst_limits(shares: dict[str, float], n: int = 3) -> str:
-    """The limit keys broken most often, worst first, with the share of cycles that break each."""
-    worst = sorted(((v, k) for k, v in shares.items() if v > 0), key=lambda t: (-t[0], t[1]))[:n]
-    return ", ".join(f"{k} on {100 * v:.3g} %" for v, k in worst) or "no key recorded"
-
-
-def _checks(goals: Any, st: dict[str, Any]) -> list[tuple[str, Any, float, str, str, str]]:
-    """``(what, value, goal, sense, unit, key)`` of every Monte-Carlo goal on one model's figures."""
-    return [("runs surviving every cycle", st["survival"], goals.survival, ">=", "%", "survival"),
-            ("cycles that slip", st["slip_share"], goals.slip, "<=", "%", "slip"),
-            ("median |theta - target|", st["theta_err_median_deg"], goals.theta_err_deg, "<=", "deg", "theta_err_deg"),
-            ("median |X - target|", st["X_err_median"], goals.X_err, "<=", "m", "X_err"),
-            ("the stage's largest excursion", st["stage_excursion"], goals.excursion, "<=", "m", "excursion"),
-            ("cycles that break a limit", st["limit_share"], goals.limits, "<=", "%", "limits")]
-
-
-def _missed(value: Any, goal: float, sense: str) -> bool:
-    return value < goal if sense == ">=" else value > goal
-
-
-def missed_goals(problem: Problem, mc: dict[str, Any], model: str) -> list[str]:
-    """The goal keys (``theta_err_deg``, ...) that one model's Monte-Carlo figures miss (not those unmeasured)."""
-    unc = problem.uncertainty
-    st = mc["models"].get(model)
-    if unc is None or st is None:
-        return []
-    return [key for _, value, goal, sense, _, key in _checks(unc.goals, st)
-            if value is not None and _missed(value, goal, sense)]
-
-
-def floor_text(floor: dict[str, Any], goal: float) -> str:
-    """A missed goal's floor (:mod:`optcycle.optimize.floor`) in words: a certificate where the floor NLP
-    converged above the goal, else what it found."""
-    deg = floor["unit"] == "deg"
-    fmt = (lambda v: f"{v:.3g} deg") if deg else (lambda v: f"{1e3 * v:.3g} mm")
-    what = "theta" if deg else "X"
-    if floor["status"] != "Solve_Succeeded":
-        return (f"its floor not found (the floor NLP: {floor['status']}; the smallest median it reached from the "
-                f"timing jitter alone: {fmt(floor['median'])})")
-    if floor["median"] <= goal:
-        return (f"its floor is below the goal (the timing jitter alone, at the floor NLP's plate: a median of "
-                f"{fmt(floor['median'])}), so the goal is not shown out of reach")
-    at = floor["at_bounds"]
-    held = f", with {', '.join(at)} at {'its bound' if len(at) == 1 else 'their bounds'}" if at else ""
-    return (f"its floor is above the goal: the timing jitter alone spreads {what} by {fmt(floor['sd'])} (sd) one "
-            f"cycle after a landing on every plate motion near this design inside the bounds and limits (the floor "
-            f"NLP's local minimum{held}), a predicted median of at least {fmt(floor['median'])} whatever the gains")
-
-
-def verdict(problem: Problem, mc: dict[str, Any]):
-    """The typed robustness block: the figures per model and the goals they miss; a missed error goal with a
-    floor above it (``mc["floors"]``, per model and goal, :mod:`optcycle.optimize.floor`) says that no design
-    of this target can meet it."""
-    from .result import CornerRun, GoalFloor, Robustness, RobustnessStats
-
-    unc = problem.uncertainty
-    goals = unc.goals if unc is not None else None
-    floors = mc.get("floors", {})
-    failures = []
-    for model, st in mc["models"].items():
-        if goals is None:
-            break
-        tag = f"{model}: " if len(mc["models"]) > 1 else ""
-        for what, value, goal, sense, unit, key in _checks(goals, st):
-            if value is None:
-                failures.append(f"{tag}{what}: not measured (no cycle after the transient)")
-                continue
-            if _missed(value, goal, sense):
-                v, g = (f"{100 * value:.3g} %", f"{100 * goal:.3g} %") if unit == "%" else (f"{value:.3g} {unit}",
-                                                                                          f"{goal:g} {unit}")
-                why = f": {_worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
-                fl = floors.get(model, {}).get(key)
-                if fl is not None:
-                    why += f"; {floor_text(fl, goal)}"
-                failures.append(f"{tag}{what} {v}, goal {sense} {g} (uncertainty.goals.{key}){why}")
-    holds = mc.get("corners_hold", {})
-    for c in mc.get("corners", []):
-        if goals is not None and not c["survived"]:
-            tag = f"{c['model']}: " if len(mc["models"]) > 1 else ""
-            share = holds.get(c["model"])
-            held = "" if share is None else f"; {hold_text(unc, share)}"
-            failures.append(f"{tag}the set's corner {c['corner']}, started on the nominal cycle, falls in "
-                            f"{c['stopped']} (uncertainty.goals.survival){held}")
-    return Robustness(runs=mc["runs"], cycles=mc["cycles"], transient=mc["transient"], seed=mc["seed"],
-                      models={m: RobustnessStats(**st) for m, st in mc["models"].items()},
-                      corners=[CornerRun(**{k: v for k, v in c.items() if k != "rel"}) for c in mc.get("corners", [])],
-                      corners_hold=holds,
-                      floors={m: {k: GoalFloor(**v) for k, v in f.items()} for m, f in floors.items() if f},
-                      passed=not failures, failures=failures,
-                      goals={} if goals is None else goals.model_dump())
-
-
-__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "corners", "contracting", "disturbances", "draw", "flags", "floor_text", "machine", "missed_goals", "monte_carlo",
-           "run_one", "simulator_for", "summarise", "verdict"]
+__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "corners", "contracting", "disturbances", "draw", "flags", "machine", "monte_carlo",
+           "run_one", "simulator_for", "summarise"]

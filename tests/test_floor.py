@@ -9,7 +9,7 @@ import pytest
 
 import optcycle
 from optcycle.cycle import Cycle
-from optcycle.montecarlo import missed_goals, verdict
+from optcycle.verdict import missed_goals, verdict
 from optcycle.optimize.floor import MEDIAN, FloorNLP
 from optcycle.result import Result
 from optcycle.simulator import Simulator

@@ -121,7 +121,7 @@ def test_committed_robust_result_is_of_the_shipped_problem_and_verifies(path):
     """The problem inside the committed file is the shipped one as it stands, the simulator verifies the file
     again, and its Monte-Carlo block is that of the declared set (its verdict consistent with its figures)."""
     import optcycle
-    from optcycle.montecarlo import verdict
+    from optcycle.verdict import verdict
 
     pb = load_problem(path)
     committed = load_result(ROOT / "results" / pb.name / "cycle.json")

@@ -112,7 +112,7 @@ def test_the_gain_summary_states_the_worst_copy_and_the_broken_rows():
 def test_the_monte_carlo_runs_every_corner_and_a_fall_misses_the_survival_goal():
     """paper.yaml's set (rc and I within 10 %): four corners, each sign of each; a corner that falls is a
     missed goal named by its corner, one that survives is not."""
-    from optcycle import montecarlo
+    from optcycle import montecarlo, verdict
 
     pb = load_problem()                                   # the shipped paper problem
     got = sorted(tuple(sorted(c.items())) for c in montecarlo.corners(pb))
@@ -123,13 +123,13 @@ def test_the_monte_carlo_runs_every_corner_and_a_fall_misses_the_survival_goal()
     corner = {"model": "paper", "corner": "rc +10 %, I -10 %", "survived": True, "stopped": None, "cycles": 10,
               "max_theta_err_deg": 3.0}
     mc = {"runs": 2, "cycles": 10, "transient": 2, "seed": 0, "models": {"paper": st}, "corners": [corner]}
-    assert montecarlo.verdict(pb, mc).passed
+    assert verdict.verdict(pb, mc).passed
     fell = {**corner, "survived": False, "stopped": "cycle 5: collision: ...", "cycles": 4}
-    v = montecarlo.verdict(pb, {**mc, "corners": [corner, fell]})
+    v = verdict.verdict(pb, {**mc, "corners": [corner, fell]})
     assert not v.passed and v.failures == ["the set's corner rc +10 %, I -10 %, started on the nominal cycle, falls "
                                            "in cycle 5: collision: ... (uncertainty.goals.survival)"]
     assert [c.survived for c in v.corners] == [True, False]
-    held = montecarlo.verdict(pb, {**mc, "corners": [corner, fell], "corners_hold": {"paper": 0.6875}})
+    held = verdict.verdict(pb, {**mc, "corners": [corner, fell], "corners_hold": {"paper": 0.6875}})
     assert held.failures == ["the set's corner rc +10 %, I -10 %, started on the nominal cycle, falls in cycle 5: "
                              "collision: ... (uncertainty.goals.survival); every corner survives within 68.8 % of "
                              "the set: rc within 6.9 %, I within 6.9 %"]
@@ -142,7 +142,7 @@ def test_the_largest_share_of_the_set_that_holds_is_bisected_on_the_corner_runs(
     the corner runs' own noise streams (run numbers after the drawn runs)."""
     from types import SimpleNamespace
 
-    from optcycle import montecarlo
+    from optcycle import montecarlo, verdict
 
     pb = load_problem()
     calls = []
@@ -156,4 +156,4 @@ def test_the_largest_share_of_the_set_that_holds_is_bisected_on_the_corner_runs(
     assert 0.7 - step < share <= 0.7
     assert len(calls) == 4 * montecarlo.HOLD_STEPS
     assert sorted({run for run, _ in calls}) == [20, 21, 22, 23]
-    assert montecarlo.hold_text(pb.uncertainty, 0.0).startswith("no share of the set")
+    assert verdict.hold_text(pb.uncertainty, 0.0).startswith("no share of the set")

@@ -15,7 +15,8 @@ import optcycle
 from optcycle.cli import main
 from optcycle.problem import ProblemError
 from optcycle.result import load_result
-from optcycle.montecarlo import draw, monte_carlo, summarise, verdict
+from optcycle.montecarlo import draw, monte_carlo, summarise
+from optcycle.verdict import verdict
 
 from handcalc import meets_goals
 

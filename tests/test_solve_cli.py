@@ -20,7 +20,7 @@ def fake_design(monkeypatch):
     """``api.design`` stood in for by the committed robust result and a small Monte-Carlo of it, calling the
     hooks as the Designer does (stages, verified cycles, the Monte-Carlo's runs and its data); the ordinary
     figures stubbed out. Counts the Monte-Carlos run."""
-    from optcycle import api, montecarlo
+    from optcycle import api, montecarlo, verdict
     from optcycle.result import load_result
 
     shipped = load_result(ROBUST_RESULT)
@@ -41,7 +41,7 @@ def fake_design(monkeypatch):
         mc = montecarlo.monte_carlo(shipped, runs=2, cycles=12, transient=5, progress=mc_progress)
         if on_monte_carlo is not None:
             on_monte_carlo(mc)
-        return shipped.model_copy(update={"robustness": montecarlo.verdict(shipped.problem, mc)})
+        return shipped.model_copy(update={"robustness": verdict.verdict(shipped.problem, mc)})
 
     monkeypatch.setattr(montecarlo, "monte_carlo", counted)
     monkeypatch.setattr(api, "design", design)

@@ -183,7 +183,8 @@ class Designer(JointStages):
         result = self.result(final, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
                              initial_run, nlp=final_nlp)
         if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
-            from ..montecarlo import missed_goals, monte_carlo, verdict
+            from ..montecarlo import monte_carlo
+            from ..verdict import missed_goals, verdict
 
             self._say("Monte-Carlo against the uncertainty set ...")
             mc = monte_carlo(result, mapper=self.mapper, progress=self.mc_progress)
