@@ -150,10 +150,27 @@ class CornerRun(Strict):
     max_theta_err_deg: float | None = Field(default=None, description="largest |theta - target| over the run, deg")
 
 
+class SteadyFloor(Strict):
+    """The smallest Monte-Carlo median of an error the design's own prediction gives over the plate and the gains:
+    the joint NLP from the design minimising the set's mean variance of that error with 1/100 of the design's cost
+    (every copy's radius below ``design.rho_max``, every limit's chance constraint), a local minimum (docs/model.md
+    section 9)."""
+
+    median: float | None = Field(description="the predicted median |error| there, in the goal's unit (None: not "
+                                             "solved)")
+    status: str = Field(description="the joint NLP's IPOPT status, or why no round solved")
+    radius: float | None = Field(default=None, description="the worst copy's closed-loop spectral radius there")
+    binding: list[str] = Field(default_factory=list, description="what binds there: problem-file keys (NLP names)")
+    limits_broken: list[str] = Field(default_factory=list,
+                                     description="chance constraints broken there (copy/quantity): a figure that "
+                                                 "breaks a limit is no floor")
+
+
 class GoalFloor(Strict):
     """The smallest spread of an error after one cycle that the stage's timing jitter alone gives, over the plate
     motions the floor NLP finds inside the bounds and limits (:mod:`optcycle.optimize.floor`, a local minimum):
-    whatever the gains, the Monte-Carlo's median error is predicted at least ``median``."""
+    whatever the gains, the Monte-Carlo's median error is predicted at least ``median``; and ``steady``, the
+    smallest median the design's own prediction reaches over the plate and the gains."""
 
     unit: Literal["deg", "m"]
     sd: float = Field(description="one cycle's spread from the jitter (sd), in unit")
@@ -161,6 +178,7 @@ class GoalFloor(Strict):
     status: str = Field(description="the floor NLP's IPOPT status")
     plate: dict[str, float] = Field(description="the plate with the smallest spread found")
     at_bounds: list[str] = Field(default_factory=list, description="plate parameters of that plate at their bounds")
+    steady: SteadyFloor | None = Field(default=None, description="the steady floor (a joint design only)")
 
 
 class Robustness(Strict):

@@ -51,22 +51,38 @@ def missed_goals(problem: Problem, mc: dict[str, Any], model: str) -> list[str]:
 
 
 def floor_text(floor: dict[str, Any], goal: float) -> str:
-    """A missed goal's floor (:mod:`optcycle.optimize.floor`) in words: a certificate where the floor NLP
-    converged above the goal, else what it found."""
+    """A missed goal's floor (:mod:`optcycle.optimize.floor`) in words: a certificate where the jitter's floor NLP,
+    or else the steady floor (the design's own prediction minimised over the plate and the gains), converged above
+    the goal, else what they found."""
     deg = floor["unit"] == "deg"
     fmt = (lambda v: f"{v:.3g} deg") if deg else (lambda v: f"{1e3 * v:.3g} mm")
     what = "theta" if deg else "X"
-    if floor["status"] != "Solve_Succeeded":
-        return (f"its floor not found (the floor NLP: {floor['status']}; the smallest median it reached from the "
-                f"timing jitter alone: {fmt(floor['median'])})")
-    if floor["median"] <= goal:
-        return (f"its floor is below the goal (the timing jitter alone, at the floor NLP's plate: a median of "
-                f"{fmt(floor['median'])}), so the goal is not shown out of reach")
-    at = floor["at_bounds"]
-    held = f", with {', '.join(at)} at {'its bound' if len(at) == 1 else 'their bounds'}" if at else ""
-    return (f"its floor is above the goal: the timing jitter alone spreads {what} by {fmt(floor['sd'])} (sd) one "
-            f"cycle after a landing on every plate motion near this design inside the bounds and limits (the floor "
-            f"NLP's local minimum{held}), a predicted median of at least {fmt(floor['median'])} whatever the gains")
+    if floor["status"] == "Solve_Succeeded" and floor["median"] > goal:
+        at = floor["at_bounds"]
+        held = f", with {', '.join(at)} at {'its bound' if len(at) == 1 else 'their bounds'}" if at else ""
+        return (f"its floor is above the goal: the timing jitter alone spreads {what} by {fmt(floor['sd'])} (sd) one "
+                f"cycle after a landing on every plate motion near this design inside the bounds and limits (the "
+                f"floor NLP's local minimum{held}), a predicted median of at least {fmt(floor['median'])} whatever "
+                f"the gains")
+    jitter = (f"the timing jitter alone, at the floor NLP's plate: a median of {fmt(floor['median'])}"
+              if floor["status"] == "Solve_Succeeded" else
+              f"the jitter's floor not found ({floor['status']}; {fmt(floor['median'])} the smallest it reached)")
+    st = floor.get("steady")
+    if st is None:
+        return f"its floor is below the goal ({jitter}), so the goal is not shown out of reach" \
+            if floor["status"] == "Solve_Succeeded" else f"its floor not found ({jitter})"
+    if st["median"] is None or st["status"] != "Solve_Succeeded":
+        return f"its steady floor not found (the joint NLP minimising that spread: {st['status']}; {jitter})"
+    if st["limits_broken"]:
+        return (f"its steady floor breaks a limit ({', '.join(st['limits_broken'][:3])} beyond mean + 3 sd at a "
+                f"predicted median of {fmt(st['median'])}; {jitter}), so the goal is not shown out of reach")
+    if st["median"] > goal:
+        binds = f", where {', '.join(st['binding'])} bind" if st["binding"] else ""
+        return (f"its floor is above the goal: the smallest median the design's prediction reaches over the plate "
+                f"and the gains, every copy's radius below design.rho_max and every limit held at mean + 3 sd, is "
+                f"{fmt(st['median'])} (the joint NLP minimising that spread, a local minimum{binds}; {jitter})")
+    return (f"its floor is below the goal (the design's prediction reaches {fmt(st['median'])} over the plate and "
+            f"the gains; {jitter}), so the goal is not shown out of reach")
 
 
 def verdict(problem: Problem, mc: dict[str, Any]):

@@ -94,3 +94,64 @@ def test_a_missed_error_goal_names_its_floor_and_the_result_keeps_it(point):
         assert back.robustness.floors == v.floors
     plain = verdict(pb, mc)
     assert not plain.floors and "floors" not in plain.model_dump(mode="json")
+
+
+def test_the_steady_floor_is_said_above_or_below_the_goal_and_kept(point):
+    """Beside a jitter floor below the goal, the steady floor (the design's prediction minimised over the plate and
+    the gains): above the goal it is the certificate, naming what binds; below it, or breaking a limit, or not
+    solved, the goal is not shown out of reach; the result file keeps it."""
+    r, F = point
+    rob = r.robustness
+    mc = {"runs": rob.runs, "cycles": rob.cycles, "transient": rob.transient, "seed": rob.seed,
+          "models": {m: st.model_dump() for m, st in rob.models.items()}, "corners": []}
+    goal = mc["models"][r.model]["theta_err_median_deg"] / 2
+    pb = r.problem.model_copy(update={"uncertainty": r.problem.uncertainty.model_copy(update={
+        "goals": r.problem.uncertainty.goals.model_copy(update={"theta_err_deg": goal})})})
+    floor, _ = F.solve("theta_err_deg", float(r.s_star_rel()[0]), r.plate_params(), r.s_star_rel())
+    floor = {**floor, "sd": 0.5 * goal / 0.6745, "median": 0.5 * goal}            # the jitter's: below the goal
+    above = {"median": 1.5 * goal, "status": "Solve_Succeeded", "radius": 0.95,
+             "binding": ["bounds.dt2 (p.dt2)"], "limits_broken": []}
+    cases = ((above, "its floor is above the goal: the smallest median the design's prediction reaches"),
+             ({**above, "median": 0.8 * goal}, "its floor is below the goal (the design's prediction reaches"),
+             ({**above, "limits_broken": ["sc3/hop_friction_ratio"]}, "its steady floor breaks a limit"),
+             ({"median": None, "status": "IPOPT reached its iteration limit"}, "its steady floor not found"))
+    for steady, words in cases:
+        v = verdict(pb, {**mc, "floors": {r.model: {"theta_err_deg": {**floor, "steady": steady}}}})
+        text = [f for f in v.failures if "uncertainty.goals.theta_err_deg" in f]
+        assert len(text) == 1 and words in text[0], text
+        assert ("bounds.dt2" in text[0]) == (steady is above)
+        assert ("not shown out of reach" in text[0]) == (steady is not above and steady["median"] is not None)
+        back = Result.model_validate_json(r.model_copy(update={"robustness": v}).model_dump_json())
+        assert back.robustness.floors[r.model]["theta_err_deg"].steady.median == steady["median"]
+
+
+
+@pytest.mark.slow
+def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_holds_every_copy():
+    """The steady floor from the committed paper 20 deg joint design (its plate, fixed point and gains): the joint
+    NLP minimising the predicted theta error solves, to a median not above the design's own prediction, with
+    every copy's radius below rho_max and every limit held at mean + 3 sd; what binds is named by key."""
+    from types import SimpleNamespace
+
+    from optcycle.optimize.gains import predicted
+    from optcycle.optimize.ladder import _copy_orbit
+    from optcycle.optimize.solve import Designer
+
+    r = optcycle.load_result(POINT)
+    d = Designer.build(r.problem)
+    J = d._joint_nlp()
+    plate, s0 = r.plate_params(), np.asarray(r.s_star_rel(), float)
+    law = r.feedback_law()
+    states, qs = [s0], [np.array([plate[k] for k in J.fb_params])]
+    for j in range(1, len(J.scenarios)):
+        s_j, _, q_j = _copy_orbit(J, j, plate, s0, None)
+        states.append(np.asarray(s_j, float))
+        qs.append(np.asarray(q_j, float))
+    x0, _, gp, _ = J.start(plate, states, qs, law.K, law.integral.K_i)
+    own = predicted(gp, law.K, law.integral.K_i)["median_theta_deg"]
+    st = d._steady_floor(J, SimpleNamespace(x=x0, values=J.vars.unpack(x0), plate=plate), r.target["theta"],
+                         "theta_err_deg")
+    assert st["status"] == "Solve_Succeeded" and st["limits_broken"] == []
+    assert 0 < st["median"] < own
+    assert st["radius"] < r.problem.design.rho_max
+    assert st["binding"] and all(b.split(" ")[0].count(".") == 1 for b in st["binding"])

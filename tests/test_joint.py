@@ -92,20 +92,21 @@ def test_the_same_start_gives_the_same_gains(started, solved):
 
 
 def test_a_limit_too_tight_for_the_spread_is_held_elastically_and_named(started, paper_problem):
-    """Landings admitted up to 1 deg beyond the target: the landing angle's mean + 3 sd (3 x 0.4 deg) cannot fit
-    under the sensing noise (0.5 deg), yet the joint NLP has a feasible point (elastic: every constraint holds
-    with the slacks) and names the rows that give way, and nothing else."""
+    """Landings admitted up to 0.5 deg beyond the target: no copy's landing angle fits its mean + 3 sd under it
+    (every copy's predicted sd(theta) is above 0.17 deg, asserted), yet the joint NLP has a feasible point (elastic:
+    every constraint holds with the slacks) and names the rows that give way, and nothing else."""
     from types import SimpleNamespace
 
     J = started["J"]
     tight = J.problem.with_changes(limits={**J.problem.limits.model_dump(),
-                                           "max_landing_deg": J.problem.target.theta_deg + 1.0})
+                                           "max_landing_deg": J.problem.target.theta_deg + 0.5})
     Jt = J.view(tight)
     values = J.vars.unpack(started["x0"])
     states = [np.asarray(values["s" if j == 0 else f"sc{j}.s"]) for j in range(len(J.scenarios))]
     qs = [np.array([started["plate"][k] for k in J.fb_params])] + [np.asarray(values[f"sc{j}.q"])
                                                                    for j in range(1, len(J.scenarios))]
-    x0, rows, _, _ = Jt.start(started["plate"], states, qs, started["K"], started["Ki"])
+    x0, rows, gp, _ = Jt.start(started["plate"], states, qs, started["K"], started["Ki"])
+    assert min(predicted(gp, started["K"], started["Ki"])["sd_theta_deg"]) > 0.5 / SIGMAS
     g = np.asarray(Jt.outputs.call({"x": x0, "par": Jt.parameters(started["theta"], rows)})["g"]).ravel()
     assert [v for v in Jt.violated(g, tol=1e-7) if "certificate" not in v] == []
     broke = {k: v for k, v in Jt.slacks(SimpleNamespace(values=Jt.vars.unpack(x0))).items() if v > 2 * SLACK0}

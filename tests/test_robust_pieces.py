@@ -4,11 +4,12 @@ summary line. No NLP is built here."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from optcycle.optimize.ladder import rungs
 from optcycle.optimize.robust import backed_off, gain_text, limited_quantities
-from optcycle.optimize.scenarios import scenarios
+from optcycle.optimize.scenarios import NOMINAL_WEIGHT, scenarios, weights
 from optcycle.problem import load_problem
 
 I0 = 0.3 * 0.05**2 / 2
@@ -39,6 +40,29 @@ def test_the_scenarios_of_two_models_are_each_models_nominal_and_corners(paper_d
     assert _listed(got) == ([("nominal", "paper", 0.03, I0, True)] + [(n, "paper", rc, I, False) for n, rc, I in CORNERS]
                             + [("rigid", "rigid", 0.03, I0, False)]
                             + [(f"rigid:{n}", "rigid", rc, I, False) for n, rc, I in CORNERS])
+
+
+def test_the_copies_weights_are_the_mean_over_the_set_as_the_monte_carlo_draws_it(paper_problem, paper_dict):
+    """A quadratic of the relative errors drawn uniformly in the set (as the Monte-Carlo draws them) has the mean
+    the copies' weights give: checked against the exact mean of random quadratics in 2 and 3 errors."""
+    import itertools
+
+    rng = np.random.default_rng(3)
+    for d in (2, 3):
+        corners = [np.array(c) for c in itertools.product((-1.0, 1.0), repeat=d)]
+        for _ in range(5):
+            g, H = rng.normal(size=d), rng.normal(size=(d, d))
+            H = H + H.T
+            f = lambda u: 1.0 + g @ u + 0.5 * u @ H @ u
+            exact = 1.0 + np.trace(H) / 6                  # E[u_k^2] = 1/3 on [-1, 1], cross terms vanish
+            corner_w = (1 - NOMINAL_WEIGHT) / len(corners)
+            assert NOMINAL_WEIGHT * f(np.zeros(d)) + corner_w * sum(f(c) for c in corners) == pytest.approx(exact)
+    w = weights(scenarios(paper_problem, "paper", robust=True))
+    assert w == pytest.approx([2 / 3] + [1 / 12] * 4)
+    paper_dict["uncertainty"]["models"] = ["paper", "rigid"]          # every model alike
+    w2 = weights(scenarios(load_problem(paper_dict), "paper", robust=True))
+    assert w2 == pytest.approx([1 / 3] + [1 / 24] * 4 + [1 / 3] + [1 / 24] * 4) and sum(w2) == pytest.approx(1.0)
+    assert weights(scenarios(paper_problem, "paper", robust=False)) == [1.0]
 
 
 def test_the_ladder_starts_a_robust_or_integral_design_from_the_blind_optimum(paper_problem):

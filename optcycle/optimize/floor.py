@@ -29,12 +29,11 @@ from ..simulator import PhaseError, Simulator
 from ..transcription import Transcription, grids
 from .builders import Constraints, cycle_variables, dynamics, ipopt_options, limits, optional_limits, \
     plate_variables, stage, validity
+from .gains import MEDIAN
 from .joint import JointNLP
 from .nlp import CycleNLP
 from .robust import JITTER
 
-MEDIAN = 0.6745
-"""The median of ``|e|`` for a zero-mean Gaussian ``e`` of unit spread."""
 ROWS = {"theta_err_deg": 0, "X_err": 2}
 """The goals a floor is computed for, and the section state each measures."""
 TOL = 1e-9

@@ -62,6 +62,8 @@ cycles, times this). Measured (2026-12-17, the joint NLP, shipped sets): 1.0 gav
 theta error (goal missed) and paper 10 deg 0.49 deg; 0.1 gave 0.45 and 0.38 deg, every run surviving."""
 SIGMAS = 3.0
 """Chance constraints: mean plus this many predicted standard deviations within the limit."""
+MEDIAN = 0.6745
+"""The median of ``|e|`` for a zero-mean Gaussian ``e`` of unit spread: a predicted spread's Monte-Carlo median."""
 STEP = 1e-30
 """The complex step."""
 PRINT = 0
@@ -112,6 +114,13 @@ class GainProblem:
     sizes: dict[str, float] = field(default_factory=lambda: dict(SIZES))
     chance: bool = True
     transient: int = 0             # the start-up's weight: its summed squared errors over this many cycles
+    weights: list[float] | None = None       # each copy's share of the cost (:func:`.scenarios.weights`); None: alike
+
+    @property
+    def shares(self) -> list[float]:
+        """Each copy's share of the cost (summing to 1)."""
+        n = len(self.copies)
+        return list(self.weights) if self.weights is not None else [1.0 / n] * n
 
     @property
     def nfb(self) -> int:
@@ -244,17 +253,18 @@ class _Batch:
         f = np.zeros(Y.shape[0], dtype=P.dtype)
         gs = []
         for j, c in enumerate(gp.copies):
-            for M, w in ((P[:, j], 1.0), (S[:, j], BETA)):
+            share = gp.shares[j]
+            for M, w in ((P[:, j], share), (S[:, j], share * BETA)):
                 v = self.row_variances(j, M, K[:, 0], Ki[:, 0])
                 f = f + w * (M[:, 0, 0] / sz["theta"] ** 2 + M[:, 2, 2] / sz["X"] ** 2
                              + np.sum(v[:, self.fric[j]], axis=1) / sz["ratio"] ** 2)
             if gp.transient and c.ds0 is not None and self.ne:
-                f = f + STARTUP_WEIGHT * self.startup(j, Acl[:, j], K[:, 0], Ki[:, 0]) / gp.transient
+                f = f + share * STARTUP_WEIGHT * self.startup(j, Acl[:, j], K[:, 0], Ki[:, 0]) / gp.transient
             if self.ng:
                 v = self.row_variances(j, P[:, j], K[:, 0], Ki[:, 0])
                 floor = (1e-6 * c.rows.limits) ** 2              # keeps the square root smooth at zero spread
                 gs.append((c.rows.values + SIGMAS * np.sqrt(v + floor) - c.rows.limits) / np.abs(c.rows.limits))
-        f = f / len(gp.copies) + gp.w_gain * np.sum(Y * Y, axis=1)
+        f = f + gp.w_gain * np.sum(Y * Y, axis=1)
         g = np.concatenate(gs, axis=1) if gs else np.zeros((Y.shape[0], 0))
         f = np.where(bad, np.nan, f)
         g = np.where(bad[:, None], np.nan, g)
@@ -360,7 +370,9 @@ def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max
 
 def predicted(gp: GainProblem, K: np.ndarray, Ki: np.ndarray) -> dict:
     """Each copy's closed-loop radius, the standard deviations of theta (deg) and X (m), and each limited
-    quantity's mean plus three standard deviations against its limit, as the linear model predicts them."""
+    quantity's mean plus three standard deviations against its limit, as the linear model predicts them; the
+    Monte-Carlo's median errors ``median_theta_deg``, ``median_X`` from the copies' variances weighed by
+    :attr:`GainProblem.shares`."""
     batch = _Batch(gp)
     Acl, W, Kb, Kib = batch.loops(gp.pack(K, Ki)[None])
     radii = np.max(np.abs(np.linalg.eigvals(Acl[0])), axis=-1)
@@ -379,6 +391,10 @@ def predicted(gp: GainProblem, K: np.ndarray, Ki: np.ndarray) -> dict:
             out["rows"].append({"copy": c.name, "quantity": name, "key": c.rows.keys[i],
                                 "value": float(c.rows.values[i]), "sd": float(sd[i]),
                                 "limit": float(c.rows.limits[i])})
+    # the Monte-Carlo's medians as the set's weighed mean variance predicts them (inf where a copy is unstable)
+    sh = gp.shares
+    out["median_theta_deg"] = MEDIAN * math.sqrt(sum(w * v ** 2 for w, v in zip(sh, out["sd_theta_deg"])))
+    out["median_X"] = MEDIAN * math.sqrt(sum(w * v ** 2 for w, v in zip(sh, out["sd_X"])))
     return out
 
 

@@ -30,7 +30,8 @@ variables. Each is elastic (a slack with an exact L1 penalty), so the NLP is fea
 design is and a set that cannot be held gives the design that breaks it least, by row.
 
 The cost is what :mod:`.gains` minimises, now over the plate too: per copy the variances of ``theta``, ``X`` and
-the friction ratios over their typical sizes, plus the start-up over ``uncertainty.monte_carlo.transient``.
+the friction ratios over their typical sizes, plus the start-up over ``uncertainty.monte_carlo.transient``; the
+copies weighed as the Monte-Carlo draws the set (:func:`.scenarios.weights`: the nominal 2/3, the corners 1/3).
 """
 
 from __future__ import annotations
@@ -56,14 +57,17 @@ from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, Gain
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn, schur_cohn_start
 from .robust import JITTER, gain_problem, gains_of, limited_quantities
-from .scenarios import scenarios
+from .scenarios import scenarios, weights
 from .transients import SymbolicLaw, law_of, shoot, start_values
 
-PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu", "mu_low", "w_shot")
+PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu", "mu_low", "w_shot", "w_cost",
+          "w_theta", "w_X")
 """The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient and the set's lowest
 one (the corners' shot cycles, :mod:`.transients`), the share of the corners' start-up cost that is the shot
-cycles' (the rest the linear Gramian's; both unused without shot cycles), then the optional limits the problem
-declares (:func:`.builders.optional_limits`). The rows' sensitivities follow them."""
+cycles' (the rest the linear Gramian's; both unused without shot cycles), the weights of the cost and of the set's
+mean variances of ``theta`` and ``X`` over their typical sizes (:data:`DESIGN`, or a steady floor's,
+:data:`FLOORS`), then the optional limits the problem declares
+(:func:`.builders.optional_limits`). The rows' sensitivities follow them."""
 
 
 def param_names(problem: Problem) -> tuple[str, ...]:
@@ -77,9 +81,20 @@ gradient ``mu / slack`` huge."""
 TOL = 1e-8
 """IPOPT's own default tolerance (the problem's ``design.tol`` is for the plate NLP; covariances sum round-off over
 hundreds of terms)."""
+DESIGN = (1.0, 0.0, 0.0)
+"""The weights ``w_cost, w_theta, w_X`` of a design: its cost."""
+FLOOR_COST = 0.01
+"""A steady floor keeps the design's cost at this weight beside its error's variance: alone, that variance leaves
+the other gains' directions flat and IPOPT ran to its iteration limit (rigid 20 deg, 2026-12-17); with it the
+floor solved in 22 s. The figure is then at most ``FLOOR_COST`` times the design's cost above the variance's own
+local minimum."""
+FLOORS = {"theta_err_deg": (FLOOR_COST, 1.0, 0.0), "X_err": (FLOOR_COST, 0.0, 1.0)}
+"""The weights of a goal's steady floor: the set's mean variance of its error (with the slacks' penalty)."""
 MU_INIT = 1e-4
 """The initial barrier: the start is a certified design near the optimum, not a cold guess."""
-MAX_ITER = 300
+MAX_ITER = 500
+"""IPOPT's iteration limit per joint solve. Measured (2026-12-17): from the nominal design at the paper's target the
+joint NLP solved in 343 iterations, past the 300 it had."""
 
 
 def _sym(V: Layout, name: str, n: int, diag_lb: float = -ca.inf) -> ca.SX:
@@ -138,6 +153,7 @@ class JointNLP:
         nfb, ne = len(self.fb_params), len(self.err_idx)
         n = 3 + ne
         self.scenarios = scenarios(pb, self.model, True)
+        shares = weights(self.scenarios)
         grid = grids(pb.discretisation)
         self.cycles = [Cycle(pb, sc.model, sc.obj) for sc in self.scenarios]
         self.trs = [Transcription(c, grid, dirs) for c in self.cycles]
@@ -173,6 +189,7 @@ class JointNLP:
         idx = [fam_names.index(k) for k in self.fb_params]
         C = Constraints()
         cost, slacks, self._lifted, named = 0, [], [], {}
+        spread = [0, 0]                                   # the set's mean variances of theta and X (rad^2, m^2)
         q0 = pv[idx]
         nc = len(self.scenarios)
         law = SymbolicLaw(pv, idx, q0, K, Ki, s0, self.err_idx)
@@ -247,13 +264,16 @@ class JointNLP:
                 lim_th = eff["landing_deg"] * math.pi / 180
                 C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
                        "limits.max_landing_deg")
-            cost = cost + (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
+            spread = [spread[0] + shares[j] * P[0, 0], spread[1] + shares[j] * P[2, 2]]
+            cost = cost + shares[j] * (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
                            + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1))
             named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
                           f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
+        named["spread"] = ca.vertcat(*spread)
         y = ca.vertcat(ca.vec(K) * np.repeat(scales, nfb), ca.vec(Ki) * np.repeat(scales[self.err_idx], nfb))
         y = y / fb.max_correction
-        J = cost / nc + 1e-6 * ca.sumsqr(y) + W_ELASTIC * ca.sum1(ca.vertcat(*slacks))
+        J = (par["w_cost"] * cost + par["w_theta"] * spread[0] / SIZES["theta"] ** 2
+             + par["w_X"] * spread[1] / SIZES["X"] ** 2 + 1e-6 * ca.sumsqr(y) + W_ELASTIC * ca.sum1(ca.vertcat(*slacks)))
         self.J = J
         g, self.lbg, self.ubg, self.families = C.build()
         self._par_syms = ca.vertcat(*par.values(), *[ca.vec(R[j][k]) for j in range(nc) for k in ("Rs", "Rp", "Rj")])
@@ -292,13 +312,14 @@ class JointNLP:
         return other
 
     # ----------------------------------------------------------------------------------------------
-    def parameters(self, theta: float, rows: Rounds, shot: float = 0.0) -> np.ndarray:
-        """The NLP's parameters at the target ``theta`` (rad) with the rows' sensitivities ``rows`` and the share
-        ``shot`` of the corners' start-up cost that is their shot cycles'."""
+    def parameters(self, theta: float, rows: Rounds, shot: float = 0.0, mix: tuple = DESIGN) -> np.ndarray:
+        """The NLP's parameters at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the share
+        ``shot`` of the corners' start-up cost that is their shot cycles' and the cost's ``mix`` (:data:`DESIGN`,
+        :data:`FLOORS`)."""
         lim, unc = self.problem.limits, self.problem.uncertainty
         mu = self.problem.object.mu
         head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, mu,
-                mu if unc is None else unc.lowest_mu(mu), shot, *optional_limits(self.problem).values()]
+                mu if unc is None else unc.lowest_mu(mu), shot, *mix, *optional_limits(self.problem).values()]
         tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
         return np.concatenate([np.array(head, float), *tail])
 
@@ -391,14 +412,14 @@ class JointNLP:
                ((np.abs(ubx[sl] - x) < tol * (1 + np.abs(x))) & (ubx[sl] < self.ubx[sl]))
         return bool(np.any(edge & (lbx[sl] < ubx[sl])))
 
-    def solve(self, x0: np.ndarray, theta: float, rows: Rounds, box: float | None = None, shot: float = 0.0
-              ) -> Solution:
+    def solve(self, x0: np.ndarray, theta: float, rows: Rounds, box: float | None = None, shot: float = 0.0,
+              mix: tuple = DESIGN) -> Solution:
         """Solve from ``x0`` at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the plate
         inside the trust region ``box`` (:meth:`box`) and the share ``shot`` of the corners' start-up cost that is
-        their shot cycles' (with :attr:`shots`). One solver serves every
-        solve (its exact Hessian is the build's cost): a later round starts from the previous solution at IPOPT's
-        small initial barrier."""
-        par = self._par_last = self.parameters(theta, rows, shot)
+        their shot cycles' (with :attr:`shots`); ``mix`` the cost's (:data:`DESIGN`, :data:`FLOORS`). One solver
+        serves every solve (its exact Hessian is the build's cost): a later round starts from the previous solution at
+        IPOPT's small initial barrier."""
+        par = self._par_last = self.parameters(theta, rows, shot, mix)
         lbx, ubx = self.box(x0, box)
         args = {"x0": x0, "p": par, "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
         solver = self.solver
@@ -456,4 +477,4 @@ class JointNLP:
         return out
 
 
-__all__ = ["JointNLP", "Rounds"]
+__all__ = ["DESIGN", "FLOOR_COST", "FLOORS", "JointNLP", "Rounds"]

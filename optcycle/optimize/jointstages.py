@@ -8,10 +8,10 @@ import numpy as np
 
 from ..result import JOINT_TEXT
 from ..simulator import PhaseError, Simulator
-from . import robust
+from . import explain, robust
 from .gains import predicted
 from .homotopy import DesignError, status_text
-from .joint import JointNLP, Rounds
+from .joint import DESIGN, FLOORS, JointNLP, Rounds
 from .ladder import _copy_orbit
 from .nlp import Solution
 from .starts import StartError
@@ -83,19 +83,20 @@ class JointStages:
         region = "" if inside else f", still on its trust region's edge after {rounds} rounds"
         text = (f"; {JOINT_TEXT}{best.status}{region}, {iterations} iterations; worst "
                 f"closed-loop radius {max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} "
-                "deg; " + ("every limit held at mean + 3 sd)" if not broke else
-                           "mean + 3 sd beyond its limit: " + ", ".join(
-                               f"{k} by {100 * v:.2g} %" for k, v in sorted(broke.items(), key=lambda kv: -kv[1])[:4])
-                           + ")"))
+                f"deg, a predicted median |theta - target| of {info['median_theta_deg']:.3g} deg; "
+                + ("every limit held at mean + 3 sd)" if not broke else
+                   "mean + 3 sd beyond its limit: " + ", ".join(
+                       f"{k} by {100 * v:.2g} %" for k, v in sorted(broke.items(), key=lambda kv: -kv[1])[:4]) + ")"))
         return best, (K, Ki), text
 
-    def _rounds(self, J, x0: np.ndarray, rows, gp, theta: float, shot: float = 0.0):
+    def _rounds(self, J, x0: np.ndarray, rows, gp, theta: float, shot: float = 0.0, mix: tuple = DESIGN):
         """Joint NLP solves in trust-region rounds, the rows re-linearised at each solution: ``(best, gp,
-        iterations, inside, rounds, last)``; ``best`` None when no round solves."""
+        iterations, inside, rounds, last)``; ``best`` None when no round solves. ``mix``: the cost's
+        (:data:`.joint.DESIGN`; a steady floor's, :meth:`_steady_floor`)."""
         best, iterations, box, x, inside, rounds, js = None, 0, None, x0, False, 0, None
         for rounds in range(1, JOINT_ROUNDS + 1):
             centre = x
-            js = J.solve(centre, theta, rows, box, shot)
+            js = J.solve(centre, theta, rows, box, shot, mix)
             iterations += js.iterations
             if not js.success:                            # a smaller step from the last good point
                 box = JOINT_BOX if box is None else box / 4
@@ -115,6 +116,30 @@ class JointStages:
         if best is not None:
             best.iterations = iterations
         return best, gp, iterations, inside, rounds, js
+
+    def _steady_floor(self, J, sol: Solution, theta: float, goal: str) -> dict | None:
+        """The smallest predicted Monte-Carlo median of the error ``goal`` measures (``theta_err_deg``, ``X_err``)
+        over the plate and the gains: the joint NLP from its design ``sol`` minimising the set's mean variance of
+        that error (:data:`.joint.FLOORS`; every copy's radius below ``design.rho_max``, the chance constraints
+        elastic as in a design), in the same trust-region rounds; as
+        :class:`optcycle.result.SteadyFloor` takes it. ``None`` where the design's copies cannot be linearised."""
+        self._say(f"the steady floor of {goal}: the joint NLP minimising its predicted spread alone")
+        try:
+            gp = robust.gain_problem(J, sol, J.maps(sol))
+        except PhaseError:
+            return None
+        best, gp, _, inside, rounds, js = self._rounds(J, sol.x, _rows(gp), gp, theta, mix=FLOORS[goal])
+        if best is None:
+            return {"median": None, "status": status_text(js.status) if js is not None else "no round"}
+        info = predicted(gp, *J.gains_of(best.values))
+        binding = sorted({f"{b.key} ({b.name})" if b.key else b.name for b in explain.active(J, best)
+                          if "slack_" not in b.name})
+        rho_max = self.problem.design.rho_max
+        if max(info["radii"]) >= rho_max * (1 - 1e-3):
+            binding.append(f"design.rho_max (a closed-loop radius at {rho_max:g})")
+        return {"median": info["median_theta_deg" if goal == "theta_err_deg" else "median_X"],
+                "status": best.status if inside else f"on its trust region's edge after {rounds} rounds",
+                "radius": max(info["radii"]), "binding": binding, "limits_broken": sorted(J.slacks(best))}
 
     def _falling_corners(self, J, sol: Solution) -> list[str]:
         """The corner copies whose noise-free run from the nominal fixed point under the solution's law falls

@@ -27,6 +27,7 @@ from ..simulator import Simulator
 from .gains import (FRICTION_ROWS, SIGMAS, CopyLin, GainProblem, Rows, broken, design as design_gains,
                     selector as gains_selector)
 from .nlp import CycleNLP, Solution, lqr_gains
+from .scenarios import weights
 
 FD_STATE = np.array([1e-5, 1e-4, 1e-5])
 FD_PARAM = 1e-6
@@ -113,7 +114,8 @@ def gain_problem(nlp: CycleNLP, sol: Solution, maps: list[tuple[np.ndarray, np.n
     return GainProblem(copies=copies, sigma_noise=np.array(unc.noise.vector()),
                        sigma_jitter=np.array([getattr(unc.jitter, k) for k in jitter]), err_idx=nlp.err_idx,
                        scales=np.array(pb.design.scales.vector()), kmax=pb.feedback.max_correction,
-                       rho_max=pb.design.rho_max, transient=unc.monte_carlo.transient)
+                       rho_max=pb.design.rho_max, transient=unc.monte_carlo.transient,
+                       weights=weights(nlp.scenarios))
 
 
 def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | None, dict]:

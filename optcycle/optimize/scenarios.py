@@ -49,4 +49,26 @@ def scenarios(problem: Problem, model: str, robust: bool) -> list[Scenario]:
     return out
 
 
-__all__ = ["Scenario", "scenarios"]
+NOMINAL_WEIGHT = 2.0 / 3.0
+"""A model's nominal copy's share of its weight in a design's cost where the model has corners (the corners share
+the rest equally): with the relative errors drawn uniformly within the set, as the Monte-Carlo draws them, a
+quadratic function of the errors has the mean ``f(0) + sum_k H_kk e_k^2 / 6`` (``E[u^2] = 1/3`` on ``[-1, 1]``),
+which the nominal at 2/3 and the corners at 1/3 together give exactly."""
+
+
+def weights(copies: list[Scenario]) -> list[float]:
+    """Each copy's weight in a design's predicted-spread cost (they sum to 1): the mean over the uncertainty set as
+    the Monte-Carlo draws it, exact for a quadratic (:data:`NOMINAL_WEIGHT`); every model that must hold alike."""
+    groups: dict[str, list[int]] = {}
+    for j, c in enumerate(copies):
+        groups.setdefault(c.model, []).append(j)
+    w = [0.0] * len(copies)
+    for idx in groups.values():
+        head, corners = idx[0], idx[1:]
+        w[head] = (NOMINAL_WEIGHT if corners else 1.0) / len(groups)
+        for j in corners:
+            w[j] = (1.0 - NOMINAL_WEIGHT) / len(corners) / len(groups)
+    return w
+
+
+__all__ = ["NOMINAL_WEIGHT", "Scenario", "scenarios", "weights"]

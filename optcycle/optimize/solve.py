@@ -19,6 +19,7 @@ from .gains import broken as gains_broken, closed_map
 from .floor import ROWS as FLOOR_GOALS
 from .floor import floors
 from .homotopy import DesignError, solve_from, status_text
+from .joint import JointNLP
 from .jointstages import JointStages
 from .nlp import CycleNLP, Solution
 from .ladder import rungs, start_from
@@ -191,12 +192,21 @@ class Designer(JointStages):
             if self.on_monte_carlo is not None:
                 self.on_monte_carlo(mc)
             missed = [g for g in missed_goals(pb, mc, result.model) if g in FLOOR_GOALS]
-            if missed:
-                self._say(f"the floor of {', '.join(missed)}: the smallest spread the timing jitter leaves")
-                found = floors(pb, result.model, missed, theta, final.plate, np.asarray(final.values["s"], float))
-                mc = {**mc, "floors": {result.model: found}} if found else mc
+            found = self._floors(missed, theta, final, final_nlp, result.model) if missed else {}
+            mc = {**mc, "floors": {result.model: found}} if found else mc
             result = result.model_copy(update={"robustness": verdict(pb, mc)})
         return result, sol
+
+    def _floors(self, missed: list[str], theta: float, final: Solution, final_nlp, model: str) -> dict:
+        """The floors of the missed error goals (:func:`.floor.floors`): the jitter's, and where the design is the
+        joint NLP's, its steady floor beside each (:meth:`_steady_floor`)."""
+        self._say(f"the floor of {', '.join(missed)}: the smallest spread the timing jitter leaves")
+        found = floors(self.problem, model, missed, theta, final.plate, np.asarray(final.values["s"], float))
+        for g in found if isinstance(final_nlp, JointNLP) else ():
+            steady = self._steady_floor(final_nlp, final, theta, g)
+            if steady is not None:
+                found[g]["steady"] = steady
+        return found
 
     def _gains(self, sol: Solution, how: str, theta: float):
         """The gains of a robust plate (the H2 NLP); where their predicted spreads break a limit's chance
