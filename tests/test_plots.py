@@ -136,7 +136,9 @@ def test_every_cycle_is_simulated_once(result, panels):
     assert panels.portrait_cycles == 3
     assert panels.reused >= 2 + 8
     hand = panels.simulated - (3 + 3 + 1 + 8 * 3 + 4)
-    assert 6 < hand <= 20, f"{panels.simulated} cycles simulated, {panels.reused} reused"
+    # Newton from the design's s* to the hand-tuned fixed point, then its FD multipliers: 22 cycles at the
+    # committed design (2026-12-17); the portraits' 8 shared first cycles simulated again would add 8
+    assert 6 < hand <= 24, f"{panels.simulated} cycles simulated, {panels.reused} reused"
 
 
 def test_poincare_samples_contain_the_portrait_starts(panels):

@@ -39,7 +39,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("io", ("result", "report", "progress", "transitionfile")),
     ("transcription", ("transcription", "rk8", "layout")),
     ("sim", ("simulator", "integrate", "analysis")),
-    ("verify", ("verification", "montecarlo")),
+    ("verify", ("verification", "montecarlo", "verdict")),
     ("design", ("optimize",)),
     ("sweep", ("continuation", "ranges", "parallel", "transitions")),
     ("plots", ("plots",)),
