@@ -269,7 +269,6 @@ class JointNLP:
                            + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1))
             named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
                           f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
-        named["spread"] = ca.vertcat(*spread)
         y = ca.vertcat(ca.vec(K) * np.repeat(scales, nfb), ca.vec(Ki) * np.repeat(scales[self.err_idx], nfb))
         y = y / fb.max_correction
         J = (par["w_cost"] * cost + par["w_theta"] * spread[0] / SIZES["theta"] ** 2

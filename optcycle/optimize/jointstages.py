@@ -123,7 +123,7 @@ class JointStages:
         that error (:data:`.joint.FLOORS`; every copy's radius below ``design.rho_max``, the chance constraints
         elastic as in a design), in the same trust-region rounds; as
         :class:`optcycle.result.SteadyFloor` takes it. ``None`` where the design's copies cannot be linearised."""
-        self._say(f"the steady floor of {goal}: the joint NLP minimising its predicted spread alone")
+        self._say(f"the steady floor of {goal}: the joint NLP minimising its predicted spread")
         try:
             gp = robust.gain_problem(J, sol, J.maps(sol))
         except PhaseError:
