@@ -20,7 +20,7 @@ CORNERS = [("rc-10%,I-10%", 0.027, 0.9 * I0), ("rc-10%,I+10%", 0.027, 1.1 * I0),
 
 
 def _listed(copies):
-    return [(c.name, c.model, pytest.approx(c.obj.rc, abs=1e-15), pytest.approx(c.obj.inertia, rel=1e-12), c.nominal)
+    return [(c.name, c.model, pytest.approx(c.obj.rc, abs=1e-15), pytest.approx(c.obj.inertia, rel=1e-12), not c.corner)
             for c in copies]
 
 
@@ -38,7 +38,7 @@ def test_the_scenarios_of_two_models_are_each_models_nominal_and_corners(paper_d
     paper_dict["uncertainty"]["models"] = ["paper", "rigid"]
     got = scenarios(load_problem(paper_dict), "paper", robust=True)
     assert _listed(got) == ([("nominal", "paper", 0.03, I0, True)] + [(n, "paper", rc, I, False) for n, rc, I in CORNERS]
-                            + [("rigid", "rigid", 0.03, I0, False)]
+                            + [("rigid", "rigid", 0.03, I0, True)]
                             + [(f"rigid:{n}", "rigid", rc, I, False) for n, rc, I in CORNERS])
 
 
@@ -63,6 +63,10 @@ def test_the_copies_weights_are_the_mean_over_the_set_as_the_monte_carlo_draws_i
     w2 = weights(scenarios(load_problem(paper_dict), "paper", robust=True))
     assert w2 == pytest.approx([1 / 3] + [1 / 24] * 4 + [1 / 3] + [1 / 24] * 4) and sum(w2) == pytest.approx(1.0)
     assert weights(scenarios(paper_problem, "paper", robust=False)) == [1.0]
+    copies = scenarios(load_problem(paper_dict), "paper", robust=True)      # the weights follow the copies, not
+    assert weights(copies[::-1]) == pytest.approx(w2[::-1])                 # their order
+    with pytest.raises(ValueError, match="exactly one unperturbed copy"):
+        weights(copies[1:])
 
 
 def test_the_ladder_starts_a_robust_or_integral_design_from_the_blind_optimum(paper_problem):

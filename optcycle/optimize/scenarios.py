@@ -18,7 +18,7 @@ class Scenario:
     name: str
     model: str
     obj: ObjectSpec
-    nominal: bool = False
+    corner: tuple[tuple[str, float], ...] = ()    # the relative errors of this copy's object; () for its model's own
 
 
 def _perturbed(obj: ObjectSpec, corner: dict[str, float]) -> ObjectSpec:
@@ -33,7 +33,7 @@ def scenarios(problem: Problem, model: str, robust: bool) -> list[Scenario]:
     """The nominal copy first; then, when ``robust`` and the problem declares an uncertainty set, every
     corner of its relative errors for every model that must hold (each model's nominal first)."""
     obj = problem.object
-    out = [Scenario("nominal", model, obj, nominal=True)]
+    out = [Scenario("nominal", model, obj)]
     unc = problem.uncertainty
     if not robust or unc is None:
         return out
@@ -45,7 +45,8 @@ def scenarios(problem: Problem, model: str, robust: bool) -> list[Scenario]:
             continue
         for corner in unc.corners():
             label = ",".join(f"{k}{'+' if e > 0 else '-'}{100 * abs(e):g}%" for k, e in corner.items())
-            out.append(Scenario(f"{m}:{label}" if m != model else label, m, _perturbed(obj, corner)))
+            out.append(Scenario(f"{m}:{label}" if m != model else label, m, _perturbed(obj, corner),
+                                tuple(corner.items())))
     return out
 
 
@@ -59,13 +60,14 @@ which the nominal at 2/3 and the corners at 1/3 together give exactly."""
 def weights(copies: list[Scenario]) -> list[float]:
     """Each copy's weight in a design's predicted-spread cost (they sum to 1): the mean over the uncertainty set as
     the Monte-Carlo draws it, exact for a quadratic (:data:`NOMINAL_WEIGHT`); every model that must hold alike."""
-    groups: dict[str, list[int]] = {}
+    groups: dict[str, tuple[list[int], list[int]]] = {}
     for j, c in enumerate(copies):
-        groups.setdefault(c.model, []).append(j)
+        groups.setdefault(c.model, ([], []))[bool(c.corner)].append(j)
     w = [0.0] * len(copies)
-    for idx in groups.values():
-        head, corners = idx[0], idx[1:]
-        w[head] = (NOMINAL_WEIGHT if corners else 1.0) / len(groups)
+    for heads, corners in groups.values():
+        if len(heads) != 1:
+            raise ValueError(f"weights: a model needs exactly one unperturbed copy, found {len(heads)}")
+        w[heads[0]] = (NOMINAL_WEIGHT if corners else 1.0) / len(groups)
         for j in corners:
             w[j] = (1.0 - NOMINAL_WEIGHT) / len(corners) / len(groups)
     return w
