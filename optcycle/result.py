@@ -152,7 +152,7 @@ class CornerRun(Strict):
 
 class SteadyFloor(Strict):
     """The smallest Monte-Carlo median of an error the design's own prediction gives over the plate and the gains:
-    the joint NLP from the design minimising the set's mean variance of that error with 1/100 of the design's cost
+    the joint NLP from the design minimising the set's mean variance of that error beside 1/100 of the design's cost
     (every copy's radius below ``design.rho_max``, every limit's chance constraint), a local minimum (docs/model.md
     section 9)."""
 
@@ -164,6 +164,12 @@ class SteadyFloor(Strict):
     limits_broken: list[str] = Field(default_factory=list,
                                      description="chance constraints broken there (copy/quantity): a figure that "
                                                  "breaks a limit is no floor")
+    measured: float | None = Field(default=None, description="tried as the design (where it breaks no limit): "
+                                   "the median |error| its own Monte-Carlo measured, in the goal's unit (None: not "
+                                   "tried, or not verified)")
+    measured_missed: list[str] = Field(default_factory=list, description="tried as the design: the goals its own "
+                                       "Monte-Carlo missed ('verification' where it was not verified); none: it is "
+                                       "the design")
 
 
 class GoalFloor(Strict):

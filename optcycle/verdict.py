@@ -50,6 +50,15 @@ def missed_goals(problem: Problem, mc: dict[str, Any], model: str) -> list[str]:
             if value is not None and _missed(value, goal, sense)]
 
 
+def measured(problem: Problem, mc: dict[str, Any], model: str, key: str) -> float | None:
+    """One model's Monte-Carlo figure that the goal ``key`` (``theta_err_deg``, ...) judges."""
+    st = mc["models"].get(model)
+    unc = problem.uncertainty
+    if unc is None or st is None:
+        return None
+    return next((value for _, value, _, _, _, k in _checks(unc.goals, st) if k == key), None)
+
+
 def floor_text(floor: dict[str, Any], goal: float) -> str:
     """A missed goal's floor (:mod:`optcycle.optimize.floor`) in words: a certificate where the jitter's floor NLP,
     or else the steady floor (the design's own prediction minimised over the plate and the gains), converged above
@@ -81,8 +90,13 @@ def floor_text(floor: dict[str, Any], goal: float) -> str:
         return (f"its floor is above the goal: the smallest median the design's prediction reaches over the plate "
                 f"and the gains, every copy's radius below design.rho_max and every limit held at mean + 3 sd, is "
                 f"{fmt(st['median'])} (the joint NLP minimising that spread, a local minimum{binds}; {jitter})")
+    tried = ""
+    if st.get("measured_missed"):
+        tried = (", not verified as the design" if st["measured_missed"] == ["verification"] else
+                 f"; as the design its own Monte-Carlo measured {fmt(st['measured'])} and missed "
+                 f"{', '.join(st['measured_missed'])}")
     return (f"its floor is below the goal (the design's prediction reaches {fmt(st['median'])} over the plate and "
-            f"the gains; {jitter}), so the goal is not shown out of reach")
+            f"the gains{tried}; {jitter}), so the goal is not shown out of reach")
 
 
 def verdict(problem: Problem, mc: dict[str, Any]):
@@ -128,4 +142,4 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["floor_text", "hold_text", "missed_goals", "verdict"]
+__all__ = ["floor_text", "hold_text", "measured", "missed_goals", "verdict"]

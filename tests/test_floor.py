@@ -98,8 +98,9 @@ def test_a_missed_error_goal_names_its_floor_and_the_result_keeps_it(point):
 
 def test_the_steady_floor_is_said_above_or_below_the_goal_and_kept(point):
     """Beside a jitter floor below the goal, the steady floor (the design's prediction minimised over the plate and
-    the gains): above the goal it is the certificate, naming what binds; below it, or breaking a limit, or not
-    solved, the goal is not shown out of reach; the result file keeps it."""
+    the gains): above the goal it is the certificate, naming what binds; below it (with what its own design measured
+    where it was tried as the design), or breaking a limit, or not solved, the goal is not shown out of reach; the
+    result file keeps it."""
     r, F = point
     rob = r.robustness
     mc = {"runs": rob.runs, "cycles": rob.cycles, "transient": rob.transient, "seed": rob.seed,
@@ -113,6 +114,8 @@ def test_the_steady_floor_is_said_above_or_below_the_goal_and_kept(point):
              "binding": ["bounds.dt2 (p.dt2)"], "limits_broken": []}
     cases = ((above, "its floor is above the goal: the smallest median the design's prediction reaches"),
              ({**above, "median": 0.8 * goal}, "its floor is below the goal (the design's prediction reaches"),
+             ({**above, "median": 0.8 * goal, "measured": 1.1 * goal, "measured_missed": ["theta_err_deg"]},
+              f"as the design its own Monte-Carlo measured {1.1 * goal:.3g} deg and missed theta_err_deg"),
              ({**above, "limits_broken": ["sc3/hop_friction_ratio"]}, "its steady floor breaks a limit"),
              ({"median": None, "status": "IPOPT reached its iteration limit"}, "its steady floor not found"))
     for steady, words in cases:
@@ -122,17 +125,21 @@ def test_the_steady_floor_is_said_above_or_below_the_goal_and_kept(point):
         assert ("bounds.dt2" in text[0]) == (steady is above)
         assert ("not shown out of reach" in text[0]) == (steady is not above and steady["median"] is not None)
         back = Result.model_validate_json(r.model_copy(update={"robustness": v}).model_dump_json())
-        assert back.robustness.floors[r.model]["theta_err_deg"].steady.median == steady["median"]
+        kept = back.robustness.floors[r.model]["theta_err_deg"].steady
+        assert kept.median == steady["median"] and kept.measured == steady.get("measured")
 
 
 
 @pytest.mark.slow
-def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_holds_every_copy():
+def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_serves_as_a_design():
     """The steady floor from the committed paper 20 deg joint design (its plate, fixed point and gains): the joint
     NLP minimising the predicted theta error solves, to a median not above the design's own prediction, with
-    every copy's radius below rho_max and every limit held at mean + 3 sd; what binds is named by key."""
+    every copy's radius below rho_max and every limit held at mean + 3 sd; what binds is named by key. As a design
+    it is verified and judged by its own Monte-Carlo: taken where that meets every goal, and not where it misses
+    one."""
     from types import SimpleNamespace
 
+    from optcycle.optimize import robust
     from optcycle.optimize.gains import predicted
     from optcycle.optimize.ladder import _copy_orbit
     from optcycle.optimize.solve import Designer
@@ -149,9 +156,26 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_h
         qs.append(np.asarray(q_j, float))
     x0, _, gp, _ = J.start(plate, states, qs, law.K, law.integral.K_i)
     own = predicted(gp, law.K, law.integral.K_i)["median_theta_deg"]
-    st = d._steady_floor(J, SimpleNamespace(x=x0, values=J.vars.unpack(x0), plate=plate), r.target["theta"],
-                         "theta_err_deg")
+    st, at = d._steady_floor(J, SimpleNamespace(x=x0, values=J.vars.unpack(x0), plate=plate, shot=0.0),
+                             r.target["theta"], "theta_err_deg")
     assert st["status"] == "Solve_Succeeded" and st["limits_broken"] == []
     assert 0 < st["median"] < own
     assert st["radius"] < r.problem.design.rho_max
     assert st["binding"] and all(b.split(" ")[0].count(".") == 1 for b in st["binding"])
+    gp_at = robust.gain_problem(J, at, J.maps(at))             # the floor's prediction is linearised at its point
+    assert at.success and predicted(gp_at, *J.gains_of(at.values))["median_theta_deg"] == pytest.approx(st["median"])
+
+    rob = r.robustness
+    mc = {"models": {m: s.model_dump() for m, s in rob.models.items()}, "runs": rob.runs}
+    unc, cycles = r.problem.uncertainty, r.problem.simulation.cycles
+    lenient = {"survival": 0.0, "slip": 1.0, "X_err": 1.0, "excursion": 10.0, "limits": 1.0}   # theta alone judges
+    for goal, taken in ((4 * st["median"], True), (st["median"] / 4, False)):
+        pb = r.problem.model_copy(update={"uncertainty": unc.model_copy(update={
+            "goals": unc.goals.model_copy(update={**lenient, "theta_err_deg": goal})})})
+        met = d.variant(pb)._floor_design({"theta_err_deg": at}, mc, r, "the committed design", cycles, None, False, J)
+        assert (met is not None) == taken
+        if taken:
+            res, mc2, sol = met
+            assert sol is at and res.verification.passed and not missed_goals(pb, mc2, res.model)
+            assert "the design is the steady floor of theta_err_deg" in res.solver["start"]
+            assert res.plate_params().floats() == pytest.approx(at.plate.floats())

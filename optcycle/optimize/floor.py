@@ -31,7 +31,7 @@ from .builders import Constraints, cycle_variables, dynamics, ipopt_options, lim
     plate_variables, stage, validity
 from .gains import MEDIAN
 from .joint import JointNLP
-from .nlp import CycleNLP
+from .nlp import variable_bounds
 from .robust import JITTER
 
 ROWS = {"theta_err_deg": 0, "X_err": 2}
@@ -44,7 +44,6 @@ BOX = 0.1
 class FloorNLP:
     """The floor NLP of one problem (a set with timing jitter) and model, built once for every goal."""
 
-    bounds = CycleNLP.bounds
     box = JointNLP.box
     at_box = JointNLP.at_box
 
@@ -84,8 +83,7 @@ class FloorNLP:
                                 {**ipopt_options(pb), "ipopt.tol": TOL, "ipopt.max_iter": 500,
                                  "ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-9, "ipopt.bound_frac": 1e-9,
                                  "show_eval_warnings": False})
-        self.err_idx, self.fb_params = [], ()                   # no gains, no corrected copies: bounds() needs both
-        self.lbx, self.ubx = self.bounds(pb)                    # the plate's (alpha free for a closed stage)
+        self.lbx, self.ubx = variable_bounds(self.vars, pb)     # the plate's (alpha free for a closed stage)
         self._names = list(pb.plate.values())
 
     def start(self, plate, s: np.ndarray) -> np.ndarray:

@@ -83,18 +83,25 @@ TOL = 1e-8
 hundreds of terms)."""
 DESIGN = (1.0, 0.0, 0.0)
 """The weights ``w_cost, w_theta, w_X`` of a design: its cost."""
-FLOOR_COST = 0.01
-"""A steady floor keeps the design's cost at this weight beside its error's variance: alone, that variance leaves
-the other gains' directions flat and IPOPT ran to its iteration limit (rigid 20 deg, 2026-12-17); with it the
-floor solved in 22 s. The figure is then at most ``FLOOR_COST`` times the design's cost above the variance's own
-local minimum."""
-FLOORS = {"theta_err_deg": (FLOOR_COST, 1.0, 0.0), "X_err": (FLOOR_COST, 0.0, 1.0)}
-"""The weights of a goal's steady floor: the set's mean variance of its error (with the slacks' penalty)."""
+FLOOR_COST = (1.0, 0.1, 0.01)
+"""A steady floor keeps the design's cost beside its error's variance, at these weights in turn, each solve started
+from the last (a continuation from the design). Alone, that variance leaves the other gains' directions flat and
+IPOPT ran to its iteration limit (rigid 20 deg, 2026-12-17); at 0.01 straight from the design it still did at paper
+15 deg (in every trust region down to 1/64 of the bounds), where the steps 1, 0.1, 0.01 solved (266, 952 and 59
+iterations). The figure is then at most the last weight times the design's cost above the variance's own local
+minimum."""
+FLOORS = {"theta_err_deg": (1.0, 0.0), "X_err": (0.0, 1.0)}
+"""The weights ``w_theta, w_X`` of a goal's steady floor: the set's mean variance of its error (with the slacks'
+penalty), beside the design's cost at :data:`FLOOR_COST`."""
 MU_INIT = 1e-4
 """The initial barrier: the start is a certified design near the optimum, not a cold guess."""
 MAX_ITER = 500
 """IPOPT's iteration limit per joint solve. Measured (2026-12-17): from the nominal design at the paper's target the
 joint NLP solved in 343 iterations, past the 300 it had."""
+SHOT_MAX_ITER = 1500
+"""The iteration limit with the corners' first cycles shot (:attr:`JointNLP.shots`): at paper 15 deg
+(2026-12-17) the ramp reached :data:`MAX_ITER` in every round of its first step, where at this limit it solved
+every step (987 iterations in all) and every corner's run survives."""
 
 
 def _sym(V: Layout, name: str, n: int, diag_lb: float = -ca.inf) -> ca.SX:
@@ -280,7 +287,8 @@ class JointNLP:
         self.outputs = ca.Function("joint_outputs", [V.x, self._par_syms], [*named.values(), g, J],
                                    ["x", "par"], [*named, "g", "J"])
         # started from a design with its plate on bounds and slacks at zero: IPOPT must not push them inside
-        self._opts = {**ipopt_options(pb), "ipopt.max_iter": MAX_ITER, "ipopt.tol": TOL, "ipopt.constr_viol_tol": 1e-9,
+        self._opts = {**ipopt_options(pb), "ipopt.max_iter": SHOT_MAX_ITER if shots else MAX_ITER,
+                      "ipopt.tol": TOL, "ipopt.constr_viol_tol": 1e-9,
                       "ipopt.bound_push": 1e-9,
                       "ipopt.bound_frac": 1e-9, "ipopt.mu_init": MU_INIT,
                       "ipopt.mu_strategy": "monotone", "show_eval_warnings": False}
@@ -476,4 +484,4 @@ class JointNLP:
         return out
 
 
-__all__ = ["DESIGN", "FLOOR_COST", "FLOORS", "JointNLP", "Rounds"]
+__all__ = ["DESIGN", "FLOOR_COST", "FLOORS", "JointNLP", "Rounds", "SHOT_MAX_ITER"]

@@ -11,7 +11,7 @@ from ..simulator import PhaseError, Simulator
 from . import explain, robust
 from .gains import predicted
 from .homotopy import DesignError, status_text
-from .joint import DESIGN, FLOORS, JointNLP, Rounds
+from .joint import DESIGN, FLOOR_COST, FLOORS, JointNLP, Rounds
 from .ladder import _copy_orbit
 from .nlp import Solution
 from .starts import StartError
@@ -23,9 +23,11 @@ JOINT_ROUNDS = 8
 at the previous solution; the last one ends inside its region (a local optimum) or the rounds end."""
 SHOT_RAMP = (0.1, 0.3, 1.0)
 """The share of each corner's start-up cost that is its shot cycles' (:mod:`.transients`), raised in these steps,
-each solve started from the last. Measured at paper 10 deg (2026-12-17): started at 1.0 from the linear design
-IPOPT ran to its iteration limit (1700 to 2000 iterations, steps of norm 1e3); this ramp solved every step
-(460, 46 and 875 iterations) and the falling corner survived from the first step on."""
+each solve started from the last, until every corner's run survives: a larger share costs steady precision (at
+paper -15 deg, 2026-12-17, the design at share 1 measured a median error of 0.86 deg in its Monte-Carlo where the
+joint design had predicted 0.61). Measured at paper 10 deg: started at 1.0 from the linear design IPOPT ran to its
+iteration limit (1700 to 2000 iterations, steps of norm 1e3); this ramp solved every step (460, 46 and 875
+iterations) and the falling corner survived from the first step on."""
 CORNER_CYCLES = 30
 """Cycles of each corner's noise-free run from the nominal fixed point that decide whether the shot cycles are
 needed (a run that falls within them is a corner the linear design loses)."""
@@ -65,7 +67,7 @@ class JointStages:
         """Where the joint NLP does not solve from the sequential design, the joint NLP from the nominal design
         (:meth:`_from_nominal`); the sequential design, said in the text, where that does not solve either."""
         try:
-            return self._from_nominal(theta, DesignError(why), "", before=how)
+            return self._from_nominal(theta, DesignError(why), before=how)
         except DesignError:
             return sol, self.nlp, gains, how + f"; {why}: kept the sequential design"
 
@@ -117,20 +119,26 @@ class JointStages:
             best.iterations = iterations
         return best, gp, iterations, inside, rounds, js
 
-    def _steady_floor(self, J, sol: Solution, theta: float, goal: str) -> dict | None:
+    def _steady_floor(self, J, sol: Solution, theta: float, goal: str) -> tuple[dict | None, Solution | None]:
         """The smallest predicted Monte-Carlo median of the error ``goal`` measures (``theta_err_deg``, ``X_err``)
         over the plate and the gains: the joint NLP from its design ``sol`` minimising the set's mean variance of
-        that error (:data:`.joint.FLOORS`; every copy's radius below ``design.rho_max``, the chance constraints
-        elastic as in a design), in the same trust-region rounds; as
-        :class:`optcycle.result.SteadyFloor` takes it. ``None`` where the design's copies cannot be linearised."""
+        that error beside the design's cost at the weights :data:`.joint.FLOOR_COST` in turn (:data:`.joint.FLOORS`;
+        every copy's radius below ``design.rho_max``, the chance constraints elastic as in a design, the design's share
+        of shot cycles kept), each in the same trust-region rounds. Returns the floor as :class:`optcycle.result.SteadyFloor` takes it (``None``
+        where the design's copies cannot be linearised) and its solution (``None`` where a step did not solve)."""
         self._say(f"the steady floor of {goal}: the joint NLP minimising its predicted spread")
         try:
             gp = robust.gain_problem(J, sol, J.maps(sol))
         except PhaseError:
-            return None
-        best, gp, _, inside, rounds, js = self._rounds(J, sol.x, _rows(gp), gp, theta, mix=FLOORS[goal])
-        if best is None:
-            return {"median": None, "status": status_text(js.status) if js is not None else "no round"}
+            return None, None
+        x, rows = sol.x, _rows(gp)
+        for w in FLOOR_COST:
+            best, gp, _, inside, rounds, js = self._rounds(J, x, rows, gp, theta, sol.shot,
+                                                           (w, *FLOORS[goal]))
+            if best is None:
+                why = status_text(js.status) if js is not None else "no round"
+                return {"median": None, "status": why + (f" (at the design's cost weighed {w:g})" if w < 1 else "")}, None
+            x, rows = best.x, _rows(gp)
         info = predicted(gp, *J.gains_of(best.values))
         binding = sorted({f"{b.key} ({b.name})" if b.key else b.name for b in explain.active(J, best)
                           if "slack_" not in b.name})
@@ -139,7 +147,7 @@ class JointStages:
             binding.append(f"design.rho_max (a closed-loop radius at {rho_max:g})")
         return {"median": info["median_theta_deg" if goal == "theta_err_deg" else "median_X"],
                 "status": best.status if inside else f"on its trust region's edge after {rounds} rounds",
-                "radius": max(info["radii"]), "binding": binding, "limits_broken": sorted(J.slacks(best))}
+                "radius": max(info["radii"]), "binding": binding, "limits_broken": sorted(J.slacks(best))}, best
 
     def _falling_corners(self, J, sol: Solution) -> list[str]:
         """The corner copies whose noise-free run from the nominal fixed point under the solution's law falls
@@ -177,9 +185,12 @@ class JointStages:
                 last = status_text(js.status) if js is not None else "no round"
                 break
             done, x, gp, rows = (sol, w), sol.x, gp_w, _rows(gp_w)
+            if not self._falling_corners(Js, sol):
+                break                                     # the least start-up weight that holds every corner
         if done is None:
             return best, J, gains, text + head + f", which did not solve ({last}): kept the joint design"
         sol, w = done
+        sol.shot = w                                      # a steady floor keeps it
         K, Ki = Js.gains_of(sol.values)
         info = predicted(gp, K, Ki)
         still = self._falling_corners(Js, sol)
@@ -211,14 +222,16 @@ class JointStages:
         return (fallback and self.nlp.plate_only and len(self.nlp.scenarios) > 1 and self.joint is not False
                 and pb.feedback is not None and pb.feedback.integral is not None)
 
-    def _from_nominal(self, theta: float, exc: DesignError, lead: str = "no robust plate", before: str = ""):
+    def _from_nominal(self, theta: float, exc: DesignError, before: str | None = None):
         """No robust plate: the nominal design, each copy's orbit at the target with its own corrected
         parameters, gains for every copy, then the joint NLP from there (elastic: the most robust cycle it can
         hold, the chance constraints it cannot named); where the joint NLP does not solve, the nominal design with
         the gains of every copy where they hold every copy (or its own gains where the joint NLP has no start).
         Raises ``exc`` where there is no nominal design, or no gain of it that holds every copy. ``before``: the
-        design's text so far (a sequential design the joint NLP did not solve from)."""
-        self._say(f"{lead or exc.message}: the nominal design first, then the joint NLP from it")
+        design's text so far, where a sequential design exists that the joint NLP did not solve from (``exc`` says
+        why); ``None``: there is no robust plate (``exc`` says why)."""
+        self._say(f"{'no robust plate' if before is None else exc.message}: the nominal design first, then the joint "
+                  "NLP from it")
         nominal = type(self).build(self.problem, self.nlp.model, nominal=True)
         nominal.say = self.say
         try:
@@ -229,7 +242,7 @@ class JointStages:
         s0, plate = np.asarray(nsol.values["s"], float), nsol.plate
         states, qs = [s0], [np.array([plate[k] for k in J.fb_params])]
         why = exc.message.rstrip(".")
-        head = f"{nhow}; {lead} ({why})" if lead else f"{before}; {why}; then the nominal design: {nhow}"
+        head = f"{nhow}; no robust plate ({why})" if before is None else f"{before}; {why}; then the nominal design: {nhow}"
         try:
             for j in range(1, len(J.scenarios)):
                 s_j, _, q_j = _copy_orbit(J, j, plate, s0, None)

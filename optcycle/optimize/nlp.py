@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
@@ -59,6 +59,34 @@ class Start:
     defects: list[np.ndarray] = field(default_factory=list)    # each scenario's first cycle from s* with p*
 
 
+def variable_bounds(V: Layout, problem: Problem, fb_params: tuple[str, ...] = (),
+                    err_idx: Sequence[int] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """Variable bounds of the layout ``V`` for a problem: its plate bounds (a parameter without bounds fixed at its
+    value; alpha free for a closed stage), the landing limit on every copy's ``theta*``, the gain bounds (of the
+    feedback parameters ``fb_params`` and the integrated errors ``err_idx``), and each copy's corrected parameters
+    inside their bounds."""
+    lb, ub = V.stacked("lb"), V.stacked("ub")
+    values = problem.plate.values()
+    bounds = dict(problem.bounds)
+    if problem.stage.closed and "alpha" in values and "alpha" not in bounds:
+        bounds["alpha"] = (-problem.limits.stroke, problem.limits.stroke)      # free for the closure
+    sl = V.slice("p")
+    lb[sl] = [bounds[k][0] if k in bounds else v for k, v in values.items()]
+    ub[sl] = [bounds[k][1] if k in bounds else v for k, v in values.items()]
+    th_max = math.radians(problem.limits.max_landing_deg)
+    for name in ["s"] + [n for n in V if n.endswith(".s")]:
+        lb[V.slice(name).start], ub[V.slice(name).start] = -th_max, th_max
+    scales = np.array(problem.design.scales.vector())
+    for name, sc in (("K", scales), ("K_i", scales[list(err_idx)])):
+        if name in V:
+            kb = np.tile(problem.feedback.max_correction / sc, (len(fb_params), 1)).ravel(order="F")
+            lb[V.slice(name)], ub[V.slice(name)] = -kb, kb
+    for name in [n for n in V if n.endswith(".q")]:
+        lb[V.slice(name)] = [bounds[k][0] if k in bounds else -np.inf for k in fb_params]
+        ub[V.slice(name)] = [bounds[k][1] if k in bounds else np.inf for k in fb_params]
+    return lb, ub
+
+
 @dataclass
 class Solution:
     status: str
@@ -77,6 +105,7 @@ class Solution:
     plate: Plate | None = None
     flight_law: tuple[float, float] = (math.nan, math.nan)     # (dt3, dx3) at the point, s and m
     copies: list[np.ndarray] = field(default_factory=list)     # each scenario copy's designed map
+    shot: float = 0.0      # a joint design's share of its corners' start-up cost that is their shot cycles'
 
     def event(self, name: str) -> float:
         return float(self.values[f"cycle.{name}"][0])
@@ -255,30 +284,8 @@ class CycleNLP:
         return parameter_values(self.problem, 0.0, self.weights)
 
     def bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-        """Variable bounds for a problem of this NLP's structure: its plate bounds (a parameter without bounds
-        fixed at its value; alpha free for a closed stage), the landing limit on every copy's ``theta*``, the
-        gain bounds, and each copy's corrected parameters inside their bounds."""
-        V = self.vars
-        lb, ub = V.stacked("lb"), V.stacked("ub")
-        values = problem.plate.values()
-        bounds = dict(problem.bounds)
-        if problem.stage.closed and "alpha" in values and "alpha" not in bounds:
-            bounds["alpha"] = (-problem.limits.stroke, problem.limits.stroke)      # free for the closure
-        sl = V.slice("p")
-        lb[sl] = [bounds[k][0] if k in bounds else v for k, v in values.items()]
-        ub[sl] = [bounds[k][1] if k in bounds else v for k, v in values.items()]
-        th_max = math.radians(problem.limits.max_landing_deg)
-        for name in ["s"] + [n for n in V if n.endswith(".s")]:
-            lb[V.slice(name).start], ub[V.slice(name).start] = -th_max, th_max
-        scales = np.array(problem.design.scales.vector())
-        for name, sc in (("K", scales), ("K_i", scales[self.err_idx])):
-            if name in V:
-                kb = np.tile(problem.feedback.max_correction / sc, (len(self.fb_params), 1)).ravel(order="F")
-                lb[V.slice(name)], ub[V.slice(name)] = -kb, kb
-        for name in [n for n in V if n.endswith(".q")]:
-            lb[V.slice(name)] = [bounds[k][0] if k in bounds else -np.inf for k in self.fb_params]
-            ub[V.slice(name)] = [bounds[k][1] if k in bounds else np.inf for k in self.fb_params]
-        return lb, ub
+        """:func:`variable_bounds` of this NLP's variables, feedback parameters and integrated errors."""
+        return variable_bounds(self.vars, problem, self.fb_params, self.err_idx)
 
     @staticmethod
     def _cycle_blocks(tr: Transcription, prefix: str, w: np.ndarray) -> dict[str, np.ndarray]:

@@ -4,7 +4,7 @@ the result. Angles in the public methods are degrees, as in the files and on the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -19,7 +19,7 @@ from .gains import broken as gains_broken, closed_map
 from .floor import ROWS as FLOOR_GOALS
 from .floor import floors
 from .homotopy import DesignError, solve_from, status_text
-from .joint import JointNLP
+from .joint import FLOOR_COST, JointNLP
 from .jointstages import JointStages
 from .nlp import CycleNLP, Solution
 from .ladder import rungs, start_from
@@ -192,21 +192,69 @@ class Designer(JointStages):
             if self.on_monte_carlo is not None:
                 self.on_monte_carlo(mc)
             missed = [g for g in missed_goals(pb, mc, result.model) if g in FLOOR_GOALS]
-            found = self._floors(missed, theta, final, final_nlp, result.model) if missed else {}
+            found, at_floor = self._floors(missed, theta, final, final_nlp, result.model) if missed else ({}, {})
+            met = self._floor_design(at_floor, found, mc, result, how, verify_cycles or pb.simulation.cycles,
+                                     progress, initial_run, self.joint)
+            if met is not None:                       # the floor's design meets every goal: it is the design
+                result, mc, at = met
+                at.plate_solution, sol, found = getattr(sol, "plate_solution", None), at, {}
             mc = {**mc, "floors": {result.model: found}} if found else mc
             result = result.model_copy(update={"robustness": verdict(pb, mc)})
         return result, sol
 
-    def _floors(self, missed: list[str], theta: float, final: Solution, final_nlp, model: str) -> dict:
+    def _floors(self, missed: list[str], theta: float, final: Solution, final_nlp, model: str) -> tuple[dict, dict]:
         """The floors of the missed error goals (:func:`.floor.floors`): the jitter's, and where the design is the
-        joint NLP's, its steady floor beside each (:meth:`_steady_floor`)."""
+        joint NLP's, its steady floor beside each (:meth:`_steady_floor`); and the steady floors' solutions."""
         self._say(f"the floor of {', '.join(missed)}: the smallest spread the timing jitter leaves")
         found = floors(self.problem, model, missed, theta, final.plate, np.asarray(final.values["s"], float))
-        for g in found if isinstance(final_nlp, JointNLP) else ():
-            steady = self._steady_floor(final_nlp, final, theta, g)
+        designs = {}
+        J, start = final_nlp, final
+        if isinstance(J, JointNLP) and J.shots:           # the shot cycles hold the start-up, not the steady spread:
+            J = self._joint_nlp()                         # without them the floor is no higher, so still a floor
+            x = J.vars.pack({k: v for k, v in final.values.items() if k in J.vars})
+            start = replace(final, x=x, values=J.vars.unpack(x), shot=0.0)
+        for g in found if isinstance(J, JointNLP) else ():
+            steady, at = self._steady_floor(J, start, theta, g)
             if steady is not None:
                 found[g]["steady"] = steady
-        return found
+            if at is not None and not steady["limits_broken"]:
+                designs[g] = at
+        return found, designs
+
+    def _floor_design(self, designs: dict, found: dict, mc: dict, result: Result, how: str, cycles: int, progress,
+                      initial_run: bool, nlp) -> tuple[Result, dict, Solution] | None:
+        """Each steady floor's solution (:meth:`_floors`) as the design, verified and judged by its own
+        Monte-Carlo: the first that meets every goal, as ``(result, Monte-Carlo, solution)``; ``None`` if none
+        does (the cost's optimum stays the design, its floors said in the verdict, each with what its own design
+        measured in ``found``)."""
+        from ..montecarlo import monte_carlo
+        from ..verdict import measured, missed_goals
+
+        pb = self.problem
+        for goal, at in designs.items():
+            was = mc["models"][result.model]
+            self._say(f"the steady floor of {goal} as the design: verifying it and its Monte-Carlo")
+            figures = ", ".join(f"{what} {fmt(was[k])}" for what, k, fmt in (
+                ("median |theta - target|", "theta_err_median_deg", lambda v: f"{v:.3g} deg"),
+                ("median |X - target|", "X_err_median", lambda v: f"{1e3 * v:.3g} mm")) if was.get(k) is not None)
+            text = (f"{how}; at the cost's optimum the Monte-Carlo missed {', '.join(missed_goals(pb, mc, result.model))} "
+                    f"({figures}): the design is the steady floor of {goal} (the joint NLP minimising its predicted "
+                    f"spread beside {FLOOR_COST[-1]:g} of the cost, {at.status})")
+            trial = self.result(at, text, result.problem.target.theta_deg, cycles, progress, nlp.gains_of(at.values),
+                                initial_run, nlp)
+            steady = found[goal]["steady"]
+            if not trial.verification.passed:
+                steady["measured_missed"] = ["verification"]
+                continue
+            mc2 = monte_carlo(trial, mapper=self.mapper, progress=self.mc_progress)
+            steady["measured_missed"] = missed_goals(pb, mc2, trial.model)
+            steady["measured"] = measured(pb, mc2, trial.model, goal)
+            if steady["measured_missed"]:
+                continue
+            if self.on_monte_carlo is not None:
+                self.on_monte_carlo(mc2)
+            return trial, mc2, at
+        return None
 
     def _gains(self, sol: Solution, how: str, theta: float):
         """The gains of a robust plate (the H2 NLP); where their predicted spreads break a limit's chance
