@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
@@ -219,3 +219,31 @@ WARM_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6, "ip
                 "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
                 "ipopt.mu_strategy": "monotone"}
 """IPOPT started from a previous solution and its multipliers (a sweep over targets)."""
+
+
+def variable_bounds(V: Layout, problem: Problem, fb_params: tuple[str, ...] = (),
+                    err_idx: Sequence[int] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """Variable bounds of the layout ``V`` for a problem: its plate bounds (a parameter without bounds fixed at its
+    value; alpha free for a closed stage), the landing limit on every copy's ``theta*``, the gain bounds (of the
+    feedback parameters ``fb_params`` and the integrated errors ``err_idx``), and each copy's corrected parameters
+    inside their bounds."""
+    lb, ub = V.stacked("lb"), V.stacked("ub")
+    values = problem.plate.values()
+    bounds = dict(problem.bounds)
+    if problem.stage.closed and "alpha" in values and "alpha" not in bounds:
+        bounds["alpha"] = (-problem.limits.stroke, problem.limits.stroke)      # free for the closure
+    sl = V.slice("p")
+    lb[sl] = [bounds[k][0] if k in bounds else v for k, v in values.items()]
+    ub[sl] = [bounds[k][1] if k in bounds else v for k, v in values.items()]
+    th_max = math.radians(problem.limits.max_landing_deg)
+    for name in ["s"] + [n for n in V if n.endswith(".s")]:
+        lb[V.slice(name).start], ub[V.slice(name).start] = -th_max, th_max
+    scales = np.array(problem.design.scales.vector())
+    for name, sc in (("K", scales), ("K_i", scales[list(err_idx)])):
+        if name in V:
+            kb = np.tile(problem.feedback.max_correction / sc, (len(fb_params), 1)).ravel(order="F")
+            lb[V.slice(name)], ub[V.slice(name)] = -kb, kb
+    for name in [n for n in V if n.endswith(".q")]:
+        lb[V.slice(name)] = [bounds[k][0] if k in bounds else -np.inf for k in fb_params]
+        ub[V.slice(name)] = [bounds[k][1] if k in bounds else np.inf for k in fb_params]
+    return lb, ub

@@ -28,10 +28,9 @@ from ..problem import Problem
 from ..simulator import PhaseError, Simulator
 from ..transcription import Transcription, grids
 from .builders import Constraints, cycle_variables, dynamics, ipopt_options, limits, optional_limits, \
-    plate_variables, stage, validity
+    plate_variables, stage, validity, variable_bounds
 from .gains import MEDIAN
 from .joint import JointNLP
-from .nlp import variable_bounds
 from .robust import JITTER
 
 ROWS = {"theta_err_deg": 0, "X_err": 2}

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -34,7 +34,7 @@ from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
 from .builders import (WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, defect_cost, dynamics,
                        gain_variables, ipopt_options, limits, parameter_names, parameter_values, plate_variables, stability, stage,
-                       validity)
+                       validity, variable_bounds)
 from .objectives import OBJECTIVES
 from .scenarios import Scenario, scenarios
 
@@ -57,34 +57,6 @@ class Start:
     K_i: np.ndarray | None = None
     copies: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = field(default_factory=list)
     defects: list[np.ndarray] = field(default_factory=list)    # each scenario's first cycle from s* with p*
-
-
-def variable_bounds(V: Layout, problem: Problem, fb_params: tuple[str, ...] = (),
-                    err_idx: Sequence[int] = ()) -> tuple[np.ndarray, np.ndarray]:
-    """Variable bounds of the layout ``V`` for a problem: its plate bounds (a parameter without bounds fixed at its
-    value; alpha free for a closed stage), the landing limit on every copy's ``theta*``, the gain bounds (of the
-    feedback parameters ``fb_params`` and the integrated errors ``err_idx``), and each copy's corrected parameters
-    inside their bounds."""
-    lb, ub = V.stacked("lb"), V.stacked("ub")
-    values = problem.plate.values()
-    bounds = dict(problem.bounds)
-    if problem.stage.closed and "alpha" in values and "alpha" not in bounds:
-        bounds["alpha"] = (-problem.limits.stroke, problem.limits.stroke)      # free for the closure
-    sl = V.slice("p")
-    lb[sl] = [bounds[k][0] if k in bounds else v for k, v in values.items()]
-    ub[sl] = [bounds[k][1] if k in bounds else v for k, v in values.items()]
-    th_max = math.radians(problem.limits.max_landing_deg)
-    for name in ["s"] + [n for n in V if n.endswith(".s")]:
-        lb[V.slice(name).start], ub[V.slice(name).start] = -th_max, th_max
-    scales = np.array(problem.design.scales.vector())
-    for name, sc in (("K", scales), ("K_i", scales[list(err_idx)])):
-        if name in V:
-            kb = np.tile(problem.feedback.max_correction / sc, (len(fb_params), 1)).ravel(order="F")
-            lb[V.slice(name)], ub[V.slice(name)] = -kb, kb
-    for name in [n for n in V if n.endswith(".q")]:
-        lb[V.slice(name)] = [bounds[k][0] if k in bounds else -np.inf for k in fb_params]
-        ub[V.slice(name)] = [bounds[k][1] if k in bounds else np.inf for k in fb_params]
-    return lb, ub
 
 
 @dataclass
