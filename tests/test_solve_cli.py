@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+import optcycle
 from optcycle.cli import main
 
 ROBUST_RESULT = Path(__file__).resolve().parents[1] / "results" / "paper" / "cycle.json"
@@ -49,6 +50,11 @@ def fake_design(monkeypatch):
     return count
 
 
+def _exit_of(out: Path) -> int:
+    """The exit the written result calls for: 0 where its Monte-Carlo meets every goal, 3 where it misses one."""
+    return 0 if optcycle.load_result(out / "cycle.json").robustness.passed else 3
+
+
 def test_solve_of_a_robust_problem_writes_its_monte_carlo_figures(fake_design, tmp_path, capsys, monkeypatch):
     """robustness.png and basin.png beside cycle.json, drawn from the Monte-Carlo the solve ran (no second one).
     The basin on a 3 x 3 grid (the figure's 9 x 9 is about 10,000 simulated cycles: the quick-start test draws it)."""
@@ -59,7 +65,7 @@ def test_solve_of_a_robust_problem_writes_its_monte_carlo_figures(fake_design, t
     monkeypatch.setattr(figure, "BASIN_DEGPS", figure.BASIN_DEGPS[::4])
 
     code = main(["solve", "--out", str(tmp_path), "--json"])
-    assert code in (0, 3)
+    assert code == _exit_of(tmp_path)
     files = [Path(f).name for f in json.loads(capsys.readouterr().out)["files"]]
     assert files == ["cycle.json", "robustness.png", "basin.png"]
     for name in ("robustness.png", "basin.png"):
@@ -70,13 +76,13 @@ def test_solve_of_a_robust_problem_writes_its_monte_carlo_figures(fake_design, t
 
 @pytest.mark.parametrize("flags", [["--no-plots"], ["--figures", "multipliers"]])
 def test_solve_writes_no_monte_carlo_figure_unasked(fake_design, tmp_path, capsys, flags):
-    assert main(["solve", "--out", str(tmp_path), "--json"] + flags) in (0, 3)
+    assert main(["solve", "--out", str(tmp_path), "--json"] + flags) == _exit_of(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cycle.json"]
     assert fake_design["monte_carlo"] == 1
 
 
 def test_solve_off_a_terminal_says_each_stage_with_its_time(fake_design, tmp_path, capsys):
-    assert main(["solve", "--out", str(tmp_path), "--no-plots"]) in (0, 3)
+    assert main(["solve", "--out", str(tmp_path), "--no-plots"]) == _exit_of(tmp_path)
     err = capsys.readouterr().err.splitlines()
     stages = [STAGE.match(ln) for ln in err]
     assert all(stages), err
@@ -89,7 +95,7 @@ def test_solve_off_a_terminal_says_each_stage_with_its_time(fake_design, tmp_pat
 
 
 def test_solve_quiet_prints_nothing(fake_design, tmp_path, capsys):
-    assert main(["solve", "--out", str(tmp_path), "--no-plots", "--quiet"]) in (0, 3)
+    assert main(["solve", "--out", str(tmp_path), "--no-plots", "--quiet"]) == _exit_of(tmp_path)
     assert capsys.readouterr() == ("", "")
 
 
