@@ -85,16 +85,16 @@ def floor_text(floor: dict[str, Any], goal: float) -> str:
     if st["limits_broken"]:
         return (f"its steady floor breaks a limit ({', '.join(st['limits_broken'][:3])} beyond mean + 3 sd at a "
                 f"predicted median of {fmt(st['median'])}; {jitter}), so the goal is not shown out of reach")
+    tried = ""
+    if st.get("measured_missed"):
+        tried = ("; not verified as the design" if st["measured_missed"] == ["verification"] else
+                 f"; as the design its own Monte-Carlo measured {fmt(st['measured'])} and missed "
+                 f"{', '.join(st['measured_missed'])}")
     if st["median"] > goal:
         binds = f", where {', '.join(st['binding'])} bind" if st["binding"] else ""
         return (f"its floor is above the goal: the smallest median the design's prediction reaches over the plate "
                 f"and the gains, every copy's radius below design.rho_max and every limit held at mean + 3 sd, is "
-                f"{fmt(st['median'])} (the joint NLP minimising that spread, a local minimum{binds}; {jitter})")
-    tried = ""
-    if st.get("measured_missed"):
-        tried = (", not verified as the design" if st["measured_missed"] == ["verification"] else
-                 f"; as the design its own Monte-Carlo measured {fmt(st['measured'])} and missed "
-                 f"{', '.join(st['measured_missed'])}")
+                f"{fmt(st['median'])} (the joint NLP minimising that spread, a local minimum{binds}{tried}; {jitter})")
     return (f"its floor is below the goal (the design's prediction reaches {fmt(st['median'])} over the plate and "
             f"the gains{tried}; {jitter}), so the goal is not shown out of reach")
 

@@ -116,14 +116,17 @@ def test_the_steady_floor_is_said_above_or_below_the_goal_and_kept(point):
              ({**above, "median": 0.8 * goal}, "its floor is below the goal (the design's prediction reaches"),
              ({**above, "median": 0.8 * goal, "measured": 1.1 * goal, "measured_missed": ["theta_err_deg"]},
               f"as the design its own Monte-Carlo measured {1.1 * goal:.3g} deg and missed theta_err_deg"),
+             ({**above, "measured": 1.1 * goal, "measured_missed": ["theta_err_deg", "X_err"]},
+              f"as the design its own Monte-Carlo measured {1.1 * goal:.3g} deg and missed theta_err_deg, X_err"),
              ({**above, "limits_broken": ["sc3/hop_friction_ratio"]}, "its steady floor breaks a limit"),
              ({"median": None, "status": "IPOPT reached its iteration limit"}, "its steady floor not found"))
     for steady, words in cases:
         v = verdict(pb, {**mc, "floors": {r.model: {"theta_err_deg": {**floor, "steady": steady}}}})
         text = [f for f in v.failures if "uncertainty.goals.theta_err_deg" in f]
         assert len(text) == 1 and words in text[0], text
-        assert ("bounds.dt2" in text[0]) == (steady is above)
-        assert ("not shown out of reach" in text[0]) == (steady is not above and steady["median"] is not None)
+        certifies = steady["median"] is not None and steady["median"] > goal and not steady["limits_broken"]
+        assert ("bounds.dt2" in text[0]) == certifies
+        assert ("not shown out of reach" in text[0]) == (not certifies and steady["median"] is not None)
         back = Result.model_validate_json(r.model_copy(update={"robustness": v}).model_dump_json())
         kept = back.robustness.floors[r.model]["theta_err_deg"].steady
         assert kept.median == steady["median"] and kept.measured == steady.get("measured")
