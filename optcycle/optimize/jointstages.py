@@ -25,9 +25,10 @@ SHOT_RAMP = (0.1, 0.3, 1.0)
 """The share of each corner's start-up cost that is its shot cycles' (:mod:`.transients`), raised in these steps,
 each solve started from the last, until every corner's run survives: a larger share costs steady precision (at
 paper -15 deg, 2026-12-17, the design at share 1 measured a median error of 0.86 deg in its Monte-Carlo where the
-joint design had predicted 0.61). Measured at paper 10 deg: started at 1.0 from the linear design IPOPT ran to its
-iteration limit (1700 to 2000 iterations, steps of norm 1e3); this ramp solved every step (460, 46 and 875
-iterations) and the falling corner survived from the first step on."""
+joint design had predicted 0.61). Measured at paper 10 deg on an earlier design: started at 1.0 from the linear
+design IPOPT ran to its iteration limit (1700 to 2000 iterations, steps of norm 1e3); this ramp solved every step
+(460, 46 and 875 iterations). On this stop's design there the ramp stops at 0.3 (3451 iterations) and every
+Monte-Carlo goal is met."""
 CORNER_CYCLES = 30
 """Cycles of each corner's noise-free run from the nominal fixed point that decide whether the shot cycles are
 needed (a run that falls within them is a corner the linear design loses)."""
@@ -122,10 +123,11 @@ class JointStages:
     def _steady_floor(self, J, sol: Solution, theta: float, goal: str) -> tuple[dict | None, Solution | None]:
         """The smallest predicted Monte-Carlo median of the error ``goal`` measures (``theta_err_deg``, ``X_err``)
         over the plate and the gains: the joint NLP from its design ``sol`` minimising the set's mean variance of
-        that error beside the design's cost at the weights :data:`.joint.FLOOR_COST` in turn (:data:`.joint.FLOORS`;
-        every copy's radius below ``design.rho_max``, the chance constraints elastic as in a design, the design's share
-        of shot cycles kept), each in the same trust-region rounds. Returns the floor as :class:`optcycle.result.SteadyFloor` takes it (``None``
-        where the design's copies cannot be linearised) and its solution (``None`` where a step did not solve)."""
+        that error beside the design's cost at the weights :data:`.joint.FLOOR_COST` in turn
+        (:data:`.joint.FLOORS`; every copy's radius below ``design.rho_max``, the chance constraints elastic as in a
+        design, the design's share of shot cycles kept), each in the same trust-region rounds. Returns the floor as
+        :class:`optcycle.result.SteadyFloor` takes it (``None`` where the design's copies cannot be linearised) and
+        its solution (``None`` where a step did not solve)."""
         self._say(f"the steady floor of {goal}: the joint NLP minimising its predicted spread")
         try:
             gp = robust.gain_problem(J, sol, J.maps(sol))
@@ -137,7 +139,8 @@ class JointStages:
                                                            (w, *FLOORS[goal]))
             if best is None:
                 why = status_text(js.status) if js is not None else "no round"
-                return {"median": None, "status": why + (f" (at the design's cost weighed {w:g})" if w < 1 else "")}, None
+                at = f" (at the design's cost weighed {w:g})" if w < 1 else ""
+                return {"median": None, "status": why + at}, None
             x, rows = best.x, _rows(gp)
         info = predicted(gp, *J.gains_of(best.values))
         binding = sorted({f"{b.key} ({b.name})" if b.key else b.name for b in explain.active(J, best)
@@ -242,7 +245,8 @@ class JointStages:
         s0, plate = np.asarray(nsol.values["s"], float), nsol.plate
         states, qs = [s0], [np.array([plate[k] for k in J.fb_params])]
         why = exc.message.rstrip(".")
-        head = f"{nhow}; no robust plate ({why})" if before is None else f"{before}; {why}; then the nominal design: {nhow}"
+        head = (f"{nhow}; no robust plate ({why})" if before is None else
+                f"{before}; {why}; then the nominal design: {nhow}")
         try:
             for j in range(1, len(J.scenarios)):
                 s_j, _, q_j = _copy_orbit(J, j, plate, s0, None)
