@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import dataclasses
 import json
+import logging
 import math
 import os
 import sys
@@ -521,6 +522,7 @@ _INTERRUPTED = threading.Event()
 
 def _interrupted(args: argparse.Namespace) -> int:
     _INTERRUPTED.set()
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)    # leaving: a Dask nanny cancelled in its close
 
     if _interactive(args):               # a progress line may be open (it ends in \r, not \n): leave it whole
         sys.stderr.write("\n")

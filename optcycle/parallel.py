@@ -229,10 +229,16 @@ class _client:
             with _open_lock:
                 _open.discard(self)
             client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
+            log = logging.getLogger("distributed")
+            level = log.level
+            log.setLevel(logging.CRITICAL)     # a nanny cancelled while it closes (an interrupt) logs a traceback
+            try:
+                if client is not None:
+                    client.close()
+                if cluster is not None:
+                    cluster.close()
+            finally:
+                log.setLevel(level)
 
     def __exit__(self, *exc) -> None:
         self.close()

@@ -175,8 +175,12 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     for goal, taken in ((4 * st["median"], True), (st["median"] / 4, False)):
         pb = r.problem.model_copy(update={"uncertainty": unc.model_copy(update={
             "goals": unc.goals.model_copy(update={**lenient, "theta_err_deg": goal})})})
-        met = d.variant(pb)._floor_design({"theta_err_deg": at}, mc, r, "the committed design", cycles, None, False, J)
+        found = {"theta_err_deg": {"steady": dict(st)}}
+        met = d.variant(pb)._floor_design({"theta_err_deg": at}, found, mc, r, "the committed design", cycles, None,
+                                          False, J)
         assert (met is not None) == taken
+        kept = found["theta_err_deg"]["steady"]
+        assert kept["measured_missed"] == ([] if taken else ["theta_err_deg"]) and kept["measured"] > 0
         if taken:
             res, mc2, sol = met
             assert sol is at and res.verification.passed and not missed_goals(pb, mc2, res.model)
