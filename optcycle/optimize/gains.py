@@ -252,8 +252,9 @@ class _Batch:
         S = lyapunov(Acl / gp.rho_max, W + self.E)
         f = np.zeros(Y.shape[0], dtype=P.dtype)
         gs = []
+        shares = gp.shares
         for j, c in enumerate(gp.copies):
-            share = gp.shares[j]
+            share = shares[j]
             for M, w in ((P[:, j], share), (S[:, j], share * BETA)):
                 v = self.row_variances(j, M, K[:, 0], Ki[:, 0])
                 f = f + w * (M[:, 0, 0] / sz["theta"] ** 2 + M[:, 2, 2] / sz["X"] ** 2

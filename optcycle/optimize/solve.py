@@ -231,14 +231,15 @@ class Designer(JointStages):
         from ..verdict import measured, missed_goals
 
         pb = self.problem
+        was = mc["models"][result.model]
+        figures = ", ".join(f"{what} {fmt(was[k])}" for what, k, fmt in (
+            ("median |theta - target|", "theta_err_median_deg", lambda v: f"{v:.3g} deg"),
+            ("median |X - target|", "X_err_median", lambda v: f"{1e3 * v:.3g} mm")) if was.get(k) is not None)
+        before = (f"{how}; at the cost's optimum the Monte-Carlo missed {', '.join(missed_goals(pb, mc, result.model))} "
+                  f"({figures})")
         for goal, at in designs.items():
-            was = mc["models"][result.model]
             self._say(f"the steady floor of {goal} as the design: verifying it and its Monte-Carlo")
-            figures = ", ".join(f"{what} {fmt(was[k])}" for what, k, fmt in (
-                ("median |theta - target|", "theta_err_median_deg", lambda v: f"{v:.3g} deg"),
-                ("median |X - target|", "X_err_median", lambda v: f"{1e3 * v:.3g} mm")) if was.get(k) is not None)
-            text = (f"{how}; at the cost's optimum the Monte-Carlo missed {', '.join(missed_goals(pb, mc, result.model))} "
-                    f"({figures}): the design is the steady floor of {goal} (the joint NLP minimising its predicted "
+            text = (f"{before}: the design is the steady floor of {goal} (the joint NLP minimising its predicted "
                     f"spread beside {FLOOR_COST[-1]:g} of the cost, {at.status})")
             trial = self.result(at, text, result.problem.target.theta_deg, cycles, progress, nlp.gains_of(at.values),
                                 initial_run, nlp)
