@@ -59,13 +59,30 @@ def measured(problem: Problem, mc: dict[str, Any], model: str, key: str) -> floa
     return next((value for _, value, _, _, _, k in _checks(unc.goals, st) if k == key), None)
 
 
+def value_text(value: float, unit: str) -> str:
+    """A figure in the unit the texts use: angles in deg, lengths (``m``) in mm, shares in %."""
+    return {"deg": f"{value:.3g} deg", "m": f"{1e3 * value:.3g} mm", "%": f"{100 * value:.3g} %"}[unit]
+
+
+def measured_text(problem: Problem, mc: dict[str, Any], model: str, keys) -> str:
+    """One model's Monte-Carlo figures that the goals ``keys`` judge, in words, e.g. 'median |theta - target|
+    0.767 deg, median |X - target| 0.68 mm' (those unmeasured left out)."""
+    st = mc["models"].get(model)
+    unc = problem.uncertainty
+    if unc is None or st is None:
+        return ""
+    return ", ".join(f"{what} {value_text(value, unit)}" for what, value, _, _, unit, k in _checks(unc.goals, st)
+                     if k in keys and value is not None)
+
+
 def floor_text(floor: dict[str, Any], goal: float) -> str:
     """A missed goal's floor (:mod:`optcycle.optimize.floor`) in words: a certificate where the jitter's floor NLP,
     or else the steady floor (the design's own prediction minimised over the plate and the gains), converged above
     the goal, else what they found."""
-    deg = floor["unit"] == "deg"
-    fmt = (lambda v: f"{v:.3g} deg") if deg else (lambda v: f"{1e3 * v:.3g} mm")
-    what = "theta" if deg else "X"
+    def fmt(v: float) -> str:
+        return value_text(v, floor["unit"])
+
+    what = "theta" if floor["unit"] == "deg" else "X"
     if floor["status"] == "Solve_Succeeded" and floor["median"] > goal:
         at = floor["at_bounds"]
         held = f", with {', '.join(at)} at {'its bound' if len(at) == 1 else 'their bounds'}" if at else ""
@@ -142,4 +159,4 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["floor_text", "hold_text", "measured", "missed_goals", "verdict"]
+__all__ = ["floor_text", "hold_text", "measured", "measured_text", "missed_goals", "value_text", "verdict"]

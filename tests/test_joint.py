@@ -228,3 +228,27 @@ def test_where_every_corner_survives_the_joint_design_is_kept(started, solved):
     assert d._falling_corners(J, solved) == []
     kept = d._corner_safe(J, solved, None, "text", started["theta"])
     assert kept[0] is solved and kept[1] is J and kept[3] == "text"
+
+
+def test_a_joint_design_less_exact_than_the_verification_asks_is_refined_on_finer_steps(started, solved,
+                                                                                          monkeypatch):
+    """The joint design's fixed point, where the simulator finds it less exact than the verification's tolerance
+    (here set just below its residual), is solved again by the joint NLP on twice the Runge-Kutta steps, from the
+    design: the residual falls, the designer's problem and NLPs are the finer ones, and the text says so."""
+    import dataclasses
+
+    import optcycle.optimize.solve as solve
+
+    d = dataclasses.replace(started["designer"], joint=started["J"])       # its own copy: refining replaces them
+    s = np.asarray(solved.values["s"], float)
+    before = float(np.max(np.abs(d.sim.cycle_map(s, solved.plate).s1 - s)))
+    monkeypatch.setattr(solve, "RESIDUAL_TOL", before)                    # refine while above 1/10 of it
+    sol, J, how = d._refine_joint(solved, started["J"], "joint", started["theta"])
+    steps = started["J"].problem.discretisation
+    assert J is d.joint and J is not started["J"] and d.problem is J.problem is d.nlp.problem
+    assert (J.problem.discretisation.roll.steps, J.problem.discretisation.hop.steps) == (2 * steps.roll.steps,
+                                                                                         2 * steps.hop.steps)
+    assert f"; refined to {2 * steps.roll.steps}/{2 * steps.hop.steps} steps (fixed-point residual was " in how
+    s = np.asarray(sol.values["s"], float)
+    after = float(np.max(np.abs(d.sim.cycle_map(s, sol.plate).s1 - s)))
+    assert sol.success and after < before / 4

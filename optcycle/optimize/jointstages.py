@@ -148,7 +148,7 @@ class JointStages:
         rho_max = self.problem.design.rho_max
         if max(info["radii"]) >= rho_max * (1 - 1e-3):
             binding.append(f"design.rho_max (a closed-loop radius at {rho_max:g})")
-        return {"median": info["median_theta_deg" if goal == "theta_err_deg" else "median_X"],
+        return {"median": info["steady_median_theta_deg" if goal == "theta_err_deg" else "steady_median_X"],
                 "status": best.status if inside else f"on its trust region's edge after {rounds} rounds",
                 "radius": max(info["radii"]), "binding": binding, "limits_broken": sorted(J.slacks(best))}, best
 
@@ -202,6 +202,34 @@ class JointStages:
             f"{max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} deg; "
             + (f"still falling: {', '.join(still)}" if still else "every corner's run survives") + ")"
             + (f"; a step beyond did not solve ({last})" if last else ""))
+
+    def _refine_joint(self, sol: Solution, J, how: str, theta: float):
+        """:meth:`_refine` on a joint design: the joint NLP (with shot cycles where ``J`` has them) built on the
+        finer steps, its rounds from the design, the design's share of shot cycles kept; the designer's problem
+        and NLPs become the finer ones where it solves. Returns ``(solution, NLP, text)``."""
+        built = [J]
+
+        def resolve(problem, at: Solution) -> Solution | None:
+            d = problem.discretisation
+            self._say(f"the joint NLP again on {d.roll.steps}/{d.hop.steps} Runge-Kutta steps per interval")
+            finer = JointNLP(problem, J.model, shots=J.shots)
+            try:
+                gp = robust.gain_problem(finer, at, finer.maps(at))
+            except PhaseError:
+                return None
+            best = self._rounds(finer, at.x, _rows(gp), gp, theta, at.shot)[0]
+            if best is None:
+                return None
+            best.shot = at.shot
+            self.problem, self.nlp, built[0] = problem, self.nlp.rebuilt(problem), finer
+            if J.shots:
+                self.joint_shot = finer
+            else:
+                self.joint = finer
+            return best
+
+        sol, how = self._refine(sol, how, theta, resolve)
+        return sol, built[0], how
 
     def _continue_joint(self, warm: Solution, theta: float):
         """The joint NLP from a neighbour's joint design at another target (a range map's step): its rows

@@ -177,6 +177,9 @@ class Designer(JointStages):
                     final = sol
                     if self._rescuable(True):
                         final, final_nlp, gains, how = self._joint(sol, gains, how, theta)
+        if isinstance(final_nlp, JointNLP):
+            final, final_nlp, how = self._refine_joint(final, final_nlp, how, theta)
+            gains = final_nlp.gains_of(final.values)
         if final_nlp is not self.nlp:
             final.plate_solution = sol            # the joint design is the warm start; the plate NLP's beside it
             sol = final
@@ -228,13 +231,10 @@ class Designer(JointStages):
         does (the cost's optimum stays the design, its floors said in the verdict, each with what its own design
         measured in ``found``)."""
         from ..montecarlo import monte_carlo
-        from ..verdict import measured, missed_goals
+        from ..verdict import measured, measured_text, missed_goals
 
         pb = self.problem
-        was = mc["models"][result.model]
-        figures = ", ".join(f"{what} {fmt(was[k])}" for what, k, fmt in (
-            ("median |theta - target|", "theta_err_median_deg", lambda v: f"{v:.3g} deg"),
-            ("median |X - target|", "X_err_median", lambda v: f"{1e3 * v:.3g} mm")) if was.get(k) is not None)
+        figures = measured_text(pb, mc, result.model, FLOOR_GOALS)
         before = (f"{how}; at the cost's optimum the Monte-Carlo missed {', '.join(missed_goals(pb, mc, result.model))} "
                   f"({figures})")
         for goal, at in designs.items():
@@ -281,9 +281,12 @@ class Designer(JointStages):
             how += f"; plate backed off ({_backoff_text(self.problem, tighter)})"
         return sol, (K, Ki), f"{how}; {robust.gain_text(info)}"
 
-    def _refine(self, sol: Solution, how: str, theta: float) -> tuple[Solution, str]:
+    def _refine(self, sol: Solution, how: str, theta: float, resolve=None) -> tuple[Solution, str]:
         """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less
-        exact than the verification asks: the NLP's integration error is what it sees."""
+        exact than the verification asks: the NLP's integration error is what it sees. ``resolve(problem, sol)``
+        solves the design's NLP built on the finer ``problem`` from ``sol`` and adopts it (``None`` where it does
+        not solve); by default the plate NLP's (the joint design's: :meth:`_resolve_joint`)."""
+        resolve = resolve or (lambda problem, at: self._resolve_plate(problem, at, theta))
         previous = math.inf
         for attempt in range(MAX_REFINEMENTS + 1):
             s = np.asarray(sol.values["s"], float)
@@ -297,14 +300,20 @@ class Designer(JointStages):
             d = self.problem.discretisation
             finer = {"roll": {"nodes": d.roll.nodes, "steps": 2 * d.roll.steps},
                      "hop": {"nodes": d.hop.nodes, "steps": 2 * d.hop.steps}}
-            problem = self.problem.with_changes(discretisation=finer)
-            nlp = self.nlp.rebuilt(problem)
-            trial = nlp.solve(sol.x, theta)          # same variables; more force samples, so no multipliers
-            if not trial.success:
+            trial = resolve(self.problem.with_changes(discretisation=finer), sol)
+            if trial is None:
                 return sol, how
-            self.problem, self.nlp, sol = problem, nlp, trial
+            sol = trial
             how += f"; refined to {2 * d.roll.steps}/{2 * d.hop.steps} steps (fixed-point residual was {residual:.1e})"
         return sol, how
+
+    def _resolve_plate(self, problem: Problem, sol: Solution, theta: float) -> Solution | None:
+        nlp = self.nlp.rebuilt(problem)
+        trial = nlp.solve(sol.x, theta)          # same variables; more force samples, so no multipliers
+        if not trial.success:
+            return None
+        self.problem, self.nlp = problem, nlp
+        return trial
 
     # --- result -----------------------------------------------------------------------------
     def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None,
