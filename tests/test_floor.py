@@ -158,7 +158,7 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
         states.append(np.asarray(s_j, float))
         qs.append(np.asarray(q_j, float))
     x0, _, gp, _ = J.start(plate, states, qs, law.K, law.integral.K_i)
-    own = predicted(gp, law.K, law.integral.K_i)["median_theta_deg"]
+    own = predicted(gp, law.K, law.integral.K_i)["steady_median_theta_deg"]
     st, at = d._steady_floor(J, SimpleNamespace(x=x0, values=J.vars.unpack(x0), plate=plate, shot=0.0),
                              r.target["theta"], "theta_err_deg")
     assert st["status"] == "Solve_Succeeded" and st["limits_broken"] == []
@@ -166,7 +166,11 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     assert st["radius"] < r.problem.design.rho_max
     assert st["binding"] and all(b.split(" ")[0].count(".") == 1 for b in st["binding"])
     gp_at = robust.gain_problem(J, at, J.maps(at))             # the floor's prediction is linearised at its point
-    assert at.success and predicted(gp_at, *J.gains_of(at.values))["median_theta_deg"] == pytest.approx(st["median"])
+    at_floor = predicted(gp_at, *J.gains_of(at.values))
+    assert at.success and at_floor["steady_median_theta_deg"] == pytest.approx(st["median"])
+    # the floor weighs the start-up at 1/100 of the design's cost: what of it the Monte-Carlo's window holds is
+    # predicted on top of the steady figure (0.79 deg at this point, 2026-12-18)
+    assert at_floor["median_theta_deg"] > at_floor["steady_median_theta_deg"]
 
     rob = r.robustness
     mc = {"models": {m: s.model_dump() for m, s in rob.models.items()}, "runs": rob.runs}

@@ -125,14 +125,56 @@ def test_the_start_up_cost_is_the_summed_squared_error_of_the_transient():
         Acl, _, Kb, Kib = batch.loops(gp.pack(K, Ki)[None])
         if max(np.abs(np.linalg.eigvals(Acl[0, 0]))) < 0.95:
             break
-    cost = batch.startup(0, Acl[:, 0], Kb[:, 0], Kib[:, 0])[0]
+    cost, in_window = (v[0] for v in batch.startup(0, Acl[:, 0], Kb[:, 0], Kib[:, 0]))
     z = np.linalg.solve(Ki, copy.dq + K @ copy.ds0)          # the copy holds its target with K_i z* = dq + K ds0
-    x, total = np.concatenate([copy.ds0, -z]), 0.0
-    for _ in range(20000):
-        total += x[0] ** 2 / G.SIZES["theta"] ** 2 + x[2] ** 2 / G.SIZES["X"] ** 2
+    x, total, after = np.concatenate([copy.ds0, -z]), 0.0, 0.0
+    for k in range(20000):
+        e = x[0] ** 2 / G.SIZES["theta"] ** 2 + x[2] ** 2 / G.SIZES["X"] ** 2
+        total, after = total + e, after + (e if k >= gp.transient else 0.0)
         x = Acl[0, 0] @ x
     assert max(np.abs(np.linalg.eigvals(Acl[0, 0]))) < 1
     assert cost == pytest.approx(total, rel=1e-9)
+    assert in_window == pytest.approx(after, rel=1e-9) and 0 < in_window < 0.9 * cost
+
+
+def test_the_predicted_median_adds_the_start_up_left_in_the_monte_carlos_window():
+    """predicted(): each copy's start-up in the window (its RMS over cycles transient..cycles-1 against the
+    brute-force run) and the medians with and without it."""
+    rng = np.random.default_rng(5)
+    A = np.diag([0.9, 0.8, 1.0]) + rng.normal(size=(3, 3)) * 0.02
+    B = rng.normal(size=(3, 2))
+    rows = G.Rows(names=[], keys=[], values=np.zeros(0), limits=np.zeros(0), Rs=np.zeros((0, 3)),
+                  Rp=np.zeros((0, 2)), Rj=np.zeros((0, 0)))
+    copies = [G.CopyLin(A=A, B=B, B_jit=np.zeros((3, 0)), rows=rows, ds0=np.zeros(3), dq=np.zeros(2), name="nominal"),
+              G.CopyLin(A=A, B=B, B_jit=np.zeros((3, 0)), rows=rows, ds0=np.array([0.02, -0.1, 0.003]),
+                        dq=np.array([0.002, -0.001]), name="sc1")]
+    gp = G.GainProblem(copies=copies, sigma_noise=np.ones(3) * 1e-3, sigma_jitter=np.zeros(0), err_idx=[0, 2],
+                       scales=np.ones(3), kmax=1.0, rho_max=0.99, transient=10, cycles=60, weights=[0.75, 0.25])
+    from scipy.linalg import solve_discrete_are
+
+    Aa = np.block([[A, np.zeros((3, 2))], [G.selector([0, 2]), np.eye(2)]])
+    Ba = np.vstack([B, np.zeros((2, 2))])
+    S = solve_discrete_are(Aa, Ba, np.eye(5), np.eye(2))             # LQR: gains whose closed loop is stable
+    Kaug = -np.linalg.solve(np.eye(2) + Ba.T @ S @ Ba, Ba.T @ S @ Aa)
+    K, Ki = Kaug[:, :3], Kaug[:, 3:]
+    Acl = G._Batch(gp).loops(gp.pack(K, Ki)[None])[0][0, 0]
+    assert np.allclose(Acl, Aa + Ba @ Kaug) and max(np.abs(np.linalg.eigvals(Acl))) < 1
+    info = G.predicted(gp, K, Ki)
+    z = np.linalg.solve(Ki, copies[1].dq + K @ copies[1].ds0)
+    x, sq = np.concatenate([copies[1].ds0, -z]), []
+    for k in range(gp.cycles):
+        if k >= gp.transient:
+            sq.append(x ** 2)
+        x = Acl @ x
+    rms = np.sqrt(np.mean(sq, axis=0))
+    assert info["startup_theta_deg"][0] == 0.0 and info["startup_X"][0] == 0.0      # the nominal copy starts on it
+    assert info["startup_theta_deg"][1] == pytest.approx(np.degrees(rms[0]), rel=1e-3)
+    assert info["startup_X"][1] == pytest.approx(rms[2], rel=1e-3)
+    steady = G.MEDIAN * np.sqrt(0.75 * info["sd_theta_deg"][0] ** 2 + 0.25 * info["sd_theta_deg"][1] ** 2)
+    assert info["steady_median_theta_deg"] == pytest.approx(steady, rel=1e-12)
+    assert info["median_theta_deg"] == pytest.approx(
+        G.MEDIAN * np.sqrt(steady ** 2 / G.MEDIAN ** 2 + 0.25 * info["startup_theta_deg"][1] ** 2), rel=1e-12)
+    assert info["median_theta_deg"] > 1.01 * steady
 
 
 def test_backed_off_limits_leave_room_for_the_predicted_spread():

@@ -114,6 +114,7 @@ class GainProblem:
     sizes: dict[str, float] = field(default_factory=lambda: dict(SIZES))
     chance: bool = True
     transient: int = 0             # the start-up's weight: its summed squared errors over this many cycles
+    cycles: int = 0                # the Monte-Carlo's cycles: its window is cycles transient..cycles-1 (0: none)
     weights: list[float] | None = None       # each copy's share of the cost (:func:`.scenarios.weights`); None: alike
 
     @property
@@ -210,23 +211,31 @@ class _Batch:
         W = Gv @ self.Sv @ np.swapaxes(Gv, -1, -2) + Gj @ self.Sj @ np.swapaxes(Gj, -1, -2)
         return Acl, W, K, Ki
 
-    def startup(self, j: int, Acl: np.ndarray, K: np.ndarray, Ki: np.ndarray) -> np.ndarray:
+    def startup(self, j: int, Acl: np.ndarray, K: np.ndarray, Ki: np.ndarray,
+                weights: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The start-up on copy ``j``: a run starts at the nominal fixed point with the integrators at zero, while
-        this copy holds its target with ``K_i z* = dq + K ds0``; the summed squared errors of theta and X (over
-        their typical sizes) of ``x_k = A_cl^k x_0``, ``x_0 = (ds0, -z*)``, are ``x_0^T X x_0`` with the
-        observability Gramian ``X = A_cl^T X A_cl + Q``."""
+        this copy holds its target with ``K_i z* = dq + K ds0``; the summed squared errors of theta and X
+        (``weights``: per unit of each; default over their typical sizes) of ``x_k = A_cl^k x_0``,
+        ``x_0 = (ds0, -z*)``, are ``x_0^T X x_0`` with the observability Gramian ``X = A_cl^T X A_cl + Q``. Returns
+        that sum over every cycle and over the Monte-Carlo's window (``x_T^T X x_T``, ``T`` its transient: the
+        cycles from ``T`` on; beyond the window's end the sum is ``radius^(2 (cycles - T))`` smaller)."""
         c, sz = self.gp.copies[j], self.gp.sizes
         r = c.dq[None, :, None] + K @ c.ds0[None, :, None]                        # (b, nfb, 1)
         KiT = np.swapaxes(Ki, -1, -2)
         try:
             z = np.linalg.solve(KiT @ Ki, KiT @ r)                                # least squares, analytic
         except np.linalg.LinAlgError:                   # integral gains that cannot hold the target: no start-up
-            return np.full(len(r), np.nan)
+            return np.full(len(r), np.nan), np.full(len(r), np.nan)
         x0 = np.concatenate([np.broadcast_to(c.ds0[None, :, None], (len(z), 3, 1)).astype(z.dtype), -z], axis=1)
         q = np.zeros(3 + self.ne)
-        q[0], q[2] = 1 / sz["theta"] ** 2, 1 / sz["X"] ** 2
+        q[0], q[2] = weights or (1 / sz["theta"] ** 2, 1 / sz["X"] ** 2)
         X = lyapunov(np.swapaxes(Acl, -1, -2), np.diag(q)[None])
-        return (np.swapaxes(x0, -1, -2) @ X @ x0)[:, 0, 0]
+        xT = np.linalg.matrix_power(Acl, self.gp.transient) @ x0
+        return tuple((np.swapaxes(x, -1, -2) @ X @ x)[:, 0, 0] for x in (x0, xT))
+
+    def window(self) -> int:
+        """The Monte-Carlo window's cycles (0: no window declared)."""
+        return max(self.gp.cycles - self.gp.transient, 0)
 
     def row_variances(self, j: int, P: np.ndarray, K: np.ndarray, Ki: np.ndarray) -> np.ndarray:
         """Variances of copy ``j``'s rows: the state's spread through them, the noise through the corrections,
@@ -260,7 +269,7 @@ class _Batch:
                 f = f + w * (M[:, 0, 0] / sz["theta"] ** 2 + M[:, 2, 2] / sz["X"] ** 2
                              + np.sum(v[:, self.fric[j]], axis=1) / sz["ratio"] ** 2)
             if gp.transient and c.ds0 is not None and self.ne:
-                f = f + share * STARTUP_WEIGHT * self.startup(j, Acl[:, j], K[:, 0], Ki[:, 0]) / gp.transient
+                f = f + share * STARTUP_WEIGHT * self.startup(j, Acl[:, j], K[:, 0], Ki[:, 0])[0] / gp.transient
             if self.ng:
                 v = self.row_variances(j, P[:, j], K[:, 0], Ki[:, 0])
                 floor = (1e-6 * c.rows.limits) ** 2              # keeps the square root smooth at zero spread
@@ -371,31 +380,48 @@ def design(gp: GainProblem, starts: Sequence[tuple[np.ndarray, np.ndarray]], max
 
 def predicted(gp: GainProblem, K: np.ndarray, Ki: np.ndarray) -> dict:
     """Each copy's closed-loop radius, the standard deviations of theta (deg) and X (m), and each limited
-    quantity's mean plus three standard deviations against its limit, as the linear model predicts them; the
-    Monte-Carlo's median errors ``median_theta_deg``, ``median_X`` from the copies' variances weighed by
-    :attr:`GainProblem.shares`."""
+    quantity's mean plus three standard deviations against its limit, as the linear model predicts them; each
+    copy's start-up left in the Monte-Carlo's window (``startup_theta_deg``, ``startup_X``: the root mean square
+    over cycles ``transient`` to ``cycles - 1`` of a run from the nominal fixed point, :meth:`_Batch.startup`);
+    the Monte-Carlo's median errors ``median_theta_deg``, ``median_X`` from the copies' mean squares in that
+    window (variance and start-up) weighed by :attr:`GainProblem.shares`, and ``steady_median_theta_deg``,
+    ``steady_median_X`` from their variances alone (what the steady floor minimises).
+
+    Measured (2026-12-18, the rigid 15 deg floor's design): its Monte-Carlo with the parameters at their nominal
+    values measured 0.469 deg where the nominal copy predicts 0.466; over the set, 0.527 deg in the declared window
+    (cycles 30 to 149) and 0.477 over cycles 100 to 399, where the steady spread alone predicted 0.478: what the
+    steady prediction misses is the start-up the window still holds."""
     batch = _Batch(gp)
     Acl, W, Kb, Kib = batch.loops(gp.pack(K, Ki)[None])
     radii = np.max(np.abs(np.linalg.eigvals(Acl[0])), axis=-1)
-    out: dict = {"radii": radii.tolist(), "sd_theta_deg": [], "sd_X": [], "rows": []}
+    out: dict = {"radii": radii.tolist(), "sd_theta_deg": [], "sd_X": [], "rows": [], "startup_theta_deg": [],
+                 "startup_X": []}
+    n = batch.window()
     for j, c in enumerate(gp.copies):
         if not radii[j] < 1:
-            out["sd_theta_deg"].append(math.inf)
-            out["sd_X"].append(math.inf)
+            for k in ("sd_theta_deg", "sd_X", "startup_theta_deg", "startup_X"):
+                out[k].append(math.inf)
             continue
         P = lyapunov(Acl[:, j], W[:, j])
         # a loop at the edge of stability leaves round-off of either sign on the diagonal of the covariance
         out["sd_theta_deg"].append(math.degrees(math.sqrt(max(float(P[0, 0, 0]), 0.0))))
         out["sd_X"].append(math.sqrt(max(float(P[0, 2, 2]), 0.0)))
+        # the start-up's root mean square in the Monte-Carlo's window, theta's and X's
+        for key, w, unit in (("startup_theta_deg", (1.0, 0.0), math.degrees), ("startup_X", (0.0, 1.0), float)):
+            ms = (float(batch.startup(j, Acl[:, j], Kb[:, 0], Kib[:, 0], w)[1][0]) / n
+                  if n and c.ds0 is not None and batch.ne else 0.0)
+            out[key].append(unit(math.sqrt(max(ms, 0.0))))
         sd = np.sqrt(np.maximum(batch.row_variances(j, P, Kb[:, 0], Kib[:, 0])[0], 0.0))
         for i, name in enumerate(c.rows.names):
             out["rows"].append({"copy": c.name, "quantity": name, "key": c.rows.keys[i],
                                 "value": float(c.rows.values[i]), "sd": float(sd[i]),
                                 "limit": float(c.rows.limits[i])})
-    # the Monte-Carlo's medians as the set's weighed mean variance predicts them (inf where a copy is unstable)
+    # the Monte-Carlo's medians as the set's weighed mean square in its window predicts them: the steady variance
+    # and the start-up left in the window (inf where a copy is unstable)
     sh = gp.shares
-    out["median_theta_deg"] = MEDIAN * math.sqrt(sum(w * v ** 2 for w, v in zip(sh, out["sd_theta_deg"])))
-    out["median_X"] = MEDIAN * math.sqrt(sum(w * v ** 2 for w, v in zip(sh, out["sd_X"])))
+    for med, sd, su in (("median_theta_deg", "sd_theta_deg", "startup_theta_deg"), ("median_X", "sd_X", "startup_X")):
+        out[med] = MEDIAN * math.sqrt(sum(w * (v ** 2 + u ** 2) for w, v, u in zip(sh, out[sd], out[su])))
+        out[f"steady_{med}"] = MEDIAN * math.sqrt(sum(w * v ** 2 for w, v in zip(sh, out[sd])))
     return out
 
 

@@ -114,7 +114,7 @@ def gain_problem(nlp: CycleNLP, sol: Solution, maps: list[tuple[np.ndarray, np.n
     return GainProblem(copies=copies, sigma_noise=np.array(unc.noise.vector()),
                        sigma_jitter=np.array([getattr(unc.jitter, k) for k in jitter]), err_idx=nlp.err_idx,
                        scales=np.array(pb.design.scales.vector()), kmax=pb.feedback.max_correction,
-                       rho_max=pb.design.rho_max, transient=unc.monte_carlo.transient,
+                       rho_max=pb.design.rho_max, transient=unc.monte_carlo.transient, cycles=unc.monte_carlo.cycles,
                        weights=weights(nlp.scenarios))
 
 
