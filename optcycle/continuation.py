@@ -97,17 +97,6 @@ class Attempt:
         return self.solution is not None
 
 
-def _violations(nlp, g: np.ndarray, tol: float = 1e-7) -> list[tuple[Any, float]]:
-    """Constraint families violated at ``g``, with the worst violation (in the constraint's own units)."""
-    out = []
-    for fam in nlp.families:
-        i, j = fam.start, fam.stop
-        worst = float(max(np.max(nlp.lbg[i:j] - g[i:j]), np.max(g[i:j] - nlp.ubg[i:j])))
-        if worst > tol:
-            out.append((fam, worst))
-    return out
-
-
 def classify(problem: Problem, theta_deg: float, *, result: Result | None = None, error: Exception | None = None,
              nlp=None) -> tuple[str, str]:
     """``(status, reason)`` of a point: from its result (designed), or from the solver's failure and IPOPT's
@@ -124,11 +113,12 @@ def classify(problem: Problem, theta_deg: float, *, result: Result | None = None
         fails = list(v.failures) or [f"spectral radius {result.spectral_radius:.4g} >= 1"]
         more = f" (and {len(fails) - 1} more)" if len(fails) > 1 else ""
         return "verification_failed", f"verification failed: {fails[0]}{more}"
+    from .optimize.builders import violated
     from .optimize.homotopy import status_text
 
     sol = getattr(error, "solution", None)
     ipopt = f"IPOPT: {status_text(sol.status)}" if sol is not None else str(error)
-    viol = _violations(nlp, sol.g) if sol is not None and nlp is not None else []
+    viol = violated(nlp, sol.g) if sol is not None and nlp is not None else []
     others = ", ".join(f.name for f, _ in viol[:3]) + (f" and {len(viol) - 3} more" if len(viol) > 3 else "")
     limit = next(((f.key[7:], f.name, "violated") for f, _ in viol
                   if f.key.startswith("limits.") and f.key[7:] in LIMIT_UNITS), None)

@@ -82,6 +82,18 @@ class Constraints:
         return ca.vertcat(*exprs), np.concatenate(lbs), np.concatenate(ubs), index
 
 
+def violated(nlp: Any, g: np.ndarray, tol: float = 1e-7) -> list[tuple[Family, float]]:
+    """The constraint families of ``nlp`` (its ``families``, ``lbg``, ``ubg``) that ``g`` violates by more than
+    ``tol``, each with its worst violation in the constraint's own units: the one violation scan."""
+    out = []
+    for fam in nlp.families:
+        i, j = fam.start, fam.stop
+        worst = float(max(np.max(nlp.lbg[i:j] - g[i:j]), np.max(g[i:j] - nlp.ubg[i:j])))
+        if worst > tol:
+            out.append((fam, worst))
+    return out
+
+
 def plate_variables(V: Layout, problem: Problem) -> ca.SX:
     """The plate parameters: those with bounds are free, the others fixed at their value."""
     values = problem.plate.values()

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..plates import LIMITED, peaks, return_segment
 from ..problem import STATE_NAMES, Problem
+from .builders import violated
 from .nlp import CycleNLP, Solution
 
 LAM_TOL = 1e-8
@@ -156,11 +157,7 @@ def violations(nlp: CycleNLP, sol: Solution, tol: float = 1e-6) -> list[str]:
     _check(nlp, sol)
     pb: Problem = nlp.problem
     out, structural = [], []
-    for fam in nlp.families:
-        i, j = fam.start, fam.stop
-        worst = float(max(np.max(nlp.lbg[i:j] - sol.g[i:j]), np.max(sol.g[i:j] - nlp.ubg[i:j])))
-        if not worst > tol:
-            continue
+    for fam, worst in violated(nlp, sol.g, tol):
         base = fam.name.rpartition(".")[2]
         if base.startswith(STRUCTURAL):
             structural.append(base.rstrip("0123456789"))

@@ -32,7 +32,7 @@ from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
-from .builders import (WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, defect_cost, dynamics,
+from .builders import (WARM_OPTIONS, Constraints, Family, closed_loop, violated, cycle_variables, defect_cost, dynamics,
                        gain_variables, ipopt_options, limits, parameter_names, parameter_values, plate_variables, stability, stage,
                        validity, variable_bounds)
 from .objectives import OBJECTIVES
@@ -346,13 +346,7 @@ class CycleNLP:
         return p.replace(**{k: float(v) for k, v in zip(self.fb_params, q)})
 
     def violated(self, g: np.ndarray, tol: float = 1e-7) -> list[str]:
-        out = []
-        for fam in self.families:
-            i, j = fam.start, fam.stop
-            worst = max(np.max(self.lbg[i:j] - g[i:j]), np.max(g[i:j] - self.ubg[i:j]))
-            if worst > tol:
-                out.append(f"{fam.name} (by {worst:.2g})")
-        return out
+        return [f"{fam.name} (by {worst:.2g})" for fam, worst in violated(self, g, tol)]
 
 
 def lqr_gains(problem: Problem, err_idx: list[int], M: np.ndarray, B: np.ndarray, rho: float = 1.0
