@@ -87,19 +87,19 @@ def test_a_weaker_stage_reaches_less_and_its_points_keep_its_limit():
     assert spans[values[0]] != spans[values[-1]]                      # the weakest stage ends inside the grid
 
 
-def test_why_the_committed_15_deg_corner_falls_gains_too_strong_where_its_first_landing_puts_the_disk():
-    """docs/model.md section 9, checked on the committed 15 deg point (where the shot corner cycles did not solve
-    and the joint design was kept): the corner rc +10 %, I -10 % started on the nominal cycle lands near 27.5 deg,
-    where the next landing's sensitivity to the hop rise dy2 is about twice what it is at the target; with the
-    design's gains the noise-free run falls, with a quarter of the proportional gains it survives. The Monte-Carlo
-    names the share of the set that does hold."""
+def test_why_a_15_deg_joint_designs_corner_falls_gains_too_strong_where_its_first_landing_puts_the_disk():
+    """docs/model.md section 9, checked on a 15 deg joint design where the shot corner cycles did not solve and
+    the joint design was kept (the committed map's point until 2026-12-18, kept as ``tests/data/``): the corner
+    rc +10 %, I -10 % started on the nominal cycle lands near 27.5 deg, where the next landing's sensitivity to the
+    hop rise dy2 is about twice what it is at the target; with the design's gains the noise-free run falls, with a
+    quarter of the proportional gains it survives. The Monte-Carlo names the share of the set that does hold."""
     import numpy as np
 
     from optcycle.cycle import Cycle
     from optcycle.optimize.scenarios import _perturbed
     from optcycle.simulator import Simulator
 
-    r = load_result(ROBUST / _point(_map(ROBUST), 15.0)["cycle"])
+    r = load_result(ROOT / "tests" / "data" / "joint_15deg_corner_falls.json")
     assert "their first 3 cycles shot, which did not solve" in r.solver["start"]
     pb, law, plate, s = r.problem, r.feedback_law(), r.plate_params(), r.s_star_rel()
     sim = Simulator(Cycle(pb, r.model, _perturbed(pb.object, {"rc": 0.1, "I": -0.1})))
@@ -120,20 +120,30 @@ def test_why_the_committed_15_deg_corner_falls_gains_too_strong_where_its_first_
                for f in r.robustness.failures)
 
 
-def test_the_committed_10_deg_design_shot_its_corners_first_cycles_and_every_corner_survives():
-    """The committed 10 deg point: its joint design's corner fell from the nominal cycle, so the corners' first
-    cycles were shot (docs/model.md section 9); under the committed law every corner's noise-free run from the
-    nominal fixed point survives (the independent simulator), and its Monte-Carlo meets every goal."""
+@pytest.mark.parametrize("theta", [10.0, 15.0])
+def test_the_committed_10_and_15_deg_designs_shot_their_corners_first_cycles_and_every_corner_survives(theta):
+    """The committed 10 and 15 deg points: the joint design's corner fell from the nominal cycle, so the corners'
+    first cycles were shot, the ramp stopping at 0.3 of their start-up cost (docs/model.md section 9); under the
+    committed law every corner's noise-free run from the nominal fixed point survives (the independent simulator)
+    and every Monte-Carlo run survives. At 10 deg every goal is met; at 15 deg the theta error is missed and the
+    verdict shows why with the steady floor, above the goal."""
     from optcycle.cycle import Cycle
     from optcycle.optimize.scenarios import _perturbed
     from optcycle.simulator import Simulator
 
-    r = load_result(ROBUST / _point(_map(ROBUST), 10.0)["cycle"])
-    assert "the corners' runs from the nominal cycle fell (rc+10%,I-10%): their first 3 cycles shot (share 1" in \
+    r = load_result(ROBUST / _point(_map(ROBUST), theta)["cycle"])
+    assert "the corners' runs from the nominal cycle fell (rc+10%,I-10%): their first 3 cycles shot (share 0.3" in \
         r.solver["start"]
     pb, law, plate, s = r.problem, r.feedback_law(), r.plate_params(), r.s_star_rel()
     for c in pb.uncertainty.corners():
         assert Simulator(Cycle(pb, r.model, _perturbed(pb.object, c))).run(s, plate, 30, feedback=law).stopped is None
     assert r.solver["status"] == "Solve_Succeeded" and r.verification.passed
-    assert r.robustness.passed and all(c.survived for c in r.robustness.corners)
-    assert r.robustness.models["paper"].theta_err_median_deg < 0.5
+    stats, goal = r.robustness.models["paper"], pb.uncertainty.goals.theta_err_deg
+    assert all(c.survived for c in r.robustness.corners) and stats.survival == 1.0
+    if theta == 10.0:
+        assert r.robustness.passed and stats.theta_err_median_deg < goal
+    else:
+        steady = r.robustness.floors["paper"]["theta_err_deg"].steady
+        assert not r.robustness.passed and stats.theta_err_median_deg > goal
+        assert steady.status == "Solve_Succeeded" and not steady.limits_broken and goal < steady.median
+        assert any("its floor is above the goal" in f for f in r.robustness.failures)
