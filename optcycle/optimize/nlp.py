@@ -32,9 +32,9 @@ from ..plates import Plate
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
-from .builders import (WARM_OPTIONS, Constraints, Family, closed_loop, violated, cycle_variables, defect_cost, dynamics,
+from .builders import (WARM_OPTIONS, Constraints, Family, closed_loop, cycle_variables, defect_cost, dynamics,
                        gain_variables, ipopt_options, limits, parameter_names, parameter_values, plate_variables, stability, stage,
-                       validity, variable_bounds)
+                       validity, variable_bounds, violated)
 from .objectives import OBJECTIVES
 from .scenarios import Scenario, scenarios
 

@@ -281,11 +281,12 @@ class Designer(JointStages):
             how += f"; plate backed off ({_backoff_text(self.problem, tighter)})"
         return sol, (K, Ki), f"{how}; {robust.gain_text(info)}"
 
-    def _refine(self, sol: Solution, how: str, theta: float, resolve=None) -> tuple[Solution, str]:
+    def _refine(self, sol: Solution, how: str, theta: float,
+                resolve: Callable[[Problem, Solution], Solution | None] | None = None) -> tuple[Solution, str]:
         """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less
         exact than the verification asks: the NLP's integration error is what it sees. ``resolve(problem, sol)``
         solves the design's NLP built on the finer ``problem`` from ``sol`` and adopts it (``None`` where it does
-        not solve); by default the plate NLP's (the joint design's: :meth:`_resolve_joint`)."""
+        not solve); by default the plate NLP's (a joint design's: :meth:`_refine_joint`)."""
         resolve = resolve or (lambda problem, at: self._resolve_plate(problem, at, theta))
         previous = math.inf
         for attempt in range(MAX_REFINEMENTS + 1):
