@@ -169,7 +169,8 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     at_floor = predicted(gp_at, *J.gains_of(at.values))
     assert at.success and at_floor["steady_median_theta_deg"] == pytest.approx(st["median"])
     # the floor weighs the start-up at 1/100 of the design's cost: what of it the Monte-Carlo's window holds is
-    # predicted on top of the steady figure (0.79 deg at this point, 2026-12-18)
+    # predicted on top of the steady figure (at the map's 20 deg point before its regeneration on 2026-12-18:
+    # 0.79 deg beside 0.71)
     assert at_floor["median_theta_deg"] > at_floor["steady_median_theta_deg"]
 
     rob = r.robustness
