@@ -135,8 +135,7 @@ def verdict(problem: Problem, mc: dict[str, Any]):
                 failures.append(f"{tag}{what}: not measured (no cycle after the transient)")
                 continue
             if _missed(value, goal, sense):
-                v, g = (f"{100 * value:.3g} %", f"{100 * goal:.3g} %") if unit == "%" else (f"{value:.3g} {unit}",
-                                                                                          f"{goal:g} {unit}")
+                v, g = value_text(value, unit), value_text(goal, unit)
                 why = f": {_worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
                 fl = floors.get(model, {}).get(key)
                 if fl is not None:

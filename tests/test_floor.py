@@ -165,9 +165,13 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     assert 0 < st["median"] < own
     assert st["radius"] < r.problem.design.rho_max
     assert st["binding"] and all(b.split(" ")[0].count(".") == 1 for b in st["binding"])
-    gp_at = robust.gain_problem(J, at, J.maps(at))             # the floor's prediction is linearised at its point
+    Jm = d.joint_medians                                     # the floor's last step: the NLP with the medians
+    gp_at = robust.gain_problem(Jm, at, Jm.maps(at))           # the floor's prediction is linearised at its point
     at_floor = predicted(gp_at, *J.gains_of(at.values))
     assert at.success and at_floor["steady_median_theta_deg"] == pytest.approx(st["median"])
+    # what the floor minimised is that figure: its median variable, the copies' mixture median of its covariances
+    from optcycle.optimize.gains import SIZES
+    assert np.degrees(float(at.values["median_theta"][0]) * SIZES["theta"]) == pytest.approx(st["median"], rel=1e-5)
     # the floor weighs the start-up at 1/100 of the design's cost: what of it the Monte-Carlo's window holds is
     # predicted on top of the steady figure (at the map's 20 deg point before its regeneration on 2026-12-18:
     # 0.79 deg beside 0.71)
@@ -182,7 +186,7 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
             "goals": unc.goals.model_copy(update={**lenient, "theta_err_deg": goal})})})
         found = {"theta_err_deg": {"steady": dict(st)}}
         met = d.variant(pb)._floor_design({"theta_err_deg": at}, found, mc, r, "the committed design", cycles, None,
-                                          False, J)
+                                          False, Jm)
         assert (met is not None) == taken
         kept = found["theta_err_deg"]["steady"]
         assert kept["measured_missed"] == ([] if taken else ["theta_err_deg"]) and kept["measured"] > 0

@@ -170,11 +170,29 @@ def test_the_predicted_median_adds_the_start_up_left_in_the_monte_carlos_window(
     assert info["startup_theta_deg"][0] == 0.0 and info["startup_X"][0] == 0.0      # the nominal copy starts on it
     assert info["startup_theta_deg"][1] == pytest.approx(np.degrees(rms[0]), rel=1e-3)
     assert info["startup_X"][1] == pytest.approx(rms[2], rel=1e-3)
-    steady = G.MEDIAN * np.sqrt(0.75 * info["sd_theta_deg"][0] ** 2 + 0.25 * info["sd_theta_deg"][1] ** 2)
+    sd, su = np.array(info["sd_theta_deg"]), np.array(info["startup_theta_deg"])
+    steady = G.mixture_median([0.75, 0.25], sd)
     assert info["steady_median_theta_deg"] == pytest.approx(steady, rel=1e-12)
-    assert info["median_theta_deg"] == pytest.approx(
-        G.MEDIAN * np.sqrt(steady ** 2 / G.MEDIAN ** 2 + 0.25 * info["startup_theta_deg"][1] ** 2), rel=1e-12)
+    assert info["median_theta_deg"] == pytest.approx(G.mixture_median([0.75, 0.25], np.hypot(sd, su)), rel=1e-12)
     assert info["median_theta_deg"] > 1.01 * steady
+
+
+def test_the_mixture_median_is_the_median_of_the_copies_pooled_draws():
+    """mixture_median(): the median of |e| over draws pooled from the copies' Gaussians (a sample of 400,000), where
+    one Gaussian of the mean variance is off; one copy gives MEDIAN times its spread; a noiseless copy counts as
+    zero error; an unstable copy (an infinite spread) gives inf."""
+    rng = np.random.default_rng(11)
+    shares, sds = np.array([2 / 3, 0.2, 0.1, 1 / 30]), np.array([0.55, 1.33, 0.8, 0.0])
+    n = 400_000
+    copy = rng.choice(len(shares), size=n, p=shares)
+    draws = np.abs(rng.normal(size=n) * sds[copy])
+    pooled = float(np.median(draws))
+    assert G.mixture_median(shares, sds) == pytest.approx(pooled, rel=5e-3)
+    one_gaussian = G.MEDIAN * np.sqrt(np.sum(shares * sds ** 2))
+    assert abs(one_gaussian / pooled - 1) > 0.03                # the rule it replaces misses by more than the sample
+    assert G.mixture_median([1.0], [0.3]) == pytest.approx(G.MEDIAN * 0.3, rel=1e-4)
+    assert G.mixture_median([0.5, 0.5], [0.0, 0.0]) == 0.0
+    assert G.mixture_median([0.9, 0.1], [0.3, np.inf]) == np.inf
 
 
 def test_backed_off_limits_leave_room_for_the_predicted_spread():

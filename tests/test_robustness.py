@@ -228,11 +228,14 @@ def test_the_designer_hands_out_the_monte_carlo_it_judged(shipped, monkeypatch):
 
 def test_the_verdict_names_the_missed_goals(shipped, small_mc):
     bad = json.loads(json.dumps(small_mc))
-    bad["models"]["paper"].update(survival=0.5, slip_share=0.2)
+    bad["models"]["paper"].update(survival=0.5, slip_share=0.2, X_err_median=0.00312)
     rob = verdict(shipped.problem, bad)
     assert not rob.passed
     assert any("runs surviving every cycle 50 %" in f for f in rob.failures)
     assert any("cycles that slip 20 %" in f for f in rob.failures)
+    goal = shipped.problem.uncertainty.goals.X_err
+    assert goal < 0.00312                          # the X goal is missed too, and said in mm as every text says it
+    assert f"median |X - target| 3.12 mm, goal <= {1e3 * goal:.3g} mm (uncertainty.goals.X_err)" in rob.failures
 
 
 def test_the_shipped_design_meets_its_goals(shipped):

@@ -39,7 +39,8 @@ WHAT = {
 }
 WORDS = {"accel": "acceleration"}
 """A limited plate quantity in words, where its name is short for one."""
-STRUCTURAL = ("shooting", "periodicity", "target", "stability", "covariance", "gramian", "certificate", "startup_state")
+STRUCTURAL = ("shooting", "periodicity", "target", "stability", "covariance", "gramian", "certificate", "startup_state",
+              "median")
 """Equality families that always hold at a solution: never reported as 'active'."""
 
 

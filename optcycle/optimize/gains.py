@@ -63,7 +63,7 @@ theta error (goal missed) and paper 10 deg 0.49 deg; 0.1 gave 0.45 and 0.38 deg,
 SIGMAS = 3.0
 """Chance constraints: mean plus this many predicted standard deviations within the limit."""
 MEDIAN = 0.6745
-"""The median of ``|e|`` for a zero-mean Gaussian ``e`` of unit spread: a predicted spread's Monte-Carlo median."""
+"""The median of ``|e|`` for a zero-mean Gaussian ``e`` of unit spread (:func:`mixture_median` of one copy)."""
 STEP = 1e-30
 """The complex step."""
 PRINT = 0
@@ -416,13 +416,34 @@ def predicted(gp: GainProblem, K: np.ndarray, Ki: np.ndarray) -> dict:
             out["rows"].append({"copy": c.name, "quantity": name, "key": c.rows.keys[i],
                                 "value": float(c.rows.values[i]), "sd": float(sd[i]),
                                 "limit": float(c.rows.limits[i])})
-    # the Monte-Carlo's medians as the set's weighed mean square in its window predicts them: the steady variance
-    # and the start-up left in the window (inf where a copy is unstable)
+    # the Monte-Carlo's medians: the copies' mixture, each copy's mean square in the window its steady variance and
+    # the start-up left there (inf where a copy is unstable)
     sh = gp.shares
     for med, sd, su in (("median_theta_deg", "sd_theta_deg", "startup_theta_deg"), ("median_X", "sd_X", "startup_X")):
-        out[med] = MEDIAN * math.sqrt(sum(w * (v ** 2 + u ** 2) for w, v, u in zip(sh, out[sd], out[su])))
-        out[f"steady_{med}"] = MEDIAN * math.sqrt(sum(w * v ** 2 for w, v in zip(sh, out[sd])))
+        out[med] = mixture_median(sh, [math.hypot(v, u) for v, u in zip(out[sd], out[su])])
+        out[f"steady_{med}"] = mixture_median(sh, out[sd])
     return out
+
+
+def mixture_median(shares: Sequence[float], sds: Sequence[float]) -> float:
+    """The median of ``|e|`` where ``e`` is drawn from the copies' zero-mean Gaussians, copy ``j`` with probability
+    ``shares[j]`` and spread ``sds[j]``: the ``m`` with ``sum_j shares[j] erf(m / (sqrt 2 sds[j])) = 1/2``. The
+    Monte-Carlo pools runs of every copy, each with its own spread; one Gaussian of the mean variance (``MEDIAN``
+    times its root) is off where the spreads differ (measured 2026-12-18 at four designs: up to 6.5 % above the
+    Monte-Carlo's median, where this is within 4 %). ``inf`` where any copy's spread is."""
+    w, sd = np.asarray(shares, float), np.asarray(sds, float)
+    if not np.all(np.isfinite(sd)):
+        return math.inf
+    w, sd = w[w > 0] / w.sum(), sd[w > 0]
+    if not np.any(sd > 0):
+        return 0.0
+    from scipy.optimize import brentq
+    from scipy.special import erf
+
+    def excess(m: float) -> float:
+        return float(np.sum(w * np.where(sd > 0, erf(m / (math.sqrt(2.0) * np.where(sd > 0, sd, 1.0))), 1.0))) - 0.5
+
+    return float(brentq(excess, 0.0, 10.0 * float(sd.max()), xtol=1e-14 * float(sd.max()), rtol=1e-12))
 
 
 def broken(info: dict, tol: float = 1e-6) -> list[dict]:
@@ -432,4 +453,4 @@ def broken(info: dict, tol: float = 1e-6) -> list[dict]:
 
 
 __all__ = ["CopyLin", "GainProblem", "Rows", "SIZES", "broken", "closed_map", "design", "lyapunov", "predicted",
-           "selector"]
+           "mixture_median", "selector"]

@@ -32,6 +32,8 @@ design is and a set that cannot be held gives the design that breaks it least, b
 The cost is what :mod:`.gains` minimises, now over the plate too: per copy the variances of ``theta``, ``X`` and
 the friction ratios over their typical sizes, plus the start-up over ``uncertainty.monte_carlo.transient``; the
 copies weighed as the Monte-Carlo draws the set (:func:`.scenarios.weights`: the nominal 2/3, the corners 1/3).
+A steady floor weighs the Monte-Carlo's steady median of its error beside it: the copies' mixture median
+(:func:`.gains.mixture_median`), a variable with its defining equation ``sum_j w_j erf(m / (sqrt 2 sd_j)) = 1/2``.
 """
 
 from __future__ import annotations
@@ -53,7 +55,8 @@ from ..simulator import Simulator
 from ..transcription import Transcription, grids
 from .builders import (SEGMENT_LIMITS, Constraints, closed_loop, cycle_variables, dynamics, gain_variables,
                        ipopt_options, limits, optional_limits, plate_variables, stage, validity)
-from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, predicted, selector
+from .gains import (FRICTION_ROWS, MEDIAN, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov,
+                    mixture_median, predicted, selector)
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn, schur_cohn_start
 from .robust import JITTER, gain_problem, gains_of, limited_quantities
@@ -64,9 +67,9 @@ PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg",
           "w_theta", "w_X")
 """The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient and the set's lowest
 one (the corners' shot cycles, :mod:`.transients`), the share of the corners' start-up cost that is the shot
-cycles' (the rest the linear Gramian's; both unused without shot cycles), the weights of the cost and of the set's
-mean variances of ``theta`` and ``X`` over their typical sizes (:data:`DESIGN`, or a steady floor's,
-:data:`FLOORS`), then the optional limits the problem declares
+cycles' (the rest the linear Gramian's; both unused without shot cycles), the weights of the cost and of the squared
+steady medians of ``|theta - target|`` and ``|X - target|`` (:data:`MEDIANS`) over the squared medians of their typical
+sizes (:data:`DESIGN`, or a steady floor's, :data:`FLOORS`), then the optional limits the problem declares
 (:func:`.builders.optional_limits`). The rows' sensitivities follow them."""
 
 
@@ -91,8 +94,11 @@ IPOPT ran to its iteration limit (rigid 20 deg, 2026-12-17); at 0.01 straight fr
 iterations). The figure is then at most the last weight times the design's cost above the variance's own local
 minimum."""
 FLOORS = {"theta_err_deg": (1.0, 0.0), "X_err": (0.0, 1.0)}
-"""The weights ``w_theta, w_X`` of a goal's steady floor: the set's mean variance of its error (with the slacks'
-penalty), beside the design's cost at :data:`FLOOR_COST`."""
+"""The weights ``w_theta, w_X`` of a goal's steady floor: the squared steady median of its error (:data:`MEDIANS`;
+with the slacks' penalty), beside the design's cost at :data:`FLOOR_COST`."""
+MEDIANS = ("median_theta", "median_X")
+"""The variables of the Monte-Carlo's steady medians of ``|theta - target|`` and ``|X - target|``, in units of
+:data:`.gains.SIZES`: the copies' mixture median of the covariances' entries (:func:`.gains.mixture_median`)."""
 MU_INIT = 1e-4
 """The initial barrier: the start is a certified design near the optimum, not a cold guess."""
 MAX_ITER = 500
@@ -140,11 +146,13 @@ class JointNLP:
     copy_plate = CycleNLP.copy_plate
     violated = CycleNLP.violated
 
-    def __init__(self, problem: Problem, model: str | None = None, shots: bool = False) -> None:
+    def __init__(self, problem: Problem, model: str | None = None, shots: bool = False, medians: bool = False) -> None:
         """``shots``: with each corner copy's first cycles from the nominal fixed point shot as a run makes them
-        (:mod:`.transients`), their start-up cost weighed by the parameter ``w_shot``."""
+        (:mod:`.transients`), their start-up cost weighed by the parameter ``w_shot``. ``medians``: the weights
+        ``w_theta``, ``w_X`` weigh the Monte-Carlo's steady medians (:data:`MEDIANS`, variables with their equations)
+        where without it they weigh the set's mean variances (a steady floor's first steps)."""
         self.problem = pb = problem
-        self.shots = shots
+        self.shots, self.medians = shots, medians
         self.model = model or problem.model
         fb, unc, des = pb.feedback, pb.uncertainty, pb.design
         if fb is None or fb.integral is None or unc is None:
@@ -160,7 +168,7 @@ class JointNLP:
         nfb, ne = len(self.fb_params), len(self.err_idx)
         n = 3 + ne
         self.scenarios = scenarios(pb, self.model, True)
-        shares = weights(self.scenarios)
+        shares = self.shares = weights(self.scenarios)
         grid = grids(pb.discretisation)
         self.cycles = [Cycle(pb, sc.model, sc.obj) for sc in self.scenarios]
         self.trs = [Transcription(c, grid, dirs) for c in self.cycles]
@@ -196,7 +204,7 @@ class JointNLP:
         idx = [fam_names.index(k) for k in self.fb_params]
         C = Constraints()
         cost, slacks, self._lifted, named = 0, [], [], {}
-        spread = [0, 0]                                   # the set's mean variances of theta and X (rad^2, m^2)
+        spread = [[], []]                   # each copy's variances of theta and X over their typical sizes
         q0 = pv[idx]
         nc = len(self.scenarios)
         law = SymbolicLaw(pv, idx, q0, K, Ki, s0, self.err_idx)
@@ -271,15 +279,25 @@ class JointNLP:
                 lim_th = eff["landing_deg"] * math.pi / 180
                 C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
                        "limits.max_landing_deg")
-            spread = [spread[0] + shares[j] * P[0, 0], spread[1] + shares[j] * P[2, 2]]
+            spread[0].append(Ps[0, 0])
+            spread[1].append(Ps[2, 2])
             cost = cost + shares[j] * (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
                            + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1))
             named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
                           f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
+        # the errors' spreads the floor weighs, over their typical sizes: the set's mean variances, or the Monte-Carlo's
+        # steady medians of |theta - target| and |X - target| (over MEDIAN): the copies' mixture median
+        # (:func:`.gains.mixture_median`), each a variable with its defining equation
+        medians = [sum(w * v for w, v in zip(shares, var)) for var in spread]
+        for k, (name, var) in enumerate(zip(MEDIANS, spread) if self.medians else ()):
+            m_ = V.add(name, ca.SX.sym(name), 0.0, ca.inf)
+            C.eq(name, sum(w * ca.erf(m_ / ca.sqrt(2 * ca.fmax(v, 1e-12))) for w, v in zip(shares, var)) - 0.5,
+                 "uncertainty")
+            medians[k] = (m_ / MEDIAN) ** 2
         y = ca.vertcat(ca.vec(K) * np.repeat(scales, nfb), ca.vec(Ki) * np.repeat(scales[self.err_idx], nfb))
         y = y / fb.max_correction
-        J = (par["w_cost"] * cost + par["w_theta"] * spread[0] / SIZES["theta"] ** 2
-             + par["w_X"] * spread[1] / SIZES["X"] ** 2 + 1e-6 * ca.sumsqr(y) + W_ELASTIC * ca.sum1(ca.vertcat(*slacks)))
+        J = (par["w_cost"] * cost + par["w_theta"] * medians[0] + par["w_X"] * medians[1] + 1e-6 * ca.sumsqr(y)
+             + W_ELASTIC * ca.sum1(ca.vertcat(*slacks)))
         self.J = J
         g, self.lbg, self.ubg, self.families = C.build()
         self._par_syms = ca.vertcat(*par.values(), *[ca.vec(R[j][k]) for j in range(nc) for k in ("Rs", "Rp", "Rj")])
@@ -382,6 +400,8 @@ class JointNLP:
             if j and self.shots:
                 law = law_of(self.fb_params, self.integral.errors, K, Ki, states[0], plate)
                 values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law, states[0], pre))
+        if self.medians:
+            values.update(self.median_values(values))
         # slacks: what the start breaks of each chance constraint (its value on the orbit plus 3 predicted sd
         # beyond its limit, relative to it), and a little more: a slack on its bound would make the barrier's
         # gradient mu / slack huge
@@ -392,6 +412,12 @@ class JointNLP:
             excess = (r["value"] + SIGMAS * r["sd"] - lim) / abs(lim)
             values[f"{pre}slack_{r['quantity']}"] = max(excess, 0.0) + SLACK0
         return self.vars.pack(values), rows, gp, (K, Ki)
+
+    def median_values(self, values: dict) -> dict[str, float]:
+        """The :data:`MEDIANS` that a point's covariances (its ``values``) give: what their equations hold."""
+        sds = [[math.sqrt(max(float(np.ravel(values[f"{'' if j == 0 else f'sc{j}.'}P{i}{i}"])[0]), 0.0))
+                for j in range(len(self.scenarios))] for i in (0, 2)]
+        return {name: mixture_median(self.shares, sd) for name, sd in zip(MEDIANS, sds)}
 
     @property
     def solver(self) -> ca.Function:
@@ -484,4 +510,4 @@ class JointNLP:
         return out
 
 
-__all__ = ["DESIGN", "FLOOR_COST", "FLOORS", "JointNLP", "Rounds", "SHOT_MAX_ITER"]
+__all__ = ["DESIGN", "FLOOR_COST", "FLOORS", "MEDIANS", "JointNLP", "Rounds", "SHOT_MAX_ITER"]

@@ -125,7 +125,8 @@ class JointStages:
         over the plate and the gains: the joint NLP from its design ``sol`` minimising the set's mean variance of
         that error beside the design's cost at the weights :data:`.joint.FLOOR_COST` in turn
         (:data:`.joint.FLOORS`; every copy's radius below ``design.rho_max``, the chance constraints elastic as in a
-        design, the design's share of shot cycles kept), each in the same trust-region rounds. Returns the floor as
+        design, the design's share of shot cycles kept), each in the same trust-region rounds; then, at the last
+        weight, the joint NLP with the median itself (``medians``: the copies' mixture median) from there. Returns the floor as
         :class:`optcycle.result.SteadyFloor` takes it (``None`` where the design's copies cannot be linearised) and
         its solution (``None`` where a step did not solve)."""
         self._say(f"the steady floor of {goal}: the joint NLP minimising its predicted spread")
@@ -142,6 +143,16 @@ class JointStages:
                 at = f" (at the design's cost weighed {w:g})" if w < 1 else ""
                 return {"median": None, "status": why + at}, None
             x, rows = best.x, _rows(gp)
+        # the last step on the Monte-Carlo's median itself (the copies' mixture) where the mean variance led
+        if self.joint_medians is None or self.joint_medians.problem is not J.problem:
+            self.joint_medians = JointNLP(J.problem, J.model, medians=True)
+        Jm = self.joint_medians
+        x = Jm.vars.pack({**{k: v for k, v in best.values.items() if k in Jm.vars}, **Jm.median_values(best.values)})
+        best, gp, _, inside, rounds, js = self._rounds(Jm, x, rows, gp, theta, sol.shot, (FLOOR_COST[-1], *FLOORS[goal]))
+        if best is None:
+            why = status_text(js.status) if js is not None else "no round"
+            return {"median": None, "status": f"{why} (on the median, from the mean variance's floor)"}, None
+        J = Jm
         info = predicted(gp, *J.gains_of(best.values))
         binding = sorted({f"{b.key} ({b.name})" if b.key else b.name for b in explain.active(J, best)
                           if "slack_" not in b.name})

@@ -41,6 +41,7 @@ class Designer(JointStages):
     on_monte_carlo: Callable[[dict], None] | None = None        # given the Monte-Carlo's data (its figures want it)
     joint: Any = None                             # the joint NLP (built on first use); False: the sequential design
     joint_shot: Any = None                        # the joint NLP with the corners' first cycles shot (on first use)
+    joint_medians: Any = None                     # the joint NLP with the steady medians (a steady floor's last step)
 
     def _say(self, msg: str) -> None:
         if self.say is not None:
@@ -197,9 +198,11 @@ class Designer(JointStages):
             missed = [g for g in missed_goals(pb, mc, result.model) if g in FLOOR_GOALS]
             found, at_floor = self._floors(missed, theta, final, final_nlp, result.model) if missed else ({}, {})
             met = self._floor_design(at_floor, found, mc, result, how, verify_cycles or pb.simulation.cycles,
-                                     progress, initial_run, self.joint)
+                                     progress, initial_run, self.joint_medians)
             if met is not None:                       # the floor's design meets every goal: it is the design
                 result, mc, at = met
+                x = self.joint.vars.pack({k: v for k, v in at.values.items() if k in self.joint.vars})
+                at = replace(at, x=x, values=self.joint.vars.unpack(x))   # a map's warm start: the joint NLP's point
                 at.plate_solution, sol, found = getattr(sol, "plate_solution", None), at, {}
             mc = {**mc, "floors": {result.model: found}} if found else mc
             result = result.model_copy(update={"robustness": verdict(pb, mc)})
