@@ -143,7 +143,7 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     from types import SimpleNamespace
 
     from optcycle.optimize import robust
-    from optcycle.optimize.gains import predicted
+    from optcycle.optimize.prediction import predicted
     from optcycle.optimize.ladder import _copy_orbit
     from optcycle.optimize.solve import Designer
 

@@ -8,6 +8,14 @@ import pytest
 from scipy.linalg import solve_discrete_lyapunov
 
 from optcycle.optimize import gains as G
+from optcycle.optimize import prediction as Pr
+
+
+def _design(gp, starts):
+    """The gain NLP and what the linear model predicts at its gains, as :func:`optcycle.optimize.robust.gains_of`
+    gives them."""
+    K, Ki, info = G.design(gp, starts)
+    return K, Ki, {**info, **Pr.predicted(gp, K, Ki)}
 
 
 def test_lyapunov_matches_scipy_for_a_stack_of_stable_maps():
@@ -40,7 +48,7 @@ def test_the_scalar_minimum_variance_gain_mirrors_the_unstable_pole(monkeypatch)
     a, b = 1.2, 0.5
     gp = _scalar_problem(a, b, sigma=0.01)
     k_start = (0.9 - a) / b                              # a stabilising start, closed loop at 0.9
-    K, Ki, info = G.design(gp, [(np.array([[k_start, 0.0, 0.0]]), np.zeros((1, 0)))])
+    K, Ki, info = _design(gp, [(np.array([[k_start, 0.0, 0.0]]), np.zeros((1, 0)))])
     assert info["status"] == "Solve_Succeeded"
     assert K[0, 0] == pytest.approx((1 / a - a) / b, rel=1e-6)
     assert info["radii"][0] == pytest.approx(1 / a, rel=1e-6)
@@ -52,7 +60,7 @@ def test_every_radius_is_certified_below_rho_max():
     """The barrier: with rho_max below the minimum-variance pole (1/a = 0.833) the design sits inside 0.8."""
     a, b = 1.2, 0.5
     gp = _scalar_problem(a, b, sigma=0.01, rho_max=0.8)
-    K, _, info = G.design(gp, [(np.array([[(0.5 - a) / b, 0.0, 0.0]]), np.zeros((1, 0)))])
+    K, _, info = _design(gp, [(np.array([[(0.5 - a) / b, 0.0, 0.0]]), np.zeros((1, 0)))])
     assert info["status"] == "Solve_Succeeded"
     assert max(info["radii"]) < 0.8
 
@@ -61,27 +69,27 @@ def test_a_chance_constraint_moves_the_gain_and_an_impossible_one_is_named():
     a, b, sigma = 1.2, 0.5, 0.01
     free = _scalar_problem(a, b, sigma)
     start = [(np.array([[(0.9 - a) / b, 0.0, 0.0]]), np.zeros((1, 0)))]
-    _, _, info_free = G.design(free, start)
+    _, _, info_free = _design(free, start)
     sd_free = info_free["rows"][0]["sd"]
     # a limit at 2.5 free spreads: 3 sd must fit, so the design must cut the spread of q
     held = _scalar_problem(a, b, sigma, limit=2.5 * sd_free)
-    _, _, info = G.design(held, start)
+    _, _, info = _design(held, start)
     assert info["status"] == "Solve_Succeeded"
     row = info["rows"][0]
     assert row["value"] + 3 * row["sd"] <= row["limit"] * (1 + 1e-6)
     assert row["sd"] < sd_free
-    assert G.broken(info) == []
+    assert Pr.broken(info) == []
     # a limit no gain can hold (the spread cannot vanish): the design breaks it least and says which
     hopeless = _scalar_problem(a, b, sigma, limit=1e-6 * sd_free)
-    _, _, info_h = G.design(hopeless, start)
-    assert [r["key"] for r in G.broken(info_h)] == ["limits.q"]
+    _, _, info_h = _design(hopeless, start)
+    assert [r["key"] for r in Pr.broken(info_h)] == ["limits.q"]
 
 
 def test_the_same_data_give_the_same_gains():
     gp = _scalar_problem(1.2, 0.5, 0.01)
     start = [(np.array([[-0.6, 0.0, 0.0]]), np.zeros((1, 0)))]
-    K1, _, _ = G.design(gp, start)
-    K2, _, _ = G.design(gp, start)
+    K1, _, _ = _design(gp, start)
+    K2, _, _ = _design(gp, start)
     assert np.array_equal(K1, K2)
 
 
@@ -89,11 +97,11 @@ def test_an_unstable_start_is_certified_first(monkeypatch):
     """No start stabilises (k = 0 leaves the pole at 3): the certifying phase moves the bound down from above the
     start's radius until the loop is below rho_max, then the spreads are minimised (the pole at 1/a again)."""
     gp = _scalar_problem(3.0, 0.5, 0.01)
-    K, _, info = G.design(gp, [(np.zeros((1, 3)), np.zeros((1, 0)))])
+    K, _, info = _design(gp, [(np.zeros((1, 3)), np.zeros((1, 0)))])
     assert info["status"] == "Solve_Succeeded" and "certified below rho_max first" in info["note"]
     assert max(info["radii"]) < gp.rho_max
     monkeypatch.setattr(G, "BETA", 0.0)
-    K, _, info = G.design(gp, [(np.zeros((1, 3)), np.zeros((1, 0)))])
+    K, _, info = _design(gp, [(np.zeros((1, 3)), np.zeros((1, 0)))])
     assert 3.0 + 0.5 * K[0, 0] == pytest.approx(1 / 3, rel=1e-6)
 
 
@@ -104,7 +112,7 @@ def test_a_mode_on_the_unit_circle_has_no_covariance_and_no_gain_is_claimed():
     P = G.lyapunov(A, np.stack([np.eye(2)] * 2))
     assert np.allclose(P[0], np.diag([1 / 0.75, 1 / 0.75])) and np.isnan(P[1]).all()
     gp = _scalar_problem(1.0, 0.0, 0.01)                  # b = 0: the unit mode is out of reach
-    _, _, info = G.design(gp, [(np.array([[0.1, 0.0, 0.0]]), np.zeros((1, 0)))])
+    _, _, info = _design(gp, [(np.array([[0.1, 0.0, 0.0]]), np.zeros((1, 0)))])
     assert info["status"] == "no stabilising gain found"
 
 
@@ -159,7 +167,7 @@ def test_the_predicted_median_adds_the_start_up_left_in_the_monte_carlos_window(
     K, Ki = Kaug[:, :3], Kaug[:, 3:]
     Acl = G._Batch(gp).loops(gp.pack(K, Ki)[None])[0][0, 0]
     assert np.allclose(Acl, Aa + Ba @ Kaug) and max(np.abs(np.linalg.eigvals(Acl))) < 1
-    info = G.predicted(gp, K, Ki)
+    info = Pr.predicted(gp, K, Ki)
     z = np.linalg.solve(Ki, copies[1].dq + K @ copies[1].ds0)
     x, sq = np.concatenate([copies[1].ds0, -z]), []
     for k in range(gp.cycles):
@@ -171,9 +179,9 @@ def test_the_predicted_median_adds_the_start_up_left_in_the_monte_carlos_window(
     assert info["startup_theta_deg"][1] == pytest.approx(np.degrees(rms[0]), rel=1e-3)
     assert info["startup_X"][1] == pytest.approx(rms[2], rel=1e-3)
     sd, su = np.array(info["sd_theta_deg"]), np.array(info["startup_theta_deg"])
-    steady = G.mixture_median([0.75, 0.25], sd)
+    steady = Pr.mixture_median([0.75, 0.25], sd)
     assert info["steady_median_theta_deg"] == pytest.approx(steady, rel=1e-12)
-    assert info["median_theta_deg"] == pytest.approx(G.mixture_median([0.75, 0.25], np.hypot(sd, su)), rel=1e-12)
+    assert info["median_theta_deg"] == pytest.approx(Pr.mixture_median([0.75, 0.25], np.hypot(sd, su)), rel=1e-12)
     assert info["median_theta_deg"] > 1.01 * steady
 
 
@@ -187,12 +195,12 @@ def test_the_mixture_median_is_the_median_of_the_copies_pooled_draws():
     copy = rng.choice(len(shares), size=n, p=shares)
     draws = np.abs(rng.normal(size=n) * sds[copy])
     pooled = float(np.median(draws))
-    assert G.mixture_median(shares, sds) == pytest.approx(pooled, rel=5e-3)
-    one_gaussian = G.MEDIAN * np.sqrt(np.sum(shares * sds ** 2))
+    assert Pr.mixture_median(shares, sds) == pytest.approx(pooled, rel=5e-3)
+    one_gaussian = Pr.MEDIAN * np.sqrt(np.sum(shares * sds ** 2))
     assert abs(one_gaussian / pooled - 1) > 0.03                # the rule it replaces misses by more than the sample
-    assert G.mixture_median([1.0], [0.3]) == pytest.approx(G.MEDIAN * 0.3, rel=1e-4)
-    assert G.mixture_median([0.5, 0.5], [0.0, 0.0]) == 0.0
-    assert G.mixture_median([0.9, 0.1], [0.3, np.inf]) == np.inf
+    assert Pr.mixture_median([1.0], [0.3]) == pytest.approx(Pr.MEDIAN * 0.3, rel=1e-4)
+    assert Pr.mixture_median([0.5, 0.5], [0.0, 0.0]) == 0.0
+    assert Pr.mixture_median([0.9, 0.1], [0.3, np.inf]) == np.inf
 
 
 def test_backed_off_limits_leave_room_for_the_predicted_spread():
@@ -250,12 +258,12 @@ def test_predicted_spread_of_a_scalar_loop_is_the_steady_state_variance():
     quantity (the state itself) has that spread, in rad."""
     a, b, sigma, k = 1.2, 0.5, 0.01, -1.0
     c = b * k
-    out = G.predicted(_scalar_problem(a, b, sigma), np.array([[k, 0.0, 0.0]]), np.zeros((1, 0)))
+    out = Pr.predicted(_scalar_problem(a, b, sigma), np.array([[k, 0.0, 0.0]]), np.zeros((1, 0)))
     sd = abs(c) * sigma / math.sqrt(1 - (a + c) ** 2)
     assert out["radii"] == [pytest.approx(abs(a + c), rel=1e-12)]
     assert out["sd_theta_deg"] == [pytest.approx(math.degrees(sd), rel=1e-10)]
     assert out["rows"][0]["sd"] == pytest.approx(sd, rel=1e-10)
-    unstable = G.predicted(_scalar_problem(a, b, sigma), np.zeros((1, 3)), np.zeros((1, 0)))
+    unstable = Pr.predicted(_scalar_problem(a, b, sigma), np.zeros((1, 3)), np.zeros((1, 0)))
     assert unstable["sd_theta_deg"] == [math.inf] and unstable["rows"] == []
 
 
@@ -279,7 +287,7 @@ def test_predicted_spreads_with_integral_action_and_jitter_match_scipy():
     P = solve_discrete_lyapunov(Acl, Gn @ np.diag(sn**2) @ Gn.T + Gj @ np.diag(sj**2) @ Gj.T)
     H = np.hstack([Rs + Rp @ K, Rp @ Ki])
     var = (H @ P @ H.T + (Rp @ K) @ np.diag(sn**2) @ (Rp @ K).T + Rj @ np.diag(sj**2) @ Rj.T)[0, 0]
-    out = G.predicted(gp, K, Ki)
+    out = Pr.predicted(gp, K, Ki)
     assert out["radii"][0] == pytest.approx(max(abs(np.linalg.eigvals(Acl))), rel=1e-12)
     assert out["sd_theta_deg"][0] == pytest.approx(math.degrees(math.sqrt(P[0, 0])), rel=1e-9)
     assert out["sd_X"][0] == pytest.approx(math.sqrt(P[2, 2]), rel=1e-9)

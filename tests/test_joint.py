@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from optcycle.optimize import robust
-from optcycle.optimize.gains import SIGMAS, lyapunov, predicted
+from optcycle.optimize.gains import SIGMAS, lyapunov
+from optcycle.optimize.prediction import predicted
 from optcycle.optimize.joint import SLACK0, JointNLP
 from optcycle.optimize.solve import Designer
 

@@ -29,7 +29,7 @@ from ..simulator import PhaseError, Simulator
 from ..transcription import Transcription, grids
 from .builders import Constraints, cycle_variables, dynamics, ipopt_options, limits, optional_limits, \
     plate_variables, stage, validity, variable_bounds
-from .gains import MEDIAN
+from .prediction import MEDIAN
 from .joint import JointNLP
 from .robust import JITTER
 

@@ -33,7 +33,7 @@ The cost is what :mod:`.gains` minimises, now over the plate too: per copy the v
 the friction ratios over their typical sizes, plus the start-up over ``uncertainty.monte_carlo.transient``; the
 copies weighed as the Monte-Carlo draws the set (:func:`.scenarios.weights`: the nominal 2/3, the corners 1/3).
 A steady floor weighs the Monte-Carlo's steady median of its error beside it: the copies' mixture median
-(:func:`.gains.mixture_median`), a variable with its defining equation ``sum_j w_j erf(m / (sqrt 2 sd_j)) = 1/2``.
+(:func:`.prediction.mixture_median`), a variable with its defining equation ``sum_j w_j erf(m / (sqrt 2 sd_j)) = 1/2``.
 """
 
 from __future__ import annotations
@@ -55,10 +55,10 @@ from ..simulator import Simulator
 from ..transcription import Transcription, grids
 from .builders import (SEGMENT_LIMITS, Constraints, closed_loop, cycle_variables, dynamics, gain_variables,
                        ipopt_options, limits, optional_limits, plate_variables, stage, validity)
-from .gains import (FRICTION_ROWS, MEDIAN, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov,
-                    mixture_median, predicted, selector)
+from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, selector
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn, schur_cohn_start
+from .prediction import MEDIAN, mixture_median, predicted
 from .robust import JITTER, gain_problem, gains_of, limited_quantities
 from .scenarios import scenarios, weights
 from .transients import SymbolicLaw, law_of, shoot, start_values
@@ -98,7 +98,7 @@ FLOORS = {"theta_err_deg": (1.0, 0.0), "X_err": (0.0, 1.0)}
 with the slacks' penalty), beside the design's cost at :data:`FLOOR_COST`."""
 MEDIANS = ("median_theta", "median_X")
 """The variables of the Monte-Carlo's steady medians of ``|theta - target|`` and ``|X - target|``, in units of
-:data:`.gains.SIZES`: the copies' mixture median of the covariances' entries (:func:`.gains.mixture_median`)."""
+:data:`.gains.SIZES`: the copies' mixture median of the covariances' entries (:func:`.prediction.mixture_median`)."""
 MU_INIT = 1e-4
 """The initial barrier: the start is a certified design near the optimum, not a cold guess."""
 MAX_ITER = 500
@@ -287,7 +287,7 @@ class JointNLP:
                           f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
         # the errors' spreads the floor weighs, over their typical sizes: the set's mean variances, or the Monte-Carlo's
         # steady medians of |theta - target| and |X - target| (over MEDIAN): the copies' mixture median
-        # (:func:`.gains.mixture_median`), each a variable with its defining equation
+        # (:func:`.prediction.mixture_median`), each a variable with its defining equation
         medians = [sum(w * v for w, v in zip(shares, var)) for var in spread]
         for k, (name, var) in enumerate(zip(MEDIANS, spread) if self.medians else ()):
             m_ = V.add(name, ca.SX.sym(name), 0.0, ca.inf)

@@ -9,7 +9,7 @@ import numpy as np
 from ..result import JOINT_TEXT
 from ..simulator import PhaseError, Simulator
 from . import explain, robust
-from .gains import predicted
+from .prediction import predicted
 from .homotopy import DesignError, status_text
 from .joint import DESIGN, FLOOR_COST, FLOORS, JointNLP, Rounds
 from .ladder import _copy_orbit

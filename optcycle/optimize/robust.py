@@ -24,9 +24,9 @@ from ..checks import CHECKS
 from ..plates import Plate
 from ..problem import Problem
 from ..simulator import Simulator
-from .gains import (FRICTION_ROWS, SIGMAS, CopyLin, GainProblem, Rows, broken, design as design_gains,
-                    selector as gains_selector)
+from .gains import FRICTION_ROWS, SIGMAS, CopyLin, GainProblem, Rows, design as design_gains, selector as gains_selector
 from .nlp import CycleNLP, Solution, lqr_gains
+from .prediction import broken, predicted
 from .scenarios import weights
 
 FD_STATE = np.array([1e-5, 1e-4, 1e-5])
@@ -128,7 +128,8 @@ def gains_for(nlp: CycleNLP, sol: Solution) -> tuple[np.ndarray, np.ndarray | No
 
 
 def gains_of(gp: GainProblem, problem: Problem, err_idx: list[int]) -> tuple[np.ndarray, np.ndarray, dict]:
-    """The gain NLP on the copies' linear data ``gp``, from LQR starts (:data:`LQR_SLOWDOWN`)."""
+    """The gain NLP on the copies' linear data ``gp``, from LQR starts (:data:`LQR_SLOWDOWN`), and what the linear
+    model predicts at its gains (:func:`.prediction.predicted`)."""
     starts = []
     mean = CopyLin(A=np.mean([c.A for c in gp.copies], axis=0), B=np.mean([c.B for c in gp.copies], axis=0),
                    B_jit=gp.copies[0].B_jit, rows=gp.copies[0].rows)
@@ -136,7 +137,8 @@ def gains_of(gp: GainProblem, problem: Problem, err_idx: list[int]) -> tuple[np.
         for f in LQR_SLOWDOWN:
             K, Ki = lqr_gains(problem, err_idx, c.A, c.B, rho=f * gp.rho_max if f < 1 else 1.0)
             starts.append((K, np.zeros((gp.nfb, 0)) if Ki is None else Ki))
-    return design_gains(gp, starts)
+    K, Ki, info = design_gains(gp, starts)
+    return K, Ki, {**info, **predicted(gp, K, Ki)}
 
 
 PBH_TOL = 1e-6

@@ -15,7 +15,8 @@ from ..result import BindingOut, FeedbackOut, IntegralOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
 from ..verification import RESIDUAL_TOL, Design, verify
 from . import explain, robust
-from .gains import broken as gains_broken, closed_map
+from .gains import closed_map
+from .prediction import broken as gains_broken
 from .floor import ROWS as FLOOR_GOALS
 from .floor import floors
 from .homotopy import DesignError, solve_from, status_text
