@@ -152,9 +152,9 @@ class CornerRun(Strict):
 
 class SteadyFloor(Strict):
     """The smallest Monte-Carlo median of an error the design's own prediction gives over the plate and the gains:
-    the joint NLP from the design minimising the set's mean variance of that error beside 1/100 of the design's cost
-    (every copy's radius below ``design.rho_max``, every limit's chance constraint), a local minimum (docs/model.md
-    section 9)."""
+    the joint NLP from the design minimising the steady median of that error (the copies' mixture) beside 1/100 of
+    the design's cost (every copy's radius below ``design.rho_max``, every limit's chance constraint), a local
+    minimum (docs/model.md section 9)."""
 
     median: float | None = Field(description="the predicted median |error| there, in the goal's unit (None: not "
                                              "solved)")
@@ -164,12 +164,13 @@ class SteadyFloor(Strict):
     limits_broken: list[str] = Field(default_factory=list,
                                      description="chance constraints broken there (copy/quantity): a figure that "
                                                  "breaks a limit is no floor")
-    measured: float | None = Field(default=None, description="tried as the design (where it breaks no limit): "
-                                   "the median |error| its own Monte-Carlo measured, in the goal's unit (None: not "
-                                   "tried, or not verified)")
-    measured_missed: list[str] = Field(default_factory=list, description="tried as the design: the goals its own "
-                                       "Monte-Carlo missed ('verification' where it was not verified); none: it is "
-                                       "the design")
+    measured: float | None = Field(default=None, description="tried as the design (where it breaks no limit), with "
+                                   "the design nearest it that minimises the median in the Monte-Carlo's window: the "
+                                   "smallest median |error| their own Monte-Carlos measured, in the goal's unit (None: "
+                                   "not tried, or not verified)")
+    measured_missed: list[str] = Field(default_factory=list, description="tried as the design: the goals missed by the "
+                                       "Monte-Carlo that measured `measured` ('verification' where none was verified); "
+                                       "none: it is the design")
 
 
 class GoalFloor(Strict):

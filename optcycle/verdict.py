@@ -105,7 +105,7 @@ def floor_text(floor: dict[str, Any], goal: float) -> str:
     tried = ""
     if st.get("measured_missed"):
         tried = ("; not verified as the design" if st["measured_missed"] == ["verification"] else
-                 f"; as the design its own Monte-Carlo measured {fmt(st['measured'])} and missed "
+                 f"; tried as the design, its own Monte-Carlo measured at best {fmt(st['measured'])} and missed "
                  f"{', '.join(st['measured_missed'])}")
     if st["median"] > goal:
         binds = f", where {', '.join(st['binding'])} bind" if st["binding"] else ""

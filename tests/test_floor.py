@@ -115,9 +115,9 @@ def test_the_steady_floor_is_said_above_or_below_the_goal_and_kept(point):
     cases = ((above, "its floor is above the goal: the smallest median the design's prediction reaches"),
              ({**above, "median": 0.8 * goal}, "its floor is below the goal (the design's prediction reaches"),
              ({**above, "median": 0.8 * goal, "measured": 1.1 * goal, "measured_missed": ["theta_err_deg"]},
-              f"as the design its own Monte-Carlo measured {1.1 * goal:.3g} deg and missed theta_err_deg"),
+              f"tried as the design, its own Monte-Carlo measured at best {1.1 * goal:.3g} deg and missed theta_err_deg"),
              ({**above, "measured": 1.1 * goal, "measured_missed": ["theta_err_deg", "X_err"]},
-              f"as the design its own Monte-Carlo measured {1.1 * goal:.3g} deg and missed theta_err_deg, X_err"),
+              f"tried as the design, its own Monte-Carlo measured at best {1.1 * goal:.3g} deg and missed theta_err_deg, X_err"),
              ({**above, "limits_broken": ["sc3/hop_friction_ratio"]}, "its steady floor breaks a limit"),
              ({"median": None, "status": "IPOPT reached its iteration limit"}, "its steady floor not found"))
     for steady, words in cases:
@@ -176,6 +176,12 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     # predicted on top of the steady figure (at the map's 20 deg point before its regeneration on 2026-12-18:
     # 0.79 deg beside 0.71)
     assert at_floor["median_theta_deg"] > at_floor["steady_median_theta_deg"]
+    # the design nearest the floor minimises the median the Monte-Carlo's window holds: below the floor's own there
+    near = d._window_design(at, r.target["theta"], "theta_err_deg")
+    assert near is not None and near.success and not Jm.slacks(near)
+    at_near = predicted(robust.gain_problem(Jm, near, Jm.maps(near)), *Jm.gains_of(near.values))
+    assert at_near["median_theta_deg"] < at_floor["median_theta_deg"]
+    assert max(at_near["radii"]) < r.problem.design.rho_max
 
     rob = r.robustness
     mc = {"models": {m: s.model_dump() for m, s in rob.models.items()}, "runs": rob.runs}
@@ -185,7 +191,7 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
         pb = r.problem.model_copy(update={"uncertainty": unc.model_copy(update={
             "goals": unc.goals.model_copy(update={**lenient, "theta_err_deg": goal})})})
         found = {"theta_err_deg": {"steady": dict(st)}}
-        met = d.variant(pb)._floor_design({"theta_err_deg": at}, found, mc, r, "the committed design", cycles, None,
+        met = d.variant(pb)._floor_design({"theta_err_deg": [at]}, found, mc, r, "the committed design", cycles, None,
                                           False, Jm)
         assert (met is not None) == taken
         kept = found["theta_err_deg"]["steady"]

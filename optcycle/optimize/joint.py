@@ -64,12 +64,13 @@ from .scenarios import scenarios, weights
 from .transients import SymbolicLaw, law_of, shoot, start_values
 
 PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu", "mu_low", "w_shot", "w_cost",
-          "w_theta", "w_X")
+          "w_theta", "w_X", "w_window")
 """The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient and the set's lowest
 one (the corners' shot cycles, :mod:`.transients`), the share of the corners' start-up cost that is the shot
 cycles' (the rest the linear Gramian's; both unused without shot cycles), the weights of the cost and of the squared
 steady medians of ``|theta - target|`` and ``|X - target|`` (:data:`MEDIANS`) over the squared medians of their typical
-sizes (:data:`DESIGN`, or a steady floor's, :data:`FLOORS`), then the optional limits the problem declares
+sizes (:data:`DESIGN`, or a steady floor's, :data:`FLOORS`), and the share of the start-up left in the
+Monte-Carlo's window that those medians count (0 or 1; with ``medians`` only), then the optional limits the problem declares
 (:func:`.builders.optional_limits`). The rows' sensitivities follow them."""
 
 
@@ -84,8 +85,8 @@ gradient ``mu / slack`` huge."""
 TOL = 1e-8
 """IPOPT's own default tolerance (the problem's ``design.tol`` is for the plate NLP; covariances sum round-off over
 hundreds of terms)."""
-DESIGN = (1.0, 0.0, 0.0)
-"""The weights ``w_cost, w_theta, w_X`` of a design: its cost."""
+DESIGN = (1.0, 0.0, 0.0, 0.0)
+"""The weights ``w_cost, w_theta, w_X, w_window`` of a design: its cost."""
 FLOOR_COST = (1.0, 0.1, 0.01)
 """A steady floor keeps the design's cost beside its error's variance, at these weights in turn, each solve started
 from the last (a continuation from the design). Alone, that variance leaves the other gains' directions flat and
@@ -124,9 +125,29 @@ def _tri(M: ca.SX) -> ca.SX:
     return ca.vertcat(*[M[i, j] for i in range(n) for j in range(i + 1)])
 
 
-def _tri_values(M: np.ndarray) -> list[float]:
+def _unit(n: int, i: int) -> np.ndarray:
+    """The ``n x n`` matrix with a 1 at ``(i, i)``: one state's squared error."""
+    E = np.zeros((n, n))
+    E[i, i] = 1.0
+    return E
+
+
+def _power(A: ca.SX, k: int) -> ca.SX:
+    """``A^k`` by repeated squaring."""
+    out, sq = ca.SX.eye(A.shape[0]), A
+    while k:
+        if k & 1:
+            out = ca.mtimes(out, sq)
+        k >>= 1
+        if k:
+            sq = ca.mtimes(sq, sq)
+    return out
+
+
+def _sym_values(name: str, M: np.ndarray) -> dict[str, float]:
+    """The variables of :func:`_sym` ``name`` at the symmetric matrix ``M``."""
     n = M.shape[0]
-    return [float(M[i, j]) for i in range(n) for j in range(i + 1)]
+    return {f"{name}{i}{j}": float(M[i, j]) for i in range(n) for j in range(i + 1)}
 
 
 @dataclass
@@ -169,6 +190,7 @@ class JointNLP:
         n = 3 + ne
         self.scenarios = scenarios(pb, self.model, True)
         shares = self.shares = weights(self.scenarios)
+        self.window = max(unc.monte_carlo.cycles - unc.monte_carlo.transient, 1)
         grid = grids(pb.discretisation)
         self.cycles = [Cycle(pb, sc.model, sc.obj) for sc in self.scenarios]
         self.trs = [Transcription(c, grid, dirs) for c in self.cycles]
@@ -279,8 +301,14 @@ class JointNLP:
                 lim_th = eff["landing_deg"] * math.pi / 180
                 C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
                        "limits.max_landing_deg")
-            spread[0].append(Ps[0, 0])
-            spread[1].append(Ps[2, 2])
+            for k, i in enumerate((0, 2)):
+                var_i = Ps[i, i]
+                if self.medians:                  # the start-up left in the window: x_T^T X_i x_T / window's cycles
+                    Xw = _sym(V, f"{pre}Xw{i}", n)
+                    C.eq(f"{pre}gramian_window{i}", _tri(Xw - ca.mtimes([As.T, Xw, As]) - _unit(n, i)), "uncertainty")
+                    xT = ca.mtimes(_power(As, unc.monte_carlo.transient), x0)
+                    var_i = var_i + par["w_window"] * ca.mtimes([xT.T, Xw, xT]) / self.window
+                spread[k].append(var_i)
             cost = cost + shares[j] * (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
                            + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1))
             named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
@@ -390,8 +418,7 @@ class JointNLP:
             Xc = np.linalg.solve(np.diag(self.typ), Acl @ np.diag(self.typ))
             L = schur_cohn_start(Xc, self.problem.design.rho_max, self.problem.design.margin)
             for name, v in zip(("P", "G"), (P, G)):
-                for (i, k), val in zip(np.array(np.tril_indices(P.shape[0])).T, _tri_values(v)):
-                    values[f"{pre}{name}{i}{k}"] = val
+                values.update(_sym_values(f"{pre}{name}", v))
             for (name, *_), v in zip(self._lifted[j].variables, L):
                 values[name] = v
             ds0 = np.asarray(states[0]) - np.asarray(states[j])
@@ -401,6 +428,7 @@ class JointNLP:
                 law = law_of(self.fb_params, self.integral.errors, K, Ki, states[0], plate)
                 values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law, states[0], pre))
         if self.medians:
+            values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
             values.update(self.median_values(values))
         # slacks: what the start breaks of each chance constraint (its value on the orbit plus 3 predicted sd
         # beyond its limit, relative to it), and a little more: a slack on its bound would make the barrier's
@@ -412,6 +440,25 @@ class JointNLP:
             excess = (r["value"] + SIGMAS * r["sd"] - lim) / abs(lim)
             values[f"{pre}slack_{r['quantity']}"] = max(excess, 0.0) + SLACK0
         return self.vars.pack(values), rows, gp, (K, Ki)
+
+    def _window_values(self, Acls: list[np.ndarray]) -> dict[str, float]:
+        """The window's Gramians (``Xw0``, ``Xw2`` of every copy) of the closed loops ``Acls``."""
+        out: dict[str, float] = {}
+        T = np.diag(self.T)
+        for j, Acl in enumerate(Acls):
+            As = np.linalg.solve(T, Acl @ T)
+            for i in (0, 2):
+                out.update(_sym_values(f"{'' if j == 0 else f'sc{j}.'}Xw{i}", lyapunov(As.T, _unit(As.shape[0], i))))
+        return out
+
+    def lift(self, other: "JointNLP", sol: Solution) -> np.ndarray:
+        """This NLP's point (with :attr:`medians`) at a solution of ``other`` (the same problem without them): its
+        blocks kept, the window's Gramians and the medians computed there."""
+        ev = other.outputs.call({"x": sol.x, "par": np.zeros(other._par_syms.numel())})
+        values = {k: v for k, v in sol.values.items() if k in self.vars}
+        values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
+        values.update(self.median_values(values))
+        return self.vars.pack(values)
 
     def median_values(self, values: dict) -> dict[str, float]:
         """The :data:`MEDIANS` that a point's covariances (its ``values``) give: what their equations hold."""

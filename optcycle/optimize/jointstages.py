@@ -137,7 +137,7 @@ class JointStages:
         x, rows = sol.x, _rows(gp)
         for w in FLOOR_COST:
             best, gp, _, inside, rounds, js = self._rounds(J, x, rows, gp, theta, sol.shot,
-                                                           (w, *FLOORS[goal]))
+                                                           (w, *FLOORS[goal], 0.0))
             if best is None:
                 why = status_text(js.status) if js is not None else "no round"
                 at = f" (at the design's cost weighed {w:g})" if w < 1 else ""
@@ -147,8 +147,8 @@ class JointStages:
         if self.joint_medians is None or self.joint_medians.problem is not J.problem:
             self.joint_medians = JointNLP(J.problem, J.model, medians=True)
         Jm = self.joint_medians
-        x = Jm.vars.pack({**{k: v for k, v in best.values.items() if k in Jm.vars}, **Jm.median_values(best.values)})
-        best, gp, _, inside, rounds, js = self._rounds(Jm, x, rows, gp, theta, sol.shot, (FLOOR_COST[-1], *FLOORS[goal]))
+        best, gp, _, inside, rounds, js = self._rounds(Jm, Jm.lift(J, best), rows, gp, theta, sol.shot,
+                                                       (FLOOR_COST[-1], *FLOORS[goal], 0.0))
         if best is None:
             why = status_text(js.status) if js is not None else "no round"
             return {"median": None, "status": f"{why} (on the median, from the mean variance's floor)"}, None
@@ -162,6 +162,24 @@ class JointStages:
         return {"median": info["steady_median_theta_deg" if goal == "theta_err_deg" else "steady_median_X"],
                 "status": best.status if inside else f"on its trust region's edge after {rounds} rounds",
                 "radius": max(info["radii"]), "binding": binding, "limits_broken": sorted(J.slacks(best))}, best
+
+    def _window_design(self, at: Solution, theta: float, goal: str) -> Solution | None:
+        """From a steady floor's solution ``at`` (of :attr:`joint_medians`), the joint NLP minimising the median the
+        Monte-Carlo measures: the steady spread and the start-up left in its window (``w_window`` 1), beside the
+        design's cost at the floor's last weight. The floor weighs the start-up at that weight only, and its
+        design measured up to 10 % above its steady figure for it (docs/model.md section 9). ``None`` where it
+        does not solve or breaks a limit."""
+        Jm = self.joint_medians
+        self._say(f"the design nearest the floor of {goal}: the joint NLP minimising the median in the Monte-Carlo's window")
+        try:
+            gp = robust.gain_problem(Jm, at, Jm.maps(at))
+        except PhaseError:
+            return None
+        best = self._rounds(Jm, at.x, _rows(gp), gp, theta, at.shot, (FLOOR_COST[-1], *FLOORS[goal], 1.0))[0]
+        if best is None or Jm.slacks(best):
+            return None
+        best.shot = at.shot
+        return best
 
     def _falling_corners(self, J, sol: Solution) -> list[str]:
         """The corner copies whose noise-free run from the nominal fixed point under the solution's law falls

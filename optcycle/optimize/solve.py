@@ -225,15 +225,15 @@ class Designer(JointStages):
             if steady is not None:
                 found[g]["steady"] = steady
             if at is not None and not steady["limits_broken"]:
-                designs[g] = at
+                designs[g] = [d for d in (self._window_design(at, theta, g), at) if d is not None]
         return found, designs
 
     def _floor_design(self, designs: dict, found: dict, mc: dict, result: Result, how: str, cycles: int, progress,
                       initial_run: bool, nlp) -> tuple[Result, dict, Solution] | None:
-        """Each steady floor's solution (:meth:`_floors`) as the design, verified and judged by its own
-        Monte-Carlo: the first that meets every goal, as ``(result, Monte-Carlo, solution)``; ``None`` if none
-        does (the cost's optimum stays the design, its floors said in the verdict, each with what its own design
-        measured in ``found``)."""
+        """Each steady floor's candidates (:meth:`_floors`: the design nearest it, :meth:`_window_design`, then the
+        floor's own solution) as the design, verified and judged by its own Monte-Carlo: the first that meets every
+        goal, as ``(result, Monte-Carlo, solution)``; ``None`` if none does (the cost's optimum stays the design,
+        its floors said in the verdict, each with the smallest error its candidates measured in ``found``)."""
         from ..montecarlo import monte_carlo
         from ..verdict import measured, measured_text, missed_goals
 
@@ -241,24 +241,30 @@ class Designer(JointStages):
         figures = measured_text(pb, mc, result.model, FLOOR_GOALS)
         before = (f"{how}; at the cost's optimum the Monte-Carlo missed {', '.join(missed_goals(pb, mc, result.model))} "
                   f"({figures})")
-        for goal, at in designs.items():
-            self._say(f"the steady floor of {goal} as the design: verifying it and its Monte-Carlo")
-            text = (f"{before}: the design is the steady floor of {goal} (the joint NLP minimising its predicted "
-                    f"spread beside {FLOOR_COST[-1]:g} of the cost, {at.status})")
-            trial = self.result(at, text, result.problem.target.theta_deg, cycles, progress, nlp.gains_of(at.values),
-                                initial_run, nlp)
+        for goal, candidates in designs.items():
             steady = found[goal]["steady"]
-            if not trial.verification.passed:
-                steady["measured_missed"] = ["verification"]
-                continue
-            mc2 = monte_carlo(trial, mapper=self.mapper, progress=self.mc_progress)
-            steady["measured_missed"] = missed_goals(pb, mc2, trial.model)
-            steady["measured"] = measured(pb, mc2, trial.model, goal)
-            if steady["measured_missed"]:
-                continue
-            if self.on_monte_carlo is not None:
-                self.on_monte_carlo(mc2)
-            return trial, mc2, at
+            for k, at in enumerate(candidates):
+                window = len(candidates) > 1 and k == 0
+                what = ("the design nearest the steady floor of" if window else "the steady floor of") + f" {goal}"
+                self._say(f"{what} as the design: verifying it and its Monte-Carlo")
+                spread = "the median in the Monte-Carlo's window" if window else "its predicted spread"
+                text = (f"{before}: the design is {what} (the joint NLP minimising {spread} beside "
+                        f"{FLOOR_COST[-1]:g} of the cost, {at.status})")
+                trial = self.result(at, text, result.problem.target.theta_deg, cycles, progress,
+                                    nlp.gains_of(at.values), initial_run, nlp)
+                if not trial.verification.passed:
+                    steady.setdefault("measured_missed", ["verification"])
+                    continue
+                mc2 = monte_carlo(trial, mapper=self.mapper, progress=self.mc_progress)
+                value = measured(pb, mc2, trial.model, goal)
+                if steady.get("measured") is None or (value is not None and value < steady["measured"]):
+                    steady["measured"], steady["measured_missed"] = value, missed_goals(pb, mc2, trial.model)
+                if missed_goals(pb, mc2, trial.model):
+                    continue
+                steady["measured"], steady["measured_missed"] = value, []
+                if self.on_monte_carlo is not None:
+                    self.on_monte_carlo(mc2)
+                return trial, mc2, at
         return None
 
     def _gains(self, sol: Solution, how: str, theta: float):
