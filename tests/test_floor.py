@@ -187,17 +187,20 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     mc = {"models": {m: s.model_dump() for m, s in rob.models.items()}, "runs": rob.runs}
     unc, cycles = r.problem.uncertainty, r.problem.simulation.cycles
     lenient = {"survival": 0.0, "slip": 1.0, "X_err": 1.0, "excursion": 10.0, "limits": 1.0}   # theta alone judges
-    for goal, taken in ((4 * st["median"], True), (st["median"] / 4, False)):
+    # the candidates in turn: the design nearest the floor, then the floor's own solution
+    for goal, taken in ((4 * st["median"], near), (st["median"] / 4, None), (4 * st["median"], at)):
         pb = r.problem.model_copy(update={"uncertainty": unc.model_copy(update={
             "goals": unc.goals.model_copy(update={**lenient, "theta_err_deg": goal})})})
         found = {"theta_err_deg": {"steady": dict(st)}}
-        met = d.variant(pb)._floor_design({"theta_err_deg": [at]}, found, mc, r, "the committed design", cycles, None,
-                                          False, Jm)
-        assert (met is not None) == taken
+        candidates = [at] if taken is at else [near, at]
+        met = d.variant(pb)._floor_design({"theta_err_deg": candidates}, found, mc, r, "the committed design", cycles,
+                                          None, False, Jm)
+        assert (met is not None) == (taken is not None)
         kept = found["theta_err_deg"]["steady"]
-        assert kept["measured_missed"] == ([] if taken else ["theta_err_deg"]) and kept["measured"] > 0
-        if taken:
+        assert kept["measured_missed"] == ([] if taken is not None else ["theta_err_deg"]) and kept["measured"] > 0
+        if taken is not None:
             res, mc2, sol = met
-            assert sol is at and res.verification.passed and not missed_goals(pb, mc2, res.model)
-            assert "the design is the steady floor of theta_err_deg" in res.solver["start"]
-            assert res.plate_params().floats() == pytest.approx(at.plate.floats())
+            assert sol is taken and res.verification.passed and not missed_goals(pb, mc2, res.model)
+            what = "the steady floor" if taken is at else "the one nearest the steady floor"
+            assert f"the design is {what} of theta_err_deg" in res.solver["start"]
+            assert res.plate_params().floats() == pytest.approx(taken.plate.floats())

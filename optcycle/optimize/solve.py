@@ -245,7 +245,7 @@ class Designer(JointStages):
             steady = found[goal]["steady"]
             for k, at in enumerate(candidates):
                 window = len(candidates) > 1 and k == 0
-                what = ("the design nearest the steady floor of" if window else "the steady floor of") + f" {goal}"
+                what = ("the one nearest the steady floor of" if window else "the steady floor of") + f" {goal}"
                 self._say(f"{what} as the design: verifying it and its Monte-Carlo")
                 spread = "the median in the Monte-Carlo's window" if window else "its predicted spread"
                 text = (f"{before}: the design is {what} (the joint NLP minimising {spread} beside "
