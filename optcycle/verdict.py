@@ -59,9 +59,15 @@ def measured(problem: Problem, mc: dict[str, Any], model: str, key: str) -> floa
     return next((value for _, value, _, _, _, k in _checks(unc.goals, st) if k == key), None)
 
 
-def value_text(value: float, unit: str) -> str:
-    """A figure in the unit the texts use: angles in deg, lengths (``m``) in mm, shares in %."""
-    return {"deg": f"{value:.3g} deg", "m": f"{1e3 * value:.3g} mm", "%": f"{100 * value:.3g} %"}[unit]
+def value_text(value: float, unit: str, beside: float | None = None) -> str:
+    """A figure in the unit the texts use: angles in deg, lengths (``m``) in mm, shares in %; to three digits, or
+    to as many as tell it from ``beside`` (a goal it is judged against), up to six."""
+    for digits in range(3, 7):
+        text = {"deg": f"{value:.{digits}g} deg", "m": f"{1e3 * value:.{digits}g} mm",
+                "%": f"{100 * value:.{digits}g} %"}[unit]
+        if beside is None or value == beside or text != value_text(beside, unit):
+            return text
+    return text
 
 
 def measured_text(problem: Problem, mc: dict[str, Any], model: str, keys) -> str:
@@ -80,7 +86,7 @@ def floor_text(floor: dict[str, Any], goal: float) -> str:
     or else the steady floor (the design's own prediction minimised over the plate and the gains), converged above
     the goal, else what they found."""
     def fmt(v: float) -> str:
-        return value_text(v, floor["unit"])
+        return value_text(v, floor["unit"], goal)
 
     what = "theta" if floor["unit"] == "deg" else "X"
     if floor["status"] == "Solve_Succeeded" and floor["median"] > goal:

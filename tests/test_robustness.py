@@ -286,3 +286,17 @@ def test_the_shipped_designs_corners_survive_as_the_readme_says(shipped):
     worst = max(c.max_theta_err_deg for c in cs)
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert f"every corner survives (the largest excursion {worst:.2g} deg)" in readme
+
+
+def test_a_floor_just_above_the_goal_is_said_with_the_digits_that_tell_them_apart():
+    """At the user's disk, 10 deg, the steady floor was 0.50019 deg against the 0.5 goal: three digits said
+    '0.5 deg' above a goal of 0.5 deg."""
+    from optcycle.verdict import floor_text, value_text
+
+    steady = {"median": 0.50019, "status": "Solve_Succeeded", "radius": 0.95, "binding": [], "limits_broken": []}
+    floor = {"unit": "deg", "sd": 0.038, "median": 0.0256, "status": "Solve_Succeeded", "plate": {}, "at_bounds": [],
+             "steady": steady}
+    text = floor_text(floor, 0.5)
+    assert text.startswith("its floor is above the goal") and "is 0.5002 deg" in text
+    assert "a median of 0.0256 deg" in text                   # far from the goal: three digits
+    assert value_text(0.0010004, "m", 0.001) == "1.0004 mm" and value_text(0.5, "deg", 0.5) == "0.5 deg"
