@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -316,15 +316,15 @@ class JointNLP:
         # the errors' spreads the floor weighs, over their typical sizes: the set's mean variances, or the Monte-Carlo's
         # steady medians of |theta - target| and |X - target| (over MEDIAN): the copies' mixture median
         # (:func:`.prediction.mixture_median`), each a variable with its defining equation
-        medians = [sum(w * v for w, v in zip(shares, var)) for var in spread]
+        weighed = [sum(w * v for w, v in zip(shares, var)) for var in spread]
         for k, (name, var) in enumerate(zip(MEDIANS, spread) if self.medians else ()):
             m_ = V.add(name, ca.SX.sym(name), 0.0, ca.inf)
             C.eq(name, sum(w * ca.erf(m_ / ca.sqrt(2 * ca.fmax(v, 1e-12))) for w, v in zip(shares, var)) - 0.5,
                  "uncertainty")
-            medians[k] = (m_ / MEDIAN) ** 2
+            weighed[k] = (m_ / MEDIAN) ** 2
         y = ca.vertcat(ca.vec(K) * np.repeat(scales, nfb), ca.vec(Ki) * np.repeat(scales[self.err_idx], nfb))
         y = y / fb.max_correction
-        J = (par["w_cost"] * cost + par["w_theta"] * medians[0] + par["w_X"] * medians[1] + 1e-6 * ca.sumsqr(y)
+        J = (par["w_cost"] * cost + par["w_theta"] * weighed[0] + par["w_X"] * weighed[1] + 1e-6 * ca.sumsqr(y)
              + W_ELASTIC * ca.sum1(ca.vertcat(*slacks)))
         self.J = J
         g, self.lbg, self.ubg, self.families = C.build()
@@ -451,11 +451,17 @@ class JointNLP:
                 out.update(_sym_values(f"{'' if j == 0 else f'sc{j}.'}Xw{i}", lyapunov(As.T, _unit(As.shape[0], i))))
         return out
 
+    def point_of(self, sol: Solution, **changes: Any) -> Solution:
+        """A solution of another joint NLP of the same problem as a point of this one: the blocks they share kept,
+        the others at their start values (``changes``: other fields of the solution)."""
+        x = self.vars.pack({k: v for k, v in sol.values.items() if k in self.vars})
+        return replace(sol, x=x, values=self.vars.unpack(x), **changes)
+
     def lift(self, other: "JointNLP", sol: Solution) -> np.ndarray:
         """This NLP's point (with :attr:`medians`) at a solution of ``other`` (the same problem without them): its
         blocks kept, the window's Gramians and the medians computed there."""
         ev = other.outputs.call({"x": sol.x, "par": np.zeros(other._par_syms.numel())})
-        values = {k: v for k, v in sol.values.items() if k in self.vars}
+        values = dict(self.point_of(sol).values)
         values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
         values.update(self.median_values(values))
         return self.vars.pack(values)

@@ -4,7 +4,7 @@ the result. Angles in the public methods are degrees, as in the files and on the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -202,8 +202,7 @@ class Designer(JointStages):
                                      progress, initial_run, self.joint_medians)
             if met is not None:                       # the floor's design meets every goal: it is the design
                 result, mc, at = met
-                x = self.joint.vars.pack({k: v for k, v in at.values.items() if k in self.joint.vars})
-                at = replace(at, x=x, values=self.joint.vars.unpack(x))   # a map's warm start: the joint NLP's point
+                at = self.joint.point_of(at)          # a map's warm start: the joint NLP's point
                 at.plate_solution, sol, found = getattr(sol, "plate_solution", None), at, {}
             mc = {**mc, "floors": {result.model: found}} if found else mc
             result = result.model_copy(update={"robustness": verdict(pb, mc)})
@@ -218,8 +217,7 @@ class Designer(JointStages):
         J, start = final_nlp, final
         if isinstance(J, JointNLP) and J.shots:           # the shot cycles hold the start-up, not the steady spread:
             J = self._joint_nlp()                         # without them the floor is no higher, so still a floor
-            x = J.vars.pack({k: v for k, v in final.values.items() if k in J.vars})
-            start = replace(final, x=x, values=J.vars.unpack(x), shot=0.0)
+            start = J.point_of(final, shot=0.0)
         for g in found if isinstance(J, JointNLP) else ():
             steady, at = self._steady_floor(J, start, theta, g)
             if steady is not None:
@@ -256,12 +254,11 @@ class Designer(JointStages):
                     steady.setdefault("measured_missed", ["verification"])
                     continue
                 mc2 = monte_carlo(trial, mapper=self.mapper, progress=self.mc_progress)
-                value = measured(pb, mc2, trial.model, goal)
-                if steady.get("measured") is None or (value is not None and value < steady["measured"]):
-                    steady["measured"], steady["measured_missed"] = value, missed_goals(pb, mc2, trial.model)
-                if missed_goals(pb, mc2, trial.model):
+                value, missed = measured(pb, mc2, trial.model, goal), missed_goals(pb, mc2, trial.model)
+                if not missed or steady.get("measured") is None or (value is not None and value < steady["measured"]):
+                    steady["measured"], steady["measured_missed"] = value, missed
+                if missed:
                     continue
-                steady["measured"], steady["measured_missed"] = value, []
                 if self.on_monte_carlo is not None:
                     self.on_monte_carlo(mc2)
                 return trial, mc2, at
