@@ -207,15 +207,15 @@ def test_the_shot_corner_cycles_start_on_the_simulators_run_and_the_symbolic_law
     sequential design: the shot cycles' shooting gaps and landings hold on the independent simulator's run from
     the nominal fixed point under the start gains, so the NLP's symbolic law (plate from K, K_i, the measured
     state and the integrators) is the controller's arithmetic, cycle after cycle."""
-    from optcycle.optimize.transients import CYCLES
+    from optcycle.optimize.transients import SCHEDULE
 
     J = started["J"]
-    Js = JointNLP(J.problem, J.model, shots=True)
+    Js = JointNLP(J.problem, J.model, shots=SCHEDULE[0])
     states, qs = J.orbits_of(J.vars.unpack(started["x0"]), started["plate"])
     x0, rows, _, _ = Js.start(started["plate"], states, qs, started["K"], started["Ki"])
     g = np.asarray(Js.outputs.call({"x": x0, "par": Js.parameters(started["theta"], rows, 1.0)})["g"]).ravel()
     shot = [f for f in Js.families if ".tr" in f.name and f.name.rsplit(".", 1)[-1] in ("shooting", "landing")]
-    assert len(shot) == 2 * CYCLES * (len(J.scenarios) - 1)
+    assert len(shot) == 2 * SCHEDULE[0] * (len(J.scenarios) - 1)
     worst = max(float(np.max(np.abs(g[f.start:f.stop]))) for f in shot)
     assert worst < 1e-7
     assert [v for v in Js.violated(g, tol=1e-7) if ".tr" in v] == []

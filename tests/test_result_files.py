@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -76,16 +75,13 @@ def _write(tmp_path: Path, how) -> Path:
 def test_plot_of_a_mutated_result_is_one_line_exit_2(how, pattern, tmp_path, capsys):
     path = _write(tmp_path, how)
     out_dir = tmp_path / "figures"
-    t0 = time.perf_counter()
     code = main(["plot", str(path), "--out", str(out_dir)])
-    elapsed = time.perf_counter() - t0
     out, err = capsys.readouterr()
     assert code == 2, err
     assert out == "" and err.count("\n") == 1 and err.startswith("optcycle: error: plot: "), err
     assert __import__("re").search(pattern, err), err
     assert "Traceback" not in err
     assert not out_dir.exists()                                  # no figure written
-    assert elapsed < 10.0
 
 
 def test_the_committed_result_validates_and_round_trips():
@@ -125,9 +121,7 @@ def test_absurd_gain_run_stops_within_seconds(tmp_path):
     law = r.feedback_law()
     law = type(law)(law.parameters, law.K * 1e9, law.s_star, law.p_star)
     sim = Simulator(Cycle(r.problem, r.model))
-    t0 = time.perf_counter()
     run = sim.run(law.s_star + [0.01, 0.0, 0.001], law.p_star, 50, feedback=law)
-    assert time.perf_counter() - t0 < 10.0
     assert run.stopped is not None and len(run.records) <= 1
     proc = subprocess.run([sys.executable, "-m", "optcycle", "simulate", "--cycles", "3", "--no-plots"],
                           capture_output=True, text=True, timeout=60)

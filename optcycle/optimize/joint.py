@@ -167,13 +167,13 @@ class JointNLP:
     copy_plate = CycleNLP.copy_plate
     violated = CycleNLP.violated
 
-    def __init__(self, problem: Problem, model: str | None = None, shots: bool = False, medians: bool = False) -> None:
-        """``shots``: with each corner copy's first cycles from the nominal fixed point shot as a run makes them
-        (:mod:`.transients`), their start-up cost weighed by the parameter ``w_shot``. ``medians``: the weights
+    def __init__(self, problem: Problem, model: str | None = None, shots: int = 0, medians: bool = False) -> None:
+        """``shots``: the number of each corner copy's first cycles from the nominal fixed point shot as a run makes
+        them (:mod:`.transients`; 0: none), their start-up cost weighed by the parameter ``w_shot``. ``medians``: the weights
         ``w_theta``, ``w_X`` weigh the Monte-Carlo's steady medians (:data:`MEDIANS`, variables with their equations)
         where without it they weigh the set's mean variances (a steady floor's first steps)."""
         self.problem = pb = problem
-        self.shots, self.medians = shots, medians
+        self.shots, self.medians = int(shots), medians
         self.model = model or problem.model
         fb, unc, des = pb.feedback, pb.uncertainty, pb.design
         if fb is None or fb.integral is None or unc is None:
@@ -274,7 +274,7 @@ class JointNLP:
             if j and shots:             # the copy's first cycles as a run makes them (:mod:`.transients`)
                 th_tr, shot = shoot(V, C, self.trs_shot[j], self.cycles[j].plate, law, pb, sc.model, par,
                                     lambda m_, z_, s_j=s_j, z=z: ca.vertcat(m_ - s_j, z_ - z) / self.T, Gs, Qe,
-                                    th_max, pre)
+                                    th_max, pre, shots)
                 named.update({f"shot_theta{j}": th_tr, f"startup_linear{j}": startup, f"startup_shot{j}": shot})
                 startup = (1 - par["w_shot"]) * startup + par["w_shot"] * shot
             # the rows' spreads
@@ -426,7 +426,8 @@ class JointNLP:
             values[f"{pre}z"] = np.linalg.lstsq(Ki, r, rcond=None)[0]
             if j and self.shots:
                 law = law_of(self.fb_params, self.integral.errors, K, Ki, states[0], plate)
-                values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law, states[0], pre))
+                values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law, states[0], pre,
+                                           self.shots))
         if self.medians:
             values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
             values.update(self.median_values(values))

@@ -15,7 +15,7 @@ from .joint import DESIGN, FLOOR_COST, FLOORS, JointNLP, Rounds
 from .ladder import _copy_orbit
 from .nlp import Solution
 from .starts import StartError
-from .transients import CYCLES as SHOT_CYCLES
+from .transients import SCHEDULE as SHOT_SCHEDULE
 from .transients import law_of
 
 JOINT_ROUNDS = 8
@@ -190,47 +190,64 @@ class JointStages:
         return [J.scenarios[j].name for j in range(1, len(J.scenarios))
                 if Simulator(J.cycles[j]).run(s0, sol.plate, CORNER_CYCLES, feedback=law).stopped is not None]
 
+    def _shot_nlp(self, model: str, cycles: int) -> JointNLP:
+        """The joint NLP with each corner's first ``cycles`` cycles shot (built on first use, per problem)."""
+        Js = self.joint_shot.get(cycles)
+        if Js is None or Js.problem is not self.problem:
+            Js = self.joint_shot[cycles] = JointNLP(self.problem, model, shots=cycles)
+        return Js
+
     def _corner_safe(self, J, best: Solution, gains, text: str, theta: float):
         """Where a corner's run from the nominal cycle falls under the joint design's law, the joint NLP again
-        with each corner's first :data:`.transients.CYCLES` cycles shot, their start-up cost raised along
-        :data:`SHOT_RAMP` from the joint design (docs/model.md section 9). Returns ``(solution, NLP, gains,
-        text)``: the joint design itself, said in the text, where no step solves."""
+        from the joint design with each corner's first cycles shot (:data:`.transients.SCHEDULE`: the next count
+        where a corner still falls), their start-up cost raised along :data:`SHOT_RAMP` (docs/model.md section 9).
+        Returns ``(solution, NLP, gains, text)``: the last count's design that solved, the joint design itself
+        where none did, said in the text."""
         fallen = self._falling_corners(J, best)
         if not fallen:
             return best, J, gains, text
         self._say(f"corner(s) {', '.join(fallen)} fall from the nominal cycle: each corner's first cycles shot")
-        if self.joint_shot is None or self.joint_shot.problem is not self.problem:
-            self.joint_shot = JointNLP(self.problem, J.model, shots=True)
-        Js = self.joint_shot
-        v = best.values
-        states, qs = J.orbits_of(v, best.plate)
-        head = f"; the corners' runs from the nominal cycle fell ({', '.join(fallen)}): their first {SHOT_CYCLES} cycles shot"
-        try:
-            x, rows, gp, _ = Js.start(best.plate, states, qs, *J.gains_of(v))
-        except (PhaseError, np.linalg.LinAlgError) as exc:
-            return best, J, gains, text + head + f", no start ({exc}): kept the joint design"
-        done, iterations, last = None, 0, None
-        for w in SHOT_RAMP:
-            sol, gp_w, it, _, _, js = self._rounds(Js, x, rows, gp, theta, w)
-            iterations += it
-            if sol is None:
-                last = status_text(js.status) if js is not None else "no round"
+        kept, parts = (best, J, gains), []
+        states, qs = J.orbits_of(best.values, best.plate)
+        for n in SHOT_SCHEDULE:
+            Js = self._shot_nlp(J.model, n)
+            try:
+                x, rows, gp, _ = Js.start(best.plate, states, qs, *J.gains_of(best.values))
+            except (PhaseError, np.linalg.LinAlgError) as exc:
+                parts.append(f"their first {n} cycles shot had no start ({exc})")
                 break
-            done, x, gp, rows = (sol, w), sol.x, gp_w, _rows(gp_w)
-            if not self._falling_corners(Js, sol):
-                break                                     # the least start-up weight that holds every corner
-        if done is None:
-            return best, J, gains, text + head + f", which did not solve ({last}): kept the joint design"
-        sol, w = done
-        sol.shot = w                                      # a steady floor keeps it
-        K, Ki = Js.gains_of(sol.values)
-        info = predicted(gp, K, Ki)
-        still = self._falling_corners(Js, sol)
-        return sol, Js, (K, Ki), text + head + (
-            f" (share {w:g} of their start-up cost, {sol.status}, {iterations} iterations; worst closed-loop radius "
-            f"{max(info['radii']):.3g}, predicted sd(theta) up to {max(info['sd_theta_deg']):.3g} deg; "
-            + (f"still falling: {', '.join(still)}" if still else "every corner's run survives") + ")"
-            + (f"; a step beyond did not solve ({last})" if last else ""))
+            done, iterations, last = None, 0, None
+            for w in SHOT_RAMP:
+                sol, gp_w, it, _, _, js = self._rounds(Js, x, rows, gp, theta, w)
+                iterations += it
+                if sol is None:
+                    last = status_text(js.status) if js is not None else "no round"
+                    break
+                done, x, gp, rows = (sol, w), sol.x, gp_w, _rows(gp_w)
+                if not self._falling_corners(Js, sol):
+                    break                                 # the least start-up weight that holds every corner
+            if done is None:
+                parts.append(f"their first {n} cycles shot did not solve ({last})")
+                break
+            sol, w = done
+            sol.shot = w                                  # a steady floor keeps it
+            K, Ki = Js.gains_of(sol.values)
+            info = predicted(gp, K, Ki)
+            still = self._falling_corners(Js, sol)
+            parts.append(
+                f"their first {n} cycles shot (share {w:g} of their start-up cost, {sol.status}, {iterations} "
+                f"iterations; worst closed-loop radius {max(info['radii']):.3g}, predicted sd(theta) up to "
+                f"{max(info['sd_theta_deg']):.3g} deg; "
+                + (f"still falling: {', '.join(still)}" if still else "every corner's run survives") + ")"
+                + (f"; a step beyond did not solve ({last})" if last else ""))
+            kept = (sol, Js, (K, Ki))
+            if not still:
+                break
+            self._say(f"corner(s) {', '.join(still)} still fall with {n} cycles shot")
+        head = f"; the corners' runs from the nominal cycle fell ({', '.join(fallen)}): " + "; then ".join(parts)
+        if kept[0] is best:
+            return best, J, gains, text + head + ": kept the joint design"
+        return (*kept, text + head)
 
     def _refine_joint(self, sol: Solution, J, how: str, theta: float):
         """:meth:`_refine` on a joint design: the joint NLP (with shot cycles where ``J`` has them) built on the
@@ -252,7 +269,7 @@ class JointStages:
             best.shot = at.shot
             self.problem, self.nlp, built[0] = problem, self.nlp.rebuilt(problem), finer
             if J.shots:
-                self.joint_shot = finer
+                self.joint_shot[J.shots] = finer
             else:
                 self.joint = finer
             return best

@@ -4,7 +4,7 @@ the result. Angles in the public methods are degrees, as in the files and on the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
@@ -41,7 +41,7 @@ class Designer(JointStages):
     mc_progress: Callable[[int, int], None] | None = None       # runs done of all, when run here
     on_monte_carlo: Callable[[dict], None] | None = None        # given the Monte-Carlo's data (its figures want it)
     joint: Any = None                             # the joint NLP (built on first use); False: the sequential design
-    joint_shot: Any = None                        # the joint NLP with the corners' first cycles shot (on first use)
+    joint_shot: dict = field(default_factory=dict)  # the joint NLPs with the corners' first cycles shot, by count
     joint_medians: Any = None                     # the joint NLP with the steady medians (a steady floor's last step)
 
     def _say(self, msg: str) -> None:

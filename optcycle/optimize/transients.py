@@ -6,7 +6,7 @@ set the first landing is then degrees off the target (7 deg at paper 10 deg), fa
 copy's linear certificate (at its own fixed point, with its own corrections) says anything; there the
 proportional gains can drive the disk away instead of back (measured: the corner ``rc +10 %, I -10 %`` falls
 in five cycles with the linear design's gains, survives with half of them). So the NLP shoots each copy's first
-:data:`CYCLES` cycles as a run makes them: the first with the nominal plate ``p*``, then the law
+:data:`SCHEDULE` cycles as a run makes them: the first with the nominal plate ``p*``, then the law
 ``p_k = p* + K (m_k - s*) + K_i z_k``, ``z_{k+1} = z_k + e(m_k)``. Each cycle is valid (contact, the friction
 cone at the set's lowest friction, clearance, apex, the landing-angle bound), and the copy's start-up cost (its
 summed squared errors, which the linear design takes as ``x_0^T G x_0`` with the Gramian ``G``) counts the shot
@@ -29,9 +29,11 @@ from ..simulator import PhaseError, Simulator
 from ..transcription import Transcription
 from .builders import Constraints, stage, validity
 
-CYCLES = 3
-"""Cycles shot per corner copy from the nominal fixed point (measured at paper 10 deg: the falling corner's
-divergence shows by the third landing)."""
+SCHEDULE = (3, 6)
+"""Cycles shot per corner copy from the nominal fixed point: the first count, then the next where a corner's run
+still falls with the first. Measured: at paper 10 deg the falling corner's divergence shows by the third landing
+and three hold it; at rigid 5 deg the corner ``rc -10 %, I +10 %`` still fell in cycle 15 with three shot (at
+their full share) and survives with six; six everywhere made paper 10 deg's shot NLP run past 20 minutes."""
 
 
 @dataclass
@@ -56,9 +58,9 @@ class SymbolicLaw:
 
 
 def shoot(V: Layout, C: Constraints, tr: Transcription, plate_of: Any, law: SymbolicLaw, problem: Problem,
-          model: str, par: dict[str, Any], x_of: Any, Gs: ca.SX, Qe: np.ndarray, th_max: float, pre: str
-          ) -> tuple[ca.SX, ca.SX]:
-    """Add copy ``pre``'s first :data:`CYCLES` cycles from ``law.s0``, each on the copy's transcription ``tr``
+          model: str, par: dict[str, Any], x_of: Any, Gs: ca.SX, Qe: np.ndarray, th_max: float, pre: str,
+          cycles: int) -> tuple[ca.SX, ca.SX]:
+    """Add copy ``pre``'s first ``cycles`` cycles from ``law.s0``, each on the copy's transcription ``tr``
     (built without sensitivities: nothing here needs the monodromy). ``plate_of`` maps a plate vector to a
     :class:`~optcycle.plates.Plate`, ``x_of(m, z)`` gives the copy's scaled error, ``Gs`` and ``Qe`` are the
     copy's start-up Gramian and weights. Returns the landing angles (rad) and the start-up's summed squared
@@ -66,7 +68,7 @@ def shoot(V: Layout, C: Constraints, tr: Transcription, plate_of: Any, law: Symb
     ``sum_{k<N} x_k^T Q x_k + x_N^T G x_N`` (for the linear loop exactly ``x_0^T G x_0``)."""
     m, z = law.s0, ca.SX.zeros(len(law.err_idx))
     thetas, total = [], 0
-    for k in range(CYCLES):
+    for k in range(cycles):
         x = x_of(m, z)
         total = total + ca.mtimes([x.T, Qe, x])
         p_k = law.plate_vector(m, z)
@@ -87,13 +89,13 @@ def shoot(V: Layout, C: Constraints, tr: Transcription, plate_of: Any, law: Symb
     return ca.vertcat(*thetas), total + ca.mtimes([x.T, Gs, x])
 
 
-def start_values(sim: Simulator, tr: Transcription, law: FeedbackLaw, s0: np.ndarray, pre: str
+def start_values(sim: Simulator, tr: Transcription, law: FeedbackLaw, s0: np.ndarray, pre: str, cycles: int
                  ) -> dict[str, np.ndarray]:
     """The shot cycles' start: the run the law makes from ``s0`` (no noise). A cycle that cannot be simulated
     repeats the last one that could (IPOPT starts from there)."""
     ctl = law.controller()
     s, values, last = np.asarray(s0, float), {}, None
-    for k in range(CYCLES):
+    for k in range(cycles):
         try:
             rec = sim.cycle_map(s, ctl.plate(s), strict=False)
             last = (tr.initial_w(rec), np.asarray(rec.s1, float))
@@ -113,4 +115,4 @@ def law_of(fb_params: tuple[str, ...], errors: tuple[str, ...], K: np.ndarray, K
                        Integral(tuple(errors), np.asarray(Ki, float)))
 
 
-__all__ = ["CYCLES", "SymbolicLaw", "law_of", "shoot", "start_values"]
+__all__ = ["SCHEDULE", "SymbolicLaw", "law_of", "shoot", "start_values"]
