@@ -197,8 +197,11 @@ class _client:
                                 "(or --workers 0 to run in this process)") from None
         quiet = logging.ERROR
         if self.scheduler is None:
+            # the local workers' own logs at CRITICAL: an interrupt goes to the whole process group, and a worker
+            # whose scheduler closed first logs its failed heartbeat with a traceback (seen under load, 2026-12-18);
+            # a task's own error reaches the client as the task's exception
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=quiet, scheduler_port=0)
+                                        dashboard_address=None, silence_logs=logging.CRITICAL, scheduler_port=0)
             if self._shut:                     # shut down (interrupted) while the cluster was starting
                 self.close()
                 raise ExecutorError("the local Dask cluster was shut down while it started")
