@@ -187,10 +187,12 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     mc = {"models": {m: s.model_dump() for m, s in rob.models.items()}, "runs": rob.runs}
     unc, cycles = r.problem.uncertainty, r.problem.simulation.cycles
     lenient = {"survival": 0.0, "slip": 1.0, "X_err": 1.0, "excursion": 10.0, "limits": 1.0}   # theta alone judges
+    # a short Monte-Carlo (6 runs, 30 cycles measured): the goals below sit a factor 4 from the floor either way
+    short = unc.monte_carlo.model_copy(update={"runs": 6, "cycles": unc.monte_carlo.transient + 30})
     # the candidates in turn: the design nearest the floor, then the floor's own solution
     for goal, taken in ((4 * st["median"], near), (st["median"] / 4, None), (4 * st["median"], at)):
         pb = r.problem.model_copy(update={"uncertainty": unc.model_copy(update={
-            "goals": unc.goals.model_copy(update={**lenient, "theta_err_deg": goal})})})
+            "monte_carlo": short, "goals": unc.goals.model_copy(update={**lenient, "theta_err_deg": goal})})})
         found = {"theta_err_deg": {"steady": dict(st)}}
         candidates = [at] if taken is at else [near, at]
         met = d.variant(pb)._floor_design({"theta_err_deg": candidates}, found, mc, r, "the committed design", cycles,

@@ -10,7 +10,8 @@ import pytest
 from optcycle.optimize import robust
 from optcycle.optimize.gains import SIGMAS, lyapunov
 from optcycle.optimize.prediction import predicted
-from optcycle.optimize.joint import SLACK0, JointNLP
+from optcycle.optimize.joint import JointNLP
+from optcycle.optimize.jointpoints import SLACK0
 from optcycle.optimize.solve import Designer
 
 pytestmark = pytest.mark.slow

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -51,17 +50,18 @@ from ..layout import Layout
 from ..plates import LIMITED
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
-from ..simulator import Simulator
 from ..transcription import Transcription, grids
 from .builders import (SEGMENT_LIMITS, Constraints, closed_loop, cycle_variables, dynamics, gain_variables,
                        ipopt_options, limits, optional_limits, plate_variables, stage, validity)
-from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, GainProblem, lyapunov, selector
+from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, selector
 from .nlp import CycleNLP, Solution
-from .objectives import schur_cohn, schur_cohn_start
-from .prediction import MEDIAN, mixture_median, predicted
-from .robust import JITTER, gain_problem, gains_of, limited_quantities
+from .objectives import schur_cohn
+from .jointpoints import MEDIANS, JointPoints, Rounds
+from .matrices import power, sym_matrix, tri, unit
+from .prediction import MEDIAN
+from .robust import JITTER, limited_quantities
 from .scenarios import scenarios, weights
-from .transients import SymbolicLaw, law_of, shoot, start_values
+from .transients import SymbolicLaw, shoot
 
 PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu", "mu_low", "w_shot", "w_cost",
           "w_theta", "w_X", "w_window")
@@ -79,9 +79,6 @@ def param_names(problem: Problem) -> tuple[str, ...]:
     return PARAMS + tuple(optional_limits(problem))
 
 
-SLACK0 = 1e-4
-"""Each chance constraint's slack starts here (relative to its limit): a slack on its bound would make the barrier's
-gradient ``mu / slack`` huge."""
 TOL = 1e-8
 """IPOPT's own default tolerance (the problem's ``design.tol`` is for the plate NLP; covariances sum round-off over
 hundreds of terms)."""
@@ -97,9 +94,6 @@ minimum."""
 FLOORS = {"theta_err_deg": (1.0, 0.0), "X_err": (0.0, 1.0)}
 """The weights ``w_theta, w_X`` of a goal's steady floor: the squared steady median of its error (:data:`MEDIANS`;
 with the slacks' penalty), beside the design's cost at :data:`FLOOR_COST`."""
-MEDIANS = ("median_theta", "median_X")
-"""The variables of the Monte-Carlo's steady medians of ``|theta - target|`` and ``|X - target|``, in units of
-:data:`.gains.SIZES`: the copies' mixture median of the covariances' entries (:func:`.prediction.mixture_median`)."""
 MU_INIT = 1e-4
 """The initial barrier: the start is a certified design near the optimum, not a cold guess."""
 MAX_ITER = 500
@@ -111,55 +105,7 @@ SHOT_MAX_ITER = 1500
 every step (987 iterations in all) and every corner's run survives."""
 
 
-def _sym(V: Layout, name: str, n: int, diag_lb: float = -ca.inf) -> ca.SX:
-    """A symmetric ``n x n`` matrix of variables (its lower triangle)."""
-    rows = [[None] * n for _ in range(n)]
-    for i in range(n):
-        for j in range(i + 1):
-            rows[i][j] = rows[j][i] = V.add(f"{name}{i}{j}", ca.SX.sym(f"{name}{i}{j}"), diag_lb if i == j else -ca.inf)
-    return ca.vertcat(*[ca.horzcat(*r) for r in rows])
-
-
-def _tri(M: ca.SX) -> ca.SX:
-    n = M.shape[0]
-    return ca.vertcat(*[M[i, j] for i in range(n) for j in range(i + 1)])
-
-
-def _unit(n: int, i: int) -> np.ndarray:
-    """The ``n x n`` matrix with a 1 at ``(i, i)``: one state's squared error."""
-    E = np.zeros((n, n))
-    E[i, i] = 1.0
-    return E
-
-
-def _power(A: ca.SX, k: int) -> ca.SX:
-    """``A^k`` by repeated squaring."""
-    out, sq = ca.SX.eye(A.shape[0]), A
-    while k:
-        if k & 1:
-            out = ca.mtimes(out, sq)
-        k >>= 1
-        if k:
-            sq = ca.mtimes(sq, sq)
-    return out
-
-
-def _sym_values(name: str, M: np.ndarray) -> dict[str, float]:
-    """The variables of :func:`_sym` ``name`` at the symmetric matrix ``M``."""
-    n = M.shape[0]
-    return {f"{name}{i}{j}": float(M[i, j]) for i in range(n) for j in range(i + 1)}
-
-
-@dataclass
-class Rounds:
-    """The rows' linear data of every copy (:class:`.gains.Rows`), as the NLP's parameters take them."""
-
-    Rs: list[np.ndarray]
-    Rp: list[np.ndarray]
-    Rj: list[np.ndarray]
-
-
-class JointNLP:
+class JointNLP(JointPoints):
     """The joint robust NLP of one problem (with feedback, integral action and an uncertainty set)."""
 
     bounds = CycleNLP.bounds
@@ -213,7 +159,8 @@ class JointNLP:
         Qe = self.Qe = np.diag(self.T) @ np.diag(qe) @ np.diag(self.T)       # the start-up's weights, scaled
 
         V = self.vars = Layout()
-        par = {k: ca.SX.sym(k) for k in param_names(pb)}
+        self.param_names = param_names(pb)
+        par = {k: ca.SX.sym(k) for k in self.param_names}
         R = [{k: ca.SX.sym(f"{k}{j}", m, w) for k, w in (("Rs", 3), ("Rp", nfb), ("Rj", len(self.jitter)))}
              for j in range(len(self.scenarios))]
         pv = plate_variables(V, pb)
@@ -252,14 +199,14 @@ class JointNLP:
             Gj = ca.vertcat(Bj, ca.DM.zeros(ne, len(self.jitter)))
             W = ca.mtimes([Gn, Sv, Gn.T]) + ca.mtimes([Gj, Sj, Gj.T])
             As = ca.mtimes([Ti, Acl, np.diag(self.T)])
-            Ps = _sym(V, f"{pre}P", n)
-            C.eq(f"{pre}covariance", _tri(Ps - ca.mtimes([As, Ps, As.T]) - ca.mtimes([Ti, W, Ti])), "uncertainty")
-            Gs = _sym(V, f"{pre}G", n)
-            C.eq(f"{pre}gramian", _tri(Gs - ca.mtimes([As.T, Gs, As]) - Qe), "uncertainty")
+            Ps = sym_matrix(V, f"{pre}P", n)
+            C.eq(f"{pre}covariance", tri(Ps - ca.mtimes([As, Ps, As.T]) - ca.mtimes([Ti, W, Ti])), "uncertainty")
+            Gs = sym_matrix(V, f"{pre}G", n)
+            C.eq(f"{pre}gramian", tri(Gs - ca.mtimes([As.T, Gs, As]) - Qe), "uncertainty")
             # the certificate: the strict lifted Schur-Cohn conditions on the scaled loop, |z| < rho_max
             lifted = schur_cohn(ca.mtimes([np.linalg.inv(Sc), Acl, Sc]), des.rho_max, des.margin, f"{pre}cert_")
-            for name, sym, lo, hi in lifted.variables:
-                V.add(name, sym, lo, hi)
+            for name, var, lo, hi in lifted.variables:
+                V.add(name, var, lo, hi)
             C.eq(f"{pre}certificate", ca.vertcat(*lifted.equalities), "design.rho_max")
             for e, lo, hi in lifted.inequalities:
                 C.ineq(f"{pre}certificate_trace", e, lo, hi, "design.rho_max")
@@ -304,9 +251,9 @@ class JointNLP:
             for k, i in enumerate((0, 2)):
                 var_i = Ps[i, i]
                 if self.medians:                  # the start-up left in the window: x_T^T X_i x_T / window's cycles
-                    Xw = _sym(V, f"{pre}Xw{i}", n)
-                    C.eq(f"{pre}gramian_window{i}", _tri(Xw - ca.mtimes([As.T, Xw, As]) - _unit(n, i)), "uncertainty")
-                    xT = ca.mtimes(_power(As, unc.monte_carlo.transient), x0)
+                    Xw = sym_matrix(V, f"{pre}Xw{i}", n)
+                    C.eq(f"{pre}gramian_window{i}", tri(Xw - ca.mtimes([As.T, Xw, As]) - unit(n, i)), "uncertainty")
+                    xT = ca.mtimes(power(As, unc.monte_carlo.transient), x0)
                     var_i = var_i + par["w_window"] * ca.mtimes([xT.T, Xw, xT]) / self.window
                 spread[k].append(var_i)
             cost = cost + shares[j] * (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
@@ -376,103 +323,6 @@ class JointNLP:
         tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
         return np.concatenate([np.array(head, float), *tail])
 
-    def start(self, plate, states: list[np.ndarray], qs: list[np.ndarray], K: np.ndarray | None = None,
-              Ki: np.ndarray | None = None) -> tuple[np.ndarray, Rounds, GainProblem, tuple[np.ndarray, np.ndarray]]:
-        """The start from a plate, each copy's fixed point and corrected parameters, and gains (the sequential
-        design's, :mod:`.robust`; ``None``: designed here by the gain NLP on these copies): each copy's orbit
-        re-simulated for this NLP's sensitivities, its linear data, every covariance, Gramian and certificate at
-        their values there, the slacks at what the start breaks. Returns ``x0``, the rows' sensitivities, the
-        copies' linear data and the gains."""
-        from types import SimpleNamespace
-
-        values: dict[str, Any] = {"p": plate.vector()}
-        for j, (s_j, q_j) in enumerate(zip(states, qs)):
-            pre = "" if j == 0 else f"sc{j}."
-            p_j = plate.replace(**{k: float(v) for k, v in zip(self.fb_params, q_j)})
-            rec = Simulator(self.cycles[j]).cycle_map(s_j, p_j)
-            w = self.trs[j].initial_w(rec)
-            values[f"{pre}s"] = s_j
-            values.update({f"{pre}cycle.{k}": v for k, v in self.trs[j].layout.unpack(w).items()})
-            if j:
-                values[f"{pre}q"] = q_j
-        nfb = len(self.fb_params)
-        values.update(K=np.zeros((nfb, 3)), K_i=np.zeros((nfb, len(self.err_idx))))
-        point = SimpleNamespace(x=self.vars.pack(values), values={k: np.atleast_1d(v) for k, v in values.items()},
-                                plate=plate)
-        empty = Rounds(*([np.zeros((len(self.rows), w))] * len(self.scenarios) for w in (3, nfb, len(self.jitter))))
-        self._par_last = self.parameters(0.0, empty)
-        gp = gain_problem(self, point, self.maps(point))
-        if K is None:
-            K, Ki, _ = gains_of(gp, self.problem, self.err_idx)
-        values.update(K=K, K_i=Ki)
-        rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies], [c.rows.Rj for c in gp.copies])
-        x = self.vars.pack(values)
-        ev = self.outputs.call({"x": x, "par": self.parameters(0.0, rows)})
-        for j in range(len(self.scenarios)):
-            pre = "" if j == 0 else f"sc{j}."
-            Acl, W = np.asarray(ev[f"Acl{j}"]), np.asarray(ev[f"W{j}"])
-            Ti = np.diag(1 / self.T)
-            As = Ti @ Acl @ np.diag(self.T)
-            P = lyapunov(As, Ti @ W @ Ti)
-            G = lyapunov(As.T, self.Qe)
-            Xc = np.linalg.solve(np.diag(self.typ), Acl @ np.diag(self.typ))
-            L = schur_cohn_start(Xc, self.problem.design.rho_max, self.problem.design.margin)
-            for name, v in zip(("P", "G"), (P, G)):
-                values.update(_sym_values(f"{pre}{name}", v))
-            for (name, *_), v in zip(self._lifted[j].variables, L):
-                values[name] = v
-            ds0 = np.asarray(states[0]) - np.asarray(states[j])
-            r = (np.asarray(qs[j]) - np.asarray(qs[0])) + K @ ds0
-            values[f"{pre}z"] = np.linalg.lstsq(Ki, r, rcond=None)[0]
-            if j and self.shots:
-                law = law_of(self.fb_params, self.integral.errors, K, Ki, states[0], plate)
-                values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law, states[0], pre,
-                                           self.shots))
-        if self.medians:
-            values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
-            values.update(self.median_values(values))
-        # slacks: what the start breaks of each chance constraint (its value on the orbit plus 3 predicted sd
-        # beyond its limit, relative to it), and a little more: a slack on its bound would make the barrier's
-        # gradient mu / slack huge
-        par = dict(zip(param_names(self.problem), self.parameters(0.0, rows)))          # this problem's limits (a view's own)
-        for r in predicted(gp, K, Ki)["rows"]:
-            pre = "" if r["copy"] == "nominal" else f"{r['copy']}."
-            lim = float(self._limit(par, r["quantity"]))
-            excess = (r["value"] + SIGMAS * r["sd"] - lim) / abs(lim)
-            values[f"{pre}slack_{r['quantity']}"] = max(excess, 0.0) + SLACK0
-        return self.vars.pack(values), rows, gp, (K, Ki)
-
-    def _window_values(self, Acls: list[np.ndarray]) -> dict[str, float]:
-        """The window's Gramians (``Xw0``, ``Xw2`` of every copy) of the closed loops ``Acls``."""
-        out: dict[str, float] = {}
-        T = np.diag(self.T)
-        for j, Acl in enumerate(Acls):
-            As = np.linalg.solve(T, Acl @ T)
-            for i in (0, 2):
-                out.update(_sym_values(f"{'' if j == 0 else f'sc{j}.'}Xw{i}", lyapunov(As.T, _unit(As.shape[0], i))))
-        return out
-
-    def point_of(self, sol: Solution, **changes: Any) -> Solution:
-        """A solution of another joint NLP of the same problem as a point of this one: the blocks they share kept,
-        the others at their start values (``changes``: other fields of the solution)."""
-        x = self.vars.pack({k: v for k, v in sol.values.items() if k in self.vars})
-        return replace(sol, x=x, values=self.vars.unpack(x), **changes)
-
-    def lift(self, other: "JointNLP", sol: Solution) -> np.ndarray:
-        """This NLP's point (with :attr:`medians`) at a solution of ``other`` (the same problem without them): its
-        blocks kept, the window's Gramians and the medians computed there."""
-        ev = other.outputs.call({"x": sol.x, "par": np.zeros(other._par_syms.numel())})
-        values = dict(self.point_of(sol).values)
-        values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
-        values.update(self.median_values(values))
-        return self.vars.pack(values)
-
-    def median_values(self, values: dict) -> dict[str, float]:
-        """The :data:`MEDIANS` that a point's covariances (its ``values``) give: what their equations hold."""
-        sds = [[math.sqrt(max(float(np.ravel(values[f"{'' if j == 0 else f'sc{j}.'}P{i}{i}"])[0]), 0.0))
-                for j in range(len(self.scenarios))] for i in (0, 2)]
-        return {name: mixture_median(self.shares, sd) for name, sd in zip(MEDIANS, sds)}
-
     @property
     def solver(self) -> ca.Function:
         if self._solver is None:
@@ -532,36 +382,3 @@ class JointNLP:
                         lam_x=np.asarray(sol["lam_x"]).ravel(), violations=self.violated(g),
                         plate=self.cycle.plate(values["p"]), flight_law=(float(fl[0]), float(fl[1])),
                         copies=[np.asarray(ev[f"Acl{j}"]) for j in range(1, nc)])
-
-    def maps(self, sol: Solution) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Every copy's open-loop ``(A_j, B_j)`` at a solution (they depend on no parameter)."""
-        par = getattr(self, "_par_last", None)
-        if par is None:
-            par = np.zeros(self._par_syms.numel())
-        ev = self.outputs.call({"x": sol.x, "par": par})
-        return [(np.asarray(ev[f"M{j}"]), np.asarray(ev[f"B{j}"])) for j in range(len(self.scenarios))]
-
-    def orbits_of(self, values: dict, plate) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Every copy's section state and corrected parameters at a solution's ``values`` (the nominal copy's are
-        ``plate``'s), as :meth:`start` takes them."""
-        states = [np.asarray(values["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(self.scenarios))]
-        qs = [np.array([plate[k] for k in self.fb_params])] + [np.asarray(values[f"sc{j}.q"], float)
-                                                                for j in range(1, len(self.scenarios))]
-        return states, qs
-
-    def gains_of(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
-        nfb = len(self.fb_params)
-        return (np.asarray(values["K"], float).reshape((nfb, 3), order="F"),
-                np.asarray(values["K_i"], float).reshape((nfb, len(self.err_idx)), order="F"))
-
-    def slacks(self, sol: Solution) -> dict[str, float]:
-        """The chance constraints the solution breaks: ``copy/quantity -> slack`` (relative to the limit)."""
-        out = {}
-        for name, v in sol.values.items():
-            if "slack_" in name and float(v[0]) > 1e-7:
-                pre, _, q = name.partition("slack_")
-                out[f"{pre.rstrip('.') or 'nominal'}/{q}"] = float(v[0])
-        return out
-
-
-__all__ = ["DESIGN", "FLOOR_COST", "FLOORS", "MEDIANS", "JointNLP", "Rounds", "SHOT_MAX_ITER"]

@@ -1,0 +1,171 @@
+"""Points of the joint robust NLP (:mod:`.joint`): its start from a design, a solution carried into another build
+of the same problem, and what a solution holds (every copy's orbit, the gains, the broken chance constraints)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..simulator import Simulator
+from .gains import SIGMAS, GainProblem, lyapunov
+from .matrices import sym_values, unit
+from .nlp import Solution
+from .objectives import schur_cohn_start
+from .prediction import mixture_median, predicted
+from .robust import gain_problem, gains_of
+from .transients import law_of, start_values
+
+MEDIANS = ("median_theta", "median_X")
+"""The variables of the Monte-Carlo's steady medians of ``|theta - target|`` and ``|X - target|``, in units of
+:data:`.gains.SIZES`: the copies' mixture median of the covariances' entries (:func:`.prediction.mixture_median`)."""
+
+SLACK0 = 1e-4
+"""Each chance constraint's slack starts here (relative to its limit): a slack on its bound would make the barrier's
+gradient ``mu / slack`` huge."""
+
+
+@dataclass
+class Rounds:
+    """The rows' linear data of every copy (:class:`.gains.Rows`), as the NLP's parameters take them."""
+
+    Rs: list[np.ndarray]
+    Rp: list[np.ndarray]
+    Rj: list[np.ndarray]
+
+
+class JointPoints:
+    """The numeric side of :class:`.joint.JointNLP` (its base): everything here reads the built NLP's layout
+    (``vars``), its outputs and its copies, and builds nothing."""
+
+    def start(self, plate, states: list[np.ndarray], qs: list[np.ndarray], K: np.ndarray | None = None,
+              Ki: np.ndarray | None = None) -> tuple[np.ndarray, Rounds, GainProblem, tuple[np.ndarray, np.ndarray]]:
+        """The start from a plate, each copy's fixed point and corrected parameters, and gains (the sequential
+        design's, :mod:`.robust`; ``None``: designed here by the gain NLP on these copies): each copy's orbit
+        re-simulated for this NLP's sensitivities, its linear data, every covariance, Gramian and certificate at
+        their values there, the slacks at what the start breaks. Returns ``x0``, the rows' sensitivities, the
+        copies' linear data and the gains."""
+        from types import SimpleNamespace
+
+        values: dict[str, Any] = {"p": plate.vector()}
+        for j, (s_j, q_j) in enumerate(zip(states, qs)):
+            pre = "" if j == 0 else f"sc{j}."
+            p_j = plate.replace(**{k: float(v) for k, v in zip(self.fb_params, q_j)})
+            rec = Simulator(self.cycles[j]).cycle_map(s_j, p_j)
+            w = self.trs[j].initial_w(rec)
+            values[f"{pre}s"] = s_j
+            values.update({f"{pre}cycle.{k}": v for k, v in self.trs[j].layout.unpack(w).items()})
+            if j:
+                values[f"{pre}q"] = q_j
+        nfb = len(self.fb_params)
+        values.update(K=np.zeros((nfb, 3)), K_i=np.zeros((nfb, len(self.err_idx))))
+        point = SimpleNamespace(x=self.vars.pack(values), values={k: np.atleast_1d(v) for k, v in values.items()},
+                                plate=plate)
+        empty = Rounds(*([np.zeros((len(self.rows), w))] * len(self.scenarios) for w in (3, nfb, len(self.jitter))))
+        self._par_last = self.parameters(0.0, empty)
+        gp = gain_problem(self, point, self.maps(point))
+        if K is None:
+            K, Ki, _ = gains_of(gp, self.problem, self.err_idx)
+        values.update(K=K, K_i=Ki)
+        rows = Rounds([c.rows.Rs for c in gp.copies], [c.rows.Rp for c in gp.copies], [c.rows.Rj for c in gp.copies])
+        x = self.vars.pack(values)
+        ev = self.outputs.call({"x": x, "par": self.parameters(0.0, rows)})
+        for j in range(len(self.scenarios)):
+            pre = "" if j == 0 else f"sc{j}."
+            Acl, W = np.asarray(ev[f"Acl{j}"]), np.asarray(ev[f"W{j}"])
+            Ti = np.diag(1 / self.T)
+            As = Ti @ Acl @ np.diag(self.T)
+            P = lyapunov(As, Ti @ W @ Ti)
+            G = lyapunov(As.T, self.Qe)
+            Xc = np.linalg.solve(np.diag(self.typ), Acl @ np.diag(self.typ))
+            L = schur_cohn_start(Xc, self.problem.design.rho_max, self.problem.design.margin)
+            for name, v in zip(("P", "G"), (P, G)):
+                values.update(sym_values(f"{pre}{name}", v))
+            for (name, *_), v in zip(self._lifted[j].variables, L):
+                values[name] = v
+            ds0 = np.asarray(states[0]) - np.asarray(states[j])
+            r = (np.asarray(qs[j]) - np.asarray(qs[0])) + K @ ds0
+            values[f"{pre}z"] = np.linalg.lstsq(Ki, r, rcond=None)[0]
+            if j and self.shots:
+                law = law_of(self.fb_params, self.integral.errors, K, Ki, states[0], plate)
+                values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law, states[0], pre,
+                                           self.shots))
+        if self.medians:
+            values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
+            values.update(self.median_values(values))
+        # slacks: what the start breaks of each chance constraint (its value on the orbit plus 3 predicted sd
+        # beyond its limit, relative to it), and a little more: a slack on its bound would make the barrier's
+        # gradient mu / slack huge
+        par = dict(zip(self.param_names, self.parameters(0.0, rows)))          # this problem's limits (a view's own)
+        for r in predicted(gp, K, Ki)["rows"]:
+            pre = "" if r["copy"] == "nominal" else f"{r['copy']}."
+            lim = float(self._limit(par, r["quantity"]))
+            excess = (r["value"] + SIGMAS * r["sd"] - lim) / abs(lim)
+            values[f"{pre}slack_{r['quantity']}"] = max(excess, 0.0) + SLACK0
+        return self.vars.pack(values), rows, gp, (K, Ki)
+
+    def _window_values(self, Acls: list[np.ndarray]) -> dict[str, float]:
+        """The window's Gramians (``Xw0``, ``Xw2`` of every copy) of the closed loops ``Acls``."""
+        out: dict[str, float] = {}
+        T = np.diag(self.T)
+        for j, Acl in enumerate(Acls):
+            As = np.linalg.solve(T, Acl @ T)
+            for i in (0, 2):
+                out.update(sym_values(f"{'' if j == 0 else f'sc{j}.'}Xw{i}", lyapunov(As.T, unit(As.shape[0], i))))
+        return out
+
+    def point_of(self, sol: Solution, **changes: Any) -> Solution:
+        """A solution of another joint NLP of the same problem as a point of this one: the blocks they share kept,
+        the others at their start values (``changes``: other fields of the solution)."""
+        x = self.vars.pack({k: v for k, v in sol.values.items() if k in self.vars})
+        return replace(sol, x=x, values=self.vars.unpack(x), **changes)
+
+    def lift(self, other: "JointPoints", sol: Solution) -> np.ndarray:
+        """This NLP's point (with :attr:`medians`) at a solution of ``other`` (the same problem without them): its
+        blocks kept, the window's Gramians and the medians computed there."""
+        ev = other.outputs.call({"x": sol.x, "par": np.zeros(other._par_syms.numel())})
+        values = dict(self.point_of(sol).values)
+        values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
+        values.update(self.median_values(values))
+        return self.vars.pack(values)
+
+    def median_values(self, values: dict) -> dict[str, float]:
+        """The :data:`MEDIANS` that a point's covariances (its ``values``) give: what their equations hold."""
+        sds = [[math.sqrt(max(float(np.ravel(values[f"{'' if j == 0 else f'sc{j}.'}P{i}{i}"])[0]), 0.0))
+                for j in range(len(self.scenarios))] for i in (0, 2)]
+        return {name: mixture_median(self.shares, sd) for name, sd in zip(MEDIANS, sds)}
+
+    def maps(self, sol: Solution) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Every copy's open-loop ``(A_j, B_j)`` at a solution (they depend on no parameter)."""
+        par = getattr(self, "_par_last", None)
+        if par is None:
+            par = np.zeros(self._par_syms.numel())
+        ev = self.outputs.call({"x": sol.x, "par": par})
+        return [(np.asarray(ev[f"M{j}"]), np.asarray(ev[f"B{j}"])) for j in range(len(self.scenarios))]
+
+    def orbits_of(self, values: dict, plate) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Every copy's section state and corrected parameters at a solution's ``values`` (the nominal copy's are
+        ``plate``'s), as :meth:`start` takes them."""
+        states = [np.asarray(values["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(self.scenarios))]
+        qs = [np.array([plate[k] for k in self.fb_params])] + [np.asarray(values[f"sc{j}.q"], float)
+                                                                for j in range(1, len(self.scenarios))]
+        return states, qs
+
+    def gains_of(self, values: dict) -> tuple[np.ndarray, np.ndarray]:
+        nfb = len(self.fb_params)
+        return (np.asarray(values["K"], float).reshape((nfb, 3), order="F"),
+                np.asarray(values["K_i"], float).reshape((nfb, len(self.err_idx)), order="F"))
+
+    def slacks(self, sol: Solution) -> dict[str, float]:
+        """The chance constraints the solution breaks: ``copy/quantity -> slack`` (relative to the limit)."""
+        out = {}
+        for name, v in sol.values.items():
+            if "slack_" in name and float(v[0]) > 1e-7:
+                pre, _, q = name.partition("slack_")
+                out[f"{pre.rstrip('.') or 'nominal'}/{q}"] = float(v[0])
+        return out
+
+
+__all__ = ["JointPoints", "MEDIANS", "Rounds", "SLACK0"]
