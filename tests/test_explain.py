@@ -236,3 +236,29 @@ def test_a_design_error_crosses_processes_without_its_nlp():
     back = pickle.loads(pickle.dumps(err))
     assert back.nlp is None and str(back) == str(err) == ("target not reached (3 starting point(s) tried). "
                                                           "active: x [limits.accel]")
+
+
+def test_the_structural_families_are_the_cycles_own_equations_and_never_binding(paper_problem):
+    """Each constraint family says itself whether it is structural (an equation of the orbit, its derivatives or
+    the objective's, that holds at every solution): those are equalities, the closed stage (an equality the
+    problem asks for, which a design may pay for) is not one, and explain.active reports none of them even where
+    their multipliers are large."""
+    import numpy as np
+
+    from optcycle.optimize import explain
+    from optcycle.optimize.nlp import CycleNLP, Solution
+
+    nlp = CycleNLP(paper_problem, robust=False)
+    fams = {f.name: f for f in nlp.families}
+    assert {"shooting", "periodicity", "target"} <= {n for n, f in fams.items() if f.structural}
+    assert "stage_closed" in fams and not fams["stage_closed"].structural
+    for f in fams.values():
+        if f.structural:
+            assert np.all(nlp.lbg[f.start:f.stop] == nlp.ubg[f.start:f.stop]), f.name
+    n = len(nlp.lbg)
+    g = np.where(np.isfinite(nlp.lbg), nlp.lbg, nlp.ubg)          # every row on a bound, every multiplier large
+    sol = Solution("x", True, 0, 0.0, {}, np.eye(3), np.zeros((3, 2)), np.eye(2), np.zeros(nlp.lbx.size), g,
+                   np.ones(n), np.zeros(nlp.lbx.size))
+    named = {b.name for b in explain.active(nlp, sol)}
+    assert "stage_closed" in named
+    assert not named & {n for n, f in fams.items() if f.structural}

@@ -48,36 +48,41 @@ def parameter_values(problem: Problem, theta: float, weights: tuple[float, float
 
 @dataclass
 class Family:
-    """A named family of constraints: rows ``[start, stop)`` of ``g``, and the problem-file key."""
+    """A named family of constraints: rows ``[start, stop)`` of ``g``, the problem-file key, and whether it is
+    structural: an equation that holds at every solution (the orbit, its derivatives, a covariance), never a limit
+    that binds (:func:`.explain.active` does not report it)."""
 
     name: str
     start: int
     stop: int
     key: str
+    structural: bool = False
 
 
 class Constraints:
     """Named constraint families, assembled into ``lbg <= g <= ubg``."""
 
     def __init__(self) -> None:
-        self.items: list[tuple[str, ca.SX, Any, Any, str]] = []
+        self.items: list[tuple[str, ca.SX, Any, Any, str, bool]] = []
 
-    def eq(self, name: str, expr: ca.SX, key: str = "") -> None:
-        self.items.append((name, ca.vec(expr), 0.0, 0.0, key))
+    def eq(self, name: str, expr: ca.SX, key: str = "", structural: bool = True) -> None:
+        """An equality family; structural (:class:`Family`) unless it is a requirement of the problem's own that
+        a design may have to pay for (``structural=False``: the closed stage, a transition's arrival)."""
+        self.items.append((name, ca.vec(expr), 0.0, 0.0, key, structural))
 
     def ineq(self, name: str, expr: ca.SX, lb: Any, ub: Any, key: str = "") -> None:
-        self.items.append((name, ca.vec(expr), lb, ub, key))
+        self.items.append((name, ca.vec(expr), lb, ub, key, False))
 
     def build(self) -> tuple[ca.SX, np.ndarray, np.ndarray, list[Family]]:
         exprs, lbs, ubs, index, i = [], [], [], [], 0
-        for name, e, lb, ub, key in self.items:
+        for name, e, lb, ub, key, structural in self.items:
             n = e.numel()
             if n == 0:
                 continue
             exprs.append(e)
             lbs.append(np.broadcast_to(np.asarray(lb, float), (n,)))
             ubs.append(np.broadcast_to(np.asarray(ub, float), (n,)))
-            index.append(Family(name, i, i + n, key))
+            index.append(Family(name, i, i + n, key, structural))
             i += n
         return ca.vertcat(*exprs), np.concatenate(lbs), np.concatenate(ubs), index
 
@@ -186,7 +191,7 @@ def stage(C: Constraints, out: dict[str, ca.SX], p: Plate, problem: Problem, nom
     back: the return's stroke is minus the cycle's travel); returns the cycle's outputs with that return."""
     if problem.stage.recentre or (nominal and problem.stage.closed):
         if nominal and problem.stage.closed:
-            C.eq(f"{pre}stage_closed", p.travel() + out["dx3"], "stage.closed")
+            C.eq(f"{pre}stage_closed", p.travel() + out["dx3"], "stage.closed", structural=False)
         out = {**out, "dx3": -p.travel()}
     return out
 

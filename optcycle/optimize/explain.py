@@ -39,9 +39,6 @@ WHAT = {
 }
 WORDS = {"accel": "acceleration"}
 """A limited plate quantity in words, where its name is short for one."""
-STRUCTURAL = ("shooting", "periodicity", "target", "stability", "covariance", "gramian", "certificate", "startup_state",
-              "median")
-"""Equality families that always hold at a solution: never reported as 'active'."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +86,7 @@ def active(nlp: CycleNLP, sol: Solution) -> list[Binding]:
     out: list[Binding] = []
     scale = max(1.0, float(np.max(np.abs(sol.lam_g))) if sol.lam_g.size else 1.0) * LAM_TOL
     for fam in nlp.families:
-        if fam.name.rpartition(".")[2].startswith(STRUCTURAL):
+        if fam.structural:                      # an equation of the cycle's own, never a limit that binds
             continue
         i, j = fam.start, fam.stop
         g, lam = sol.g[i:j], sol.lam_g[i:j]
@@ -160,7 +157,7 @@ def violations(nlp: CycleNLP, sol: Solution, tol: float = 1e-6) -> list[str]:
     out, structural = [], []
     for fam, worst in violated(nlp, sol.g, tol):
         base = fam.name.rpartition(".")[2]
-        if base.startswith(STRUCTURAL):
+        if fam.structural:
             structural.append(base.rstrip("0123456789"))
             continue
         seg, _, q = fam.name.partition("_")

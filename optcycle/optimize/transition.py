@@ -84,7 +84,7 @@ class TransitionNLP:
                 s = V.add(f"s{k + 1}", ca.SX.sym(f"s{k + 1}", 3))
                 C.eq(f"c{k}.chain", out["s_next"] - s)
             else:
-                C.eq("arrival", out["s_next"] - ends[3:], "the end design's fixed point")
+                C.eq("arrival", out["s_next"] - ends[3:], "the end design's fixed point", structural=False)
         g, self.lbg, self.ubg, self.families = C.build()
         self._par = ca.vertcat(*par.values(), ends, ca.vec(ref))
         opts = {**ipopt_options(problem), "ipopt.max_iter": max(problem.design.max_iter, 500)}
