@@ -106,6 +106,8 @@ class JointStages:
                 box = JOINT_BOX if box is None else box / 4
                 if box < JOINT_BOX / 16:
                     break
+                self._say(f"the joint NLP did not solve ({status_text(js.status)}, {js.iterations} iterations): again "
+                          f"with the plate inside {box:g} of its bounds' widths")
                 continue
             best, x = js, js.x
             try:
@@ -219,6 +221,7 @@ class JointStages:
                 break
             done, iterations, last = None, 0, None
             for w in SHOT_RAMP:
+                self._say(f"{n} cycles shot, share {w:g} of the corners' start-up cost")
                 sol, gp_w, it, _, _, js = self._rounds(Js, x, rows, gp, theta, w)
                 iterations += it
                 if sol is None:
