@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -103,6 +104,36 @@ SHOT_MAX_ITER = 1500
 """The iteration limit with the corners' first cycles shot (:attr:`JointNLP.shots`): at paper 15 deg
 (2026-12-17) the ramp reached :data:`MAX_ITER` in every round of its first step, where at this limit it solved
 every step (987 iterations in all) and every corner's run survives."""
+
+
+@dataclass
+class _Shared:
+    """What every copy's block of the joint NLP shares (:meth:`JointNLP._add_copy`): the layout, the constraints,
+    the parameters, the nominal copy's plate, orbit and corrections, the gains and the law, the sizes and the
+    constant matrices (the scaled coordinates, the noise's and jitter's covariances, the start-up's weights)."""
+
+    V: Layout
+    C: Constraints
+    par: dict
+    pv: Any
+    s0: Any
+    w0: Any
+    K: Any
+    Ki: Any
+    q0: Any
+    idx: list
+    law: SymbolicLaw
+    nfb: int
+    ne: int
+    n: int
+    jcol: list
+    Ti: np.ndarray
+    Sc: np.ndarray
+    Sv: np.ndarray
+    Sj: np.ndarray
+    Csel: np.ndarray
+    th_max: float
+    Qe: np.ndarray
 
 
 class JointNLP(JointPoints):
@@ -177,89 +208,12 @@ class JointNLP(JointPoints):
         q0 = pv[idx]
         nc = len(self.scenarios)
         law = SymbolicLaw(pv, idx, q0, K, Ki, s0, self.err_idx)
+        b = _Shared(V, C, par, pv, s0, w0, K, Ki, q0, idx, law, nfb, ne, n, jcol, Ti, Sc, Sv, Sj, Csel, th_max, Qe)
         for j, (sc, tr) in enumerate(zip(self.scenarios, self.trs)):
-            pre = "" if j == 0 else f"sc{j}."
-            if j == 0:
-                s_j, w_j, p_j, q_j = s0, w0, pv, q0
-            else:
-                s_j = V.add(f"{pre}s", ca.SX.sym(f"{pre}s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
-                w_j = cycle_variables(V, tr, f"{pre}cycle")
-                q_j = V.add(f"{pre}q", ca.SX.sym(f"{pre}q", nfb))
-                entries = ca.vertsplit(pv)
-                for k, i in enumerate(idx):
-                    entries[i] = q_j[k]
-                p_j = ca.vertcat(*entries)
-            out = tr.function().call({"s": s_j, "p": p_j, "w": w_j})
-            plate_j = self.cycles[j].plate(p_j)
-            dynamics(C, out, s_j, par["theta_target"], pre)
-            out = stage(C, out, plate_j, pb, j == 0, pre)
-            A, B, Bj = out["M"], out["B"][:, :nfb], out["B"][:, jcol]
-            Acl = closed_loop(A, B, K, Ki, self.err_idx)
-            Gn = ca.vertcat(ca.mtimes(B, K), ca.DM(Csel))
-            Gj = ca.vertcat(Bj, ca.DM.zeros(ne, len(self.jitter)))
-            W = ca.mtimes([Gn, Sv, Gn.T]) + ca.mtimes([Gj, Sj, Gj.T])
-            As = ca.mtimes([Ti, Acl, np.diag(self.T)])
-            Ps = sym_matrix(V, f"{pre}P", n)
-            C.eq(f"{pre}covariance", tri(Ps - ca.mtimes([As, Ps, As.T]) - ca.mtimes([Ti, W, Ti])), "uncertainty")
-            Gs = sym_matrix(V, f"{pre}G", n)
-            C.eq(f"{pre}gramian", tri(Gs - ca.mtimes([As.T, Gs, As]) - Qe), "uncertainty")
-            # the certificate: the strict lifted Schur-Cohn conditions on the scaled loop, |z| < rho_max
-            lifted = schur_cohn(ca.mtimes([np.linalg.inv(Sc), Acl, Sc]), des.rho_max, des.margin, f"{pre}cert_")
-            for name, var, lo, hi in lifted.variables:
-                V.add(name, var, lo, hi)
-            C.eq(f"{pre}certificate", ca.vertcat(*lifted.equalities), "design.rho_max")
-            for e, lo, hi in lifted.inequalities:
-                C.ineq(f"{pre}certificate_trace", e, lo, hi, "design.rho_max")
-            self._lifted.append(lifted)
-            P = ca.mtimes([np.diag(self.T), Ps, np.diag(self.T)])
-            # the start-up: the integrators' state that holds this copy's target
-            ds0 = s0 - s_j
-            z = V.add(f"{pre}z", ca.SX.sym(f"{pre}z", ne))
-            C.eq(f"{pre}startup_state", ca.mtimes(Ki.T, ca.mtimes(Ki, z) - (q_j - q0) - ca.mtimes(K, ds0)))
-            x0 = ca.vertcat(ds0, -z) / self.T
-            startup = ca.mtimes([x0.T, Gs, x0])
-            if j and shots:             # the copy's first cycles as a run makes them (:mod:`.transients`)
-                th_tr, shot = shoot(V, C, self.trs_shot[j], self.cycles[j].plate, law, pb, sc.model, par,
-                                    lambda m_, z_, s_j=s_j, z=z: ca.vertcat(m_ - s_j, z_ - z) / self.T, Gs, Qe,
-                                    th_max, pre, shots)
-                named.update({f"shot_theta{j}": th_tr, f"startup_linear{j}": startup, f"startup_shot{j}": shot})
-                startup = (1 - par["w_shot"]) * startup + par["w_shot"] * shot
-            # the rows' spreads
-            RpK = ca.mtimes(R[j]["Rp"], K)
-            H = ca.horzcat(R[j]["Rs"] + RpK, ca.mtimes(R[j]["Rp"], Ki))
-            var = ca.diag(ca.mtimes([H, P, H.T]) + ca.mtimes([RpK, Sv, RpK.T])
-                          + ca.mtimes([R[j]["Rj"], Sj, R[j]["Rj"].T]))
-            eff, fric = {}, 0
-            for i, (name, key, _) in enumerate(self.rows):
-                lim = self._limit(par, name)
-                sd = ca.sqrt(var[i] + (1e-6 * lim) ** 2)
-                sl = V.add(f"{pre}slack_{name}", ca.SX.sym(f"{pre}slack_{name}"), 0.0, ca.inf)
-                slacks.append(sl)
-                eff[name] = lim - SIGMAS * sd + sl * lim
-                C.ineq(f"{pre}chance_{name}", eff[name], 0.0, ca.inf, key)
-                if name in FRICTION_ROWS:
-                    fric = fric + var[i] / SIZES["ratio"] ** 2
-            par_j = {**par, "apex": eff["apex"], **{f"mu_{r.split('_')[0]}": eff[r] for r in FRICTION_ROWS if r in eff},
-                     **{k: v for k, v in eff.items() if k.split("_")[0] in SEGMENT_LIMITS
-                        and k.split("_", 1)[1] in LIMITED}}
-            validity(C, out, plate_j, par_j, sc.model, pre)
-            limits(C, out, plate_j, par_j, pre)
-            if "landing_deg" in eff:
-                lim_th = eff["landing_deg"] * math.pi / 180
-                C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
-                       "limits.max_landing_deg")
-            for k, i in enumerate((0, 2)):
-                var_i = Ps[i, i]
-                if self.medians:                  # the start-up left in the window: x_T^T X_i x_T / window's cycles
-                    Xw = sym_matrix(V, f"{pre}Xw{i}", n)
-                    C.eq(f"{pre}gramian_window{i}", tri(Xw - ca.mtimes([As.T, Xw, As]) - unit(n, i)), "uncertainty")
-                    xT = ca.mtimes(power(As, unc.monte_carlo.transient), x0)
-                    var_i = var_i + par["w_window"] * ca.mtimes([xT.T, Xw, xT]) / self.window
-                spread[k].append(var_i)
-            cost = cost + shares[j] * (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
-                           + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1))
-            named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
-                          f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
+            term, var_j = self._add_copy(b, j, sc, tr, R[j], slacks, named)
+            for k in range(2):
+                spread[k].append(var_j[k])
+            cost = cost + shares[j] * term
         # the errors' spreads the floor weighs, over their typical sizes: the set's mean variances, or the Monte-Carlo's
         # steady medians of |theta - target| and |X - target| (over MEDIAN): the copies' mixture median
         # (:func:`.prediction.mixture_median`), each a variable with its defining equation
@@ -288,6 +242,102 @@ class JointNLP(JointPoints):
         self._solver = None
         self.lbx, self.ubx = self.bounds(pb)
         self._m = m
+
+    def _add_copy(self, b: "_Shared", j: int, sc: Any, tr: Transcription, R: dict, slacks: list, named: dict
+                  ) -> tuple[Any, tuple[Any, Any]]:
+        """Copy ``j``'s block of the NLP (the nominal cycle for ``j`` 0, a corner of the set otherwise): its orbit
+        and corrected parameters, its closed loop, covariance, start-up Gramian and certificate, its start-up
+        (its first cycles shot, with :attr:`shots`), its chance constraints (slacks appended to ``slacks``) and
+        validity, the window's Gramians (with :attr:`medians`); its outputs into ``named``. Returns its cost term
+        (before its share) and its variances of theta and X (over their typical sizes, the window's start-up
+        counted with :attr:`medians`)."""
+        V, C, par, pv, s0, w0, K, Ki, q0 = b.V, b.C, b.par, b.pv, b.s0, b.w0, b.K, b.Ki, b.q0
+        idx, law, nfb, ne, n, jcol, th_max, Qe = b.idx, b.law, b.nfb, b.ne, b.n, b.jcol, b.th_max, b.Qe
+        Ti, Sc, Sv, Sj, Csel = b.Ti, b.Sc, b.Sv, b.Sj, b.Csel
+        pb, des, unc, shots = self.problem, self.problem.design, self.problem.uncertainty, self.shots
+        pre = "" if j == 0 else f"sc{j}."
+        if j == 0:
+            s_j, w_j, p_j, q_j = s0, w0, pv, q0
+        else:
+            s_j = V.add(f"{pre}s", ca.SX.sym(f"{pre}s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
+            w_j = cycle_variables(V, tr, f"{pre}cycle")
+            q_j = V.add(f"{pre}q", ca.SX.sym(f"{pre}q", nfb))
+            entries = ca.vertsplit(pv)
+            for k, i in enumerate(idx):
+                entries[i] = q_j[k]
+            p_j = ca.vertcat(*entries)
+        out = tr.function().call({"s": s_j, "p": p_j, "w": w_j})
+        plate_j = self.cycles[j].plate(p_j)
+        dynamics(C, out, s_j, par["theta_target"], pre)
+        out = stage(C, out, plate_j, pb, j == 0, pre)
+        A, B, Bj = out["M"], out["B"][:, :nfb], out["B"][:, jcol]
+        Acl = closed_loop(A, B, K, Ki, self.err_idx)
+        Gn = ca.vertcat(ca.mtimes(B, K), ca.DM(Csel))
+        Gj = ca.vertcat(Bj, ca.DM.zeros(ne, len(self.jitter)))
+        W = ca.mtimes([Gn, Sv, Gn.T]) + ca.mtimes([Gj, Sj, Gj.T])
+        As = ca.mtimes([Ti, Acl, np.diag(self.T)])
+        Ps = sym_matrix(V, f"{pre}P", n)
+        C.eq(f"{pre}covariance", tri(Ps - ca.mtimes([As, Ps, As.T]) - ca.mtimes([Ti, W, Ti])), "uncertainty")
+        Gs = sym_matrix(V, f"{pre}G", n)
+        C.eq(f"{pre}gramian", tri(Gs - ca.mtimes([As.T, Gs, As]) - Qe), "uncertainty")
+        # the certificate: the strict lifted Schur-Cohn conditions on the scaled loop, |z| < rho_max
+        lifted = schur_cohn(ca.mtimes([np.linalg.inv(Sc), Acl, Sc]), des.rho_max, des.margin, f"{pre}cert_")
+        for name, var, lo, hi in lifted.variables:
+            V.add(name, var, lo, hi)
+        C.eq(f"{pre}certificate", ca.vertcat(*lifted.equalities), "design.rho_max")
+        for e, lo, hi in lifted.inequalities:
+            C.ineq(f"{pre}certificate_trace", e, lo, hi, "design.rho_max")
+        self._lifted.append(lifted)
+        P = ca.mtimes([np.diag(self.T), Ps, np.diag(self.T)])
+        # the start-up: the integrators' state that holds this copy's target
+        ds0 = s0 - s_j
+        z = V.add(f"{pre}z", ca.SX.sym(f"{pre}z", ne))
+        C.eq(f"{pre}startup_state", ca.mtimes(Ki.T, ca.mtimes(Ki, z) - (q_j - q0) - ca.mtimes(K, ds0)))
+        x0 = ca.vertcat(ds0, -z) / self.T
+        startup = ca.mtimes([x0.T, Gs, x0])
+        if j and shots:             # the copy's first cycles as a run makes them (:mod:`.transients`)
+            th_tr, shot = shoot(V, C, self.trs_shot[j], self.cycles[j].plate, law, pb, sc.model, par,
+                                lambda m_, z_, s_j=s_j, z=z: ca.vertcat(m_ - s_j, z_ - z) / self.T, Gs, Qe,
+                                th_max, pre, shots)
+            named.update({f"shot_theta{j}": th_tr, f"startup_linear{j}": startup, f"startup_shot{j}": shot})
+            startup = (1 - par["w_shot"]) * startup + par["w_shot"] * shot
+        # the rows' spreads
+        RpK = ca.mtimes(R["Rp"], K)
+        H = ca.horzcat(R["Rs"] + RpK, ca.mtimes(R["Rp"], Ki))
+        var = ca.diag(ca.mtimes([H, P, H.T]) + ca.mtimes([RpK, Sv, RpK.T])
+                      + ca.mtimes([R["Rj"], Sj, R["Rj"].T]))
+        eff, fric = {}, 0
+        for i, (name, key, _) in enumerate(self.rows):
+            lim = self._limit(par, name)
+            sd = ca.sqrt(var[i] + (1e-6 * lim) ** 2)
+            sl = V.add(f"{pre}slack_{name}", ca.SX.sym(f"{pre}slack_{name}"), 0.0, ca.inf)
+            slacks.append(sl)
+            eff[name] = lim - SIGMAS * sd + sl * lim
+            C.ineq(f"{pre}chance_{name}", eff[name], 0.0, ca.inf, key)
+            if name in FRICTION_ROWS:
+                fric = fric + var[i] / SIZES["ratio"] ** 2
+        par_j = {**par, "apex": eff["apex"], **{f"mu_{r.split('_')[0]}": eff[r] for r in FRICTION_ROWS if r in eff},
+                 **{k: v for k, v in eff.items() if k.split("_")[0] in SEGMENT_LIMITS
+                    and k.split("_", 1)[1] in LIMITED}}
+        validity(C, out, plate_j, par_j, sc.model, pre)
+        limits(C, out, plate_j, par_j, pre)
+        if "landing_deg" in eff:
+            lim_th = eff["landing_deg"] * math.pi / 180
+            C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
+                   "limits.max_landing_deg")
+        var_j = []
+        for i in (0, 2):
+            var_i = Ps[i, i]
+            if self.medians:                  # the start-up left in the window: x_T^T X_i x_T / window's cycles
+                Xw = sym_matrix(V, f"{pre}Xw{i}", n)
+                C.eq(f"{pre}gramian_window{i}", tri(Xw - ca.mtimes([As.T, Xw, As]) - unit(n, i)), "uncertainty")
+                xT = ca.mtimes(power(As, unc.monte_carlo.transient), x0)
+                var_i = var_i + par["w_window"] * ca.mtimes([xT.T, Xw, xT]) / self.window
+            var_j.append(var_i)
+        named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
+                      f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
+        return (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
+                + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1)), tuple(var_j)
 
     @staticmethod
     def _limit(par: dict, name: str) -> Any:
