@@ -254,3 +254,52 @@ def test_a_joint_design_less_exact_than_the_verification_asks_is_refined_on_fine
     s = np.asarray(sol.values["s"], float)
     after = float(np.max(np.abs(d.sim.cycle_map(s, sol.plate).s1 - s)))
     assert sol.success and after < before / 4
+
+
+_SHOT_NLPS: dict = {}
+"""The shot NLPs the schedule's cases build, shared by them (as one designer keeps them)."""
+
+
+@pytest.mark.parametrize("falls_until, six_solves", [(3, True), (6, True), (6, False)])
+def test_a_corner_that_still_falls_with_3_shot_cycles_is_shot_6(started, solved, monkeypatch, falls_until,
+                                                                six_solves):
+    """The shot-cycle schedule (transients.SCHEDULE, 3 then 6): where a corner still falls with 3 cycles shot the
+    joint NLP is built again with 6, from the joint design; the design returned is the last count's that solved
+    (the 3-cycle one where 6 does not solve), and the text says every count tried. The NLP solves are stubbed
+    (each returns its own start, "solved"); the shot NLPs, their starts and the predictions are real.
+    ``falls_until``: the shot count from which no corner falls."""
+    from types import SimpleNamespace
+
+    from optcycle.optimize.transients import SCHEDULE
+
+    assert SCHEDULE == (3, 6)
+    d = started["designer"]
+    J = started["J"]
+    built = []
+
+    def falling(self, J_, sol):
+        return [] if J_.shots >= falls_until else ["rc+10%,I-10%"]
+
+    def rounds(self, J_, x, rows, gp, theta, shot=0.0, mix=None):
+        built.append((J_.shots, shot))
+        if J_.shots == 6 and not six_solves:
+            return None, gp, 7, False, 1, SimpleNamespace(status="Maximum_Iterations_Exceeded")
+        sol = SimpleNamespace(x=x, values=J_.vars.unpack(x), status="Solve_Succeeded", shot=None)
+        return sol, gp, 5, True, 1, sol
+
+    monkeypatch.setattr(Designer, "_falling_corners", falling)
+    monkeypatch.setattr(Designer, "_rounds", rounds)
+    monkeypatch.setattr(d, "joint_shot", _SHOT_NLPS)
+    sol, Js, gains, text = d._corner_safe(J, solved, None, "joint", started["theta"])
+    counts = [n for n, _ in built]
+    assert counts[0] == 3 and (6 in counts) == (falls_until > 3)
+    assert "their first 3 cycles shot (share" in text
+    if falls_until == 3:
+        assert Js.shots == 3 and "6 cycles" not in text and "every corner's run survives" in text
+    elif six_solves:
+        assert Js.shots == 6 and "; then their first 6 cycles shot (share 0.1" in text
+        assert "every corner's run survives" in text and sol.shot == 0.1
+    else:
+        assert Js.shots == 3 and "; then their first 6 cycles shot did not solve (IPOPT reached its iteration " \
+            "limit)" in text and sol.shot == 1.0       # the 3-cycle design at the ramp's end, its corner falling
+    assert np.all(np.isfinite(gains[0])) and gains[0].shape == started["K"].shape
