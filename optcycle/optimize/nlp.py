@@ -134,24 +134,8 @@ class CycleNLP:
 
         # the copies of the cycle: the nominal first, then each scenario's
         self.lifted, maps, outs = [], [], []
-        for j, (sc, tr) in enumerate(zip(self.scenarios, self.trs)):
-            pre = "" if j == 0 else f"sc{j}."
-            if j == 0:
-                s_j, w_j, p_j = s, w, pv
-            else:
-                s_j = V.add(f"{pre}s", ca.SX.sym(f"{pre}s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
-                w_j = cycle_variables(V, tr, f"{pre}cycle")
-                p_j = self._copy_plate(V, pre, pv, s_j - s)
-            out = tr.function().call({"s": s_j, "p": p_j, "w": w_j})
-            plate_j = self.cycles[j].plate(p_j)
-            at_target = j == 0 or self.integral is not None
-            dynamics(C, out, s_j, par["theta_target"] if at_target else None, pre)
-            validity(C, out, plate_j, par, sc.model, pre)
-            out = stage(C, out, plate_j, problem, j == 0)
-            limits(C, out, plate_j, par, pre)
-            Md = self._designed(out)
-            Ms = ca.mtimes([np.linalg.inv(self.S), Md, self.S])
-            self.lifted.append(stability(V, C, Ms, gamma, problem, pre))
+        for j in range(len(self.scenarios)):
+            Md, Ms, out = self._add_copy(V, C, j, s, w, pv, par, gamma, th_max)
             maps.append((Md, Ms))
             outs.append(out)
         defect = defect_cost(V, C, self.trs_defect, s, pv)[0] if self.trs_defect else None
@@ -184,6 +168,32 @@ class CycleNLP:
                  **{f"B{j}": o["B"][:, :len(self.fb_params)] for j, o in enumerate(outs[1:], 1)}}
         self.outputs = ca.Function("outputs", [V.x, par], list(named.values()), ["x", "par"], list(named))
         self.lbx, self.ubx = self.bounds(problem)
+
+    def _add_copy(self, V: Layout, C: Constraints, j: int, s: ca.SX, w: ca.SX, pv: ca.SX, par: dict, gamma: ca.SX,
+                  th_max: float) -> tuple[ca.SX, ca.SX, dict]:
+        """Copy ``j``'s block (the nominal cycle for ``j`` 0, scenario ``j`` otherwise; ``s``, ``w``, ``pv`` the
+        nominal copy's section state, orbit and plate): its orbit (at the target where the integral action holds
+        it there), validity, stage and limits, and the stability of its designed map (lifted into
+        :attr:`lifted`). Returns its designed map, scaled and not, and the transcription's outputs."""
+        sc, tr, problem = self.scenarios[j], self.trs[j], self.problem
+        pre = "" if j == 0 else f"sc{j}."
+        if j == 0:
+            s_j, w_j, p_j = s, w, pv
+        else:
+            s_j = V.add(f"{pre}s", ca.SX.sym(f"{pre}s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
+            w_j = cycle_variables(V, tr, f"{pre}cycle")
+            p_j = self._copy_plate(V, pre, pv, s_j - s)
+        out = tr.function().call({"s": s_j, "p": p_j, "w": w_j})
+        plate_j = self.cycles[j].plate(p_j)
+        at_target = j == 0 or self.integral is not None
+        dynamics(C, out, s_j, par["theta_target"] if at_target else None, pre)
+        validity(C, out, plate_j, par, sc.model, pre)
+        out = stage(C, out, plate_j, problem, j == 0)
+        limits(C, out, plate_j, par, pre)
+        Md = self._designed(out)
+        Ms = ca.mtimes([np.linalg.inv(self.S), Md, self.S])
+        self.lifted.append(stability(V, C, Ms, gamma, problem, pre))
+        return Md, Ms, out
 
     def _copy_plate(self, V: Layout, pre: str, pv: ca.SX, ds: ca.SX) -> ca.SX:
         """A scenario copy's plate: the shared one with the corrected parameters moved by the feedback law
