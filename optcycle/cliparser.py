@@ -28,6 +28,14 @@ def build_parser(c) -> argparse.ArgumentParser:
         p.set_defaults(fn=fn)
         return p
 
+    _inspect_verbs(verb, c)
+    _design_verbs(sub, verb, c, figures_help)
+    _result_verbs(sub, c, figures_help)
+    return ap
+
+
+def _inspect_verbs(verb, c) -> None:
+    """validate, simulate, analyze: a problem looked at without designing it."""
     verb("validate", c.cmd_validate, "check a problem file and show what it asks for (or a result file, cycle.json: "
                                      "its schema, and the failures and warnings it records)")
     s = verb("simulate", c.cmd_simulate, "simulate cycles from the problem's initial state (open loop)")
@@ -38,18 +46,10 @@ def build_parser(c) -> argparse.ArgumentParser:
     s.add_argument("--svg", action="store_true", help="also write SVG figures")
     a = verb("analyze", c.cmd_analyze, "fixed point, both Jacobians and multipliers of the problem's plate parameters")
     a.add_argument("--model", choices=["paper", "rigid"], default=None)
-    g = sub.add_parser("gallery", help="design, verify and plot every shipped problem into results/ "
-                       "(and write results/README.md)")
-    g.add_argument("names", nargs="*", metavar="NAME", help="only these shipped problems (the others' committed "
-                   "results stay and are listed)")
-    g.add_argument("--out", default="results", metavar="DIR", help="gallery folder (default results)")
-    g.add_argument("--no-range", action="store_true", help="keep the committed controllable-range maps "
-                   "(results/paper/range/, about 10 minutes on 2 cores)")
-    g.add_argument("--workers", type=int, default=2, metavar="N",
-                   help="local Dask worker processes for the range maps (default 2)")
-    g.add_argument("--json", action="store_true")
-    g.add_argument("--quiet", action="store_true")
-    g.set_defaults(fn=c.cmd_gallery)
+
+
+def _design_verbs(sub, verb, c, figures_help: str) -> None:
+    """solve, range, transition, gallery: designs (the range of targets, a move between two of them, every shipped problem)."""
     d = verb("solve", c.cmd_solve, "design a stable cycle, verify it by simulation, write cycle.json and figures")
     d.add_argument("--theta", type=float, default=None, metavar="DEG", help="target inclination, deg")
     d.add_argument("--x", type=float, default=None, metavar="M", help="target position, m")
@@ -93,6 +93,22 @@ def build_parser(c) -> argparse.ArgumentParser:
     tr.add_argument("--runs", type=int, default=None, help="Monte-Carlo runs (default: the problem's)")
     tr.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<name>/transition)")
     tr.add_argument("--no-plots", action="store_true", help="write no figure")
+    g = sub.add_parser("gallery", help="design, verify and plot every shipped problem into results/ "
+                       "(and write results/README.md)")
+    g.add_argument("names", nargs="*", metavar="NAME", help="only these shipped problems (the others' committed "
+                   "results stay and are listed)")
+    g.add_argument("--out", default="results", metavar="DIR", help="gallery folder (default results)")
+    g.add_argument("--no-range", action="store_true", help="keep the committed controllable-range maps "
+                   "(results/paper/range/, about 10 minutes on 2 cores)")
+    g.add_argument("--workers", type=int, default=2, metavar="N",
+                   help="local Dask worker processes for the range maps (default 2)")
+    g.add_argument("--json", action="store_true")
+    g.add_argument("--quiet", action="store_true")
+    g.set_defaults(fn=c.cmd_gallery)
+
+
+def _result_verbs(sub, c, figures_help: str) -> None:
+    """plot, robustness, export, schema: what a result file gives."""
     pl = sub.add_parser("plot", help="regenerate every figure of a result file (cycle.json)",
                         description="regenerate every figure of a result file (cycle.json)")
     pl.add_argument("result", help="a result file written by solve (cycle.json)")
@@ -137,7 +153,6 @@ def build_parser(c) -> argparse.ArgumentParser:
     sc.add_argument("--out", default=None, metavar="FILE", help="write it to FILE instead")
     sc.add_argument("--range", action="store_true", help="the schema of range.json (docs/range.schema.json) instead")
     sc.set_defaults(fn=c.cmd_schema, json=True)
-    return ap
 
 
 VALUED = ("--theta", "--x", "--from", "--to")
