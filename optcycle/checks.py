@@ -9,9 +9,10 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from .plates import STAGE_SEGMENTS
 from .problem import Problem
 
-SEGMENT_NAMES = ("roll", "hop", "return")
+SEGMENT_NAMES = STAGE_SEGMENTS
 """Plate motions of a cycle whose peaks are checked: the family's two and the flight law's return."""
 
 

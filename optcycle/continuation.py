@@ -35,6 +35,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from . import parallel
+from .plates import SEGMENTS
 from .problem import Problem, ProblemError, load_problem
 from .ranges import (LIMIT_UNITS, RESOLUTION_DEG, LimitSweep, RangeMap, RangePoint, RunInfo, ThetaGrid,
                      reach_of)
@@ -128,7 +129,7 @@ def classify(problem: Problem, theta_deg: float, *, result: Result | None = None
         name, fam, how = limit
         seg, _, q = fam.partition("_")
         peak = ""
-        if sol.plate is not None and seg in ("roll", "hop") and q in ("speed", "accel", "stroke"):
+        if sol.plate is not None and seg in SEGMENTS and q in ("speed", "accel", "stroke"):
             from .plates import peaks
             peak = f", the {seg}'s peak {q} {peaks(sol.plate.segment(seg))[q]:.4g} {LIMIT_UNITS[name]}"
         rest = f", while it violates {others}" if how == "at its bound" and others else ""
@@ -148,7 +149,7 @@ def _at_bound(problem: Problem, sol, nlp) -> tuple[str, str, str] | None:
 
     lim = problem.limits
     if sol.plate is not None:
-        for seg in ("hop", "roll"):
+        for seg in reversed(SEGMENTS):             # the hop first: where the stage's limits bind most
             pk = peaks(sol.plate.segment(seg))
             for q in ("accel", "speed", "stroke"):
                 if pk[q] >= (1 - AT_BOUND) * getattr(lim, q):

@@ -36,6 +36,12 @@ PEAK_ACCEL = 10.0 / 3.0**0.5
 PEAK_JERK = 60.0
 """Peak of the unit quintic's |jerk| ``|60 - 360 s + 360 s^2|``, in units of D/T^3: at both ends (s = 0, 1), where
 it jumps to the next segment's (mid-segment it is -30)."""
+SEGMENTS = ("roll", "hop")
+"""A plate family's contact segments of a cycle, in order (:meth:`PlateFamily.segment`; the cycle's contact phases
+run on them, :data:`optcycle.cycle.PHASES`)."""
+STAGE_SEGMENTS = SEGMENTS + ("return",)
+"""Every plate motion of a cycle a stage limit applies to: the contact segments and the return after the hop
+(:func:`return_segment`, the flight law's)."""
 LIMITED = ("speed", "accel", "stroke", "jerk")
 """The plate quantities a ``limits:`` key bounds in every segment, as the keys of :func:`peaks` and the names of
 the limit rows; ``jerk`` only where the problem declares ``limits.jerk``."""
@@ -233,23 +239,30 @@ _DY2 = Param("dy2", "m", "hop vertical stroke (rise)", positive=True)
 _ALPHA = Param("alpha", "m", "flight-phase offset of the plate under the object (the article's Eq. 35)")
 
 
+def _roll(name: str) -> bool:
+    """Is the segment ``name`` the roll (else the hop)? Any other name is an error, not the hop."""
+    if name not in SEGMENTS:
+        raise ValueError(f"no plate segment {name!r}: a cycle's are {', '.join(SEGMENTS)}")
+    return name == SEGMENTS[0]
+
+
 class Quintic(PlateFamily):
     name = "quintic"
     description = "the article's fifth-order rest-to-rest roll and straight hop"
     params = (_DT1, _DX1, _DT2, _DX2, _DY2, _ALPHA)
 
     def segment(self, name: str, p: Mapping[str, Any]) -> Segment:
-        if name == "roll":
+        if _roll(name):
             return straight_quintic(p["dt1"], p["dx1"], 0.0 * p["dx1"])
         return straight_quintic(p["dt2"], p["dx2"], p["dy2"])
 
     def limits(self, name, p, speed, accel, stroke, jerk=None):
-        if name == "roll":
+        if _roll(name):
             return quintic_limits(p["dt1"], p["dx1"], 0.0, speed, accel, stroke, jerk)
         return quintic_limits(p["dt2"], p["dx2"], p["dy2"], speed, accel, stroke, jerk)
 
     def accel2(self, name, p):
-        T, dx, dy = (p["dt1"], p["dx1"], 0.0) if name == "roll" else (p["dt2"], p["dx2"], p["dy2"])
+        T, dx, dy = (p["dt1"], p["dx1"], 0.0) if _roll(name) else (p["dt2"], p["dx2"], p["dy2"])
         return PEAK_ACCEL**2 * (dx**2 + dy**2) / T**4
 
 
@@ -260,17 +273,17 @@ class Via(Quintic):
               _DT2, _DX2, _DY2, _ALPHA)
 
     def segment(self, name: str, p: Mapping[str, Any]) -> Segment:
-        if name != "roll":
+        if not _roll(name):
             return super().segment(name, p)
         return Segment(p["dt1"], ((p["dx1"], Q5), (p["xv"] - 0.5 * p["dx1"], BUMP)), ((0.0, Q5),))
 
     def limits(self, name, p, speed, accel, stroke, jerk=None):
-        if name != "roll":
+        if not _roll(name):
             return super().limits(name, p, speed, accel, stroke, jerk)
         return PlateFamily.limits(self, name, p, speed, accel, stroke, jerk)
 
     def accel2(self, name, p):
-        return super().accel2(name, p) if name != "roll" else PlateFamily.accel2(self, name, p)
+        return super().accel2(name, p) if not _roll(name) else PlateFamily.accel2(self, name, p)
 
 
 FAMILIES: dict[str, PlateFamily] = {f.name: f for f in (Quintic(), Via())}

@@ -133,3 +133,20 @@ def test_the_via_roll_passes_its_via_point_and_is_the_quintic_at_mid_stroke():
     for a, b in zip(motion(same.segment("roll"), t), motion(quintic.segment("roll"), t)):
         np.testing.assert_allclose(np.broadcast_to(a[0], t.shape), np.broadcast_to(b[0], t.shape), rtol=0, atol=1e-12)
     assert peaks(same.segment("roll")) == pytest.approx(peaks(quintic.segment("roll")), rel=1e-9)
+
+
+def test_the_segments_are_named_once_and_no_other_name_is_a_segment(plate):
+    """One list of a cycle's plate segments (``plates.SEGMENTS``): the cycle's contact phases run on exactly
+    those, the stage limits cover them and the return, and a family asked for any other segment says so instead
+    of handing back the hop."""
+    from optcycle import checks, cycle
+    from optcycle.optimize import builders
+    from optcycle.plates import SEGMENTS, STAGE_SEGMENTS
+
+    assert cycle.SEGMENTS == SEGMENTS == tuple(ENDS)
+    assert checks.SEGMENT_NAMES == builders.SEGMENT_LIMITS == STAGE_SEGMENTS == SEGMENTS + ("return",)
+    for what in ("segment", "accel2"):
+        with pytest.raises(ValueError, match="no plate segment 'tail': a cycle's are roll, hop"):
+            getattr(plate.family, what)("tail", plate)
+    with pytest.raises(ValueError, match="no plate segment 'return'"):
+        plate.family.limits("return", plate, 1.0, 1.0, 1.0)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..plates import LIMITED, peaks, return_segment
+from ..plates import LIMITED, STAGE_SEGMENTS, peaks, return_segment
 from ..problem import STATE_NAMES, Problem
 from .builders import violated
 from .nlp import CycleNLP, Solution
@@ -161,7 +161,7 @@ def violations(nlp: CycleNLP, sol: Solution, tol: float = 1e-6) -> list[str]:
             structural.append(base.rstrip("0123456789"))
             continue
         seg, _, q = fam.name.partition("_")
-        if q in LIMITED and seg in ("roll", "hop", "return") and sol.plate is not None:
+        if q in LIMITED and seg in STAGE_SEGMENTS and sol.plate is not None:
             segment = (sol.plate.segment(seg) if seg != "return"
                        else return_segment(sol.flight_law[0], sol.flight_law[1], sol.plate.hop_rise))
             try:

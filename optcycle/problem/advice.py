@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Iterator
 
-from ..plates import peaks
+from ..plates import SEGMENTS, peaks
 from .schema import Problem, checked_keys, errors, plausibility, unit_errors
 
 
@@ -15,7 +15,7 @@ def starting_plate(problem: Problem) -> Iterator[str]:
     against the stage's limits."""
     p = problem.plate_motion()
     lim = problem.limits
-    for seg in ("roll", "hop"):
+    for seg in SEGMENTS:
         pk = peaks(p.segment(seg))
         for q, limit, unit in (("speed", lim.speed, "m/s"), ("accel", lim.accel, "m/s^2"), ("stroke", lim.stroke, "m"),
                                ("jerk", lim.jerk, "m/s^3")):
