@@ -200,6 +200,11 @@ def test_the_mixture_median_is_the_median_of_the_copies_pooled_draws():
     assert abs(one_gaussian / pooled - 1) > 0.03                # the rule it replaces misses by more than the sample
     assert Pr.mixture_median([1.0], [0.3]) == pytest.approx(Pr.MEDIAN * 0.3, rel=1e-4)
     assert Pr.mixture_median([0.5, 0.5], [0.0, 0.0]) == 0.0
+    # half the runs or more without spread: the median is zero (paper 0 deg, 2026-12-18: the root search had no
+    # bracket and the design stopped on an internal error); just under half: the others' spread sets it
+    assert Pr.mixture_median([2 / 3, 1 / 3], [0.0, 0.4]) == 0.0
+    below = Pr.mixture_median([0.49, 0.51], [0.0, 0.4])
+    assert 0 < below < 0.4 and 0.51 * math.erf(below / (math.sqrt(2) * 0.4)) == pytest.approx(0.01, rel=1e-6)
     assert Pr.mixture_median([0.9, 0.1], [0.3, np.inf]) == np.inf
 
 

@@ -80,6 +80,8 @@ def mixture_median(shares: Sequence[float], sds: Sequence[float]) -> float:
     def excess(m: float) -> float:
         return float(np.sum(w * np.where(sd > 0, erf(m / (math.sqrt(2.0) * np.where(sd > 0, sd, 1.0))), 1.0))) - 0.5
 
+    if excess(0.0) >= 0.0:                # copies without spread hold half the runs or more at zero error
+        return 0.0
     return float(brentq(excess, 0.0, 10.0 * float(sd.max()), xtol=1e-14 * float(sd.max()), rtol=1e-12))
 
 
