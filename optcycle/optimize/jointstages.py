@@ -30,11 +30,6 @@ joint design had predicted 0.61). Measured at paper 10 deg on an earlier design:
 design IPOPT ran to its iteration limit (1700 to 2000 iterations, steps of norm 1e3); this ramp solved every step
 (460, 46 and 875 iterations). On this stop's design there the ramp stops at 0.3 (3451 iterations) and every
 Monte-Carlo goal is met."""
-SHOT_RETRIES = 1
-"""Retries of a failed solve of the NLP with shot cycles in a smaller trust region (the others have 3). Measured
-(2026-12-18): at paper_via 20 deg the first step's four solves (no region, then 0.25, 1/16 and 1/64 of the bounds)
-each ran to the 1500-iteration limit, 1000 s in all; at paper 15 deg (2026-12-17), with a limit of 500, every
-region failed alike, and the first solve at 1500 solved. In neither did a smaller region rescue a failed solve."""
 CORNER_CYCLES = 30
 """Cycles of each corner's noise-free run from the nominal fixed point that decide whether the shot cycles are
 needed (a run that falls within them is a corner the linear design loses)."""
@@ -101,19 +96,15 @@ class JointStages:
     def _rounds(self, J, x0: np.ndarray, rows, gp, theta: float, shot: float = 0.0, mix: tuple = DESIGN):
         """Joint NLP solves in trust-region rounds, the rows re-linearised at each solution: ``(best, gp,
         iterations, inside, rounds, last)``; ``best`` None when no round solves. ``mix``: the cost's
-        (:data:`.joint.DESIGN`; a steady floor's, :meth:`_steady_floor`). A failed solve is retried in a smaller
-        trust region, down to 1/16 of :data:`JOINT_BOX`; with shot cycles (``J.shots``) once only
-        (:data:`SHOT_RETRIES`)."""
+        (:data:`.joint.DESIGN`; a steady floor's, :meth:`_steady_floor`)."""
         best, iterations, box, x, inside, rounds, js = None, 0, None, x0, False, 0, None
-        retries = 0
         for rounds in range(1, JOINT_ROUNDS + 1):
             centre = x
             js = J.solve(centre, theta, rows, box, shot, mix)
             iterations += js.iterations
             if not js.success:                            # a smaller step from the last good point
                 box = JOINT_BOX if box is None else box / 4
-                retries += 1
-                if box < JOINT_BOX / 16 or (J.shots and retries > SHOT_RETRIES):
+                if box < JOINT_BOX / 16:
                     break
                 self._say(f"the joint NLP did not solve ({status_text(js.status)}, {js.iterations} iterations): again "
                           f"with the plate inside {box:g} of its bounds' widths")
