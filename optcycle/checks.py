@@ -12,9 +12,6 @@ from typing import Any, Callable
 from .plates import STAGE_SEGMENTS
 from .problem import Problem
 
-SEGMENT_NAMES = STAGE_SEGMENTS
-"""Plate motions of a cycle whose peaks are checked: the family's two and the flight law's return."""
-
 
 @dataclass(frozen=True)
 class Spec:
@@ -45,7 +42,7 @@ CHECKS: tuple[Spec, ...] = (
 ) + tuple(
     Spec(f"{seg}_{q}", f"plate {seg} {label}", f"{seg}_{q}", "<=", (lambda q: lambda pb: getattr(pb.limits, q))(q),
          unit, f"limits.{q}", rel=1e-6)
-    for seg in SEGMENT_NAMES
+    for seg in STAGE_SEGMENTS
     for q, label, unit in (("speed", "peak speed", "m/s"), ("accel", "peak acceleration", "m/s^2"),
                            ("stroke", "stroke", "m"), ("jerk", "peak jerk", "m/s^3"))
 )
@@ -106,4 +103,4 @@ def failed(checks: list[Check]) -> list[Check]:
     return [c for c in checks if not c.ok]
 
 
-__all__ = ["CHECKS", "Check", "SEGMENT_NAMES", "Spec", "cycle_checks", "failed"]
+__all__ = ["CHECKS", "Check", "Spec", "cycle_checks", "failed"]

@@ -139,12 +139,11 @@ def test_the_segments_are_named_once_and_no_other_name_is_a_segment(plate):
     """One list of a cycle's plate segments (``plates.SEGMENTS``): the cycle's contact phases run on exactly
     those, the stage limits cover them and the return, and a family asked for any other segment says so instead
     of handing back the hop."""
-    from optcycle import checks, cycle
-    from optcycle.optimize import builders
+    from optcycle import cycle
     from optcycle.plates import SEGMENTS, STAGE_SEGMENTS
 
     assert cycle.SEGMENTS == SEGMENTS == tuple(ENDS)
-    assert checks.SEGMENT_NAMES == builders.SEGMENT_LIMITS == STAGE_SEGMENTS == SEGMENTS + ("return",)
+    assert STAGE_SEGMENTS == SEGMENTS + ("return",)
     for what in ("segment", "accel2"):
         with pytest.raises(ValueError, match="no plate segment 'tail': a cycle's are roll, hop"):
             getattr(plate.family, what)("tail", plate)

@@ -21,7 +21,6 @@ from .objectives import OBJECTIVES, Lifted
 
 IPOPT_PRINT_LEVEL = int(os.environ.get("OPTCYCLE_IPOPT_PRINT", "0"))
 """IPOPT's print level (0-12); set OPTCYCLE_IPOPT_PRINT=5 to watch the iterations."""
-SEGMENT_LIMITS = STAGE_SEGMENTS
 PARAMETERS = ("theta_target", "w_nonnormal", "w_gain", "speed", "accel", "stroke", "apex", "mu")
 """The NLP's parameters: target (rad), regularisation weights, the stage's limits (SI) and the friction
 coefficient the cone is enforced with (``mu (1 - friction_margin)``); then :func:`optional_limits`."""
@@ -207,7 +206,7 @@ def limits(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.SX
         return {q: par.get(f"{seg}_{q}", par[q]) for q in quantities}
     rows = {seg: p.family.limits(seg, p, **lim(seg)) for seg in SEGMENTS}
     rows["return"] = quintic_limits(out["dt3"], out["dx3"], -p.hop_rise, **lim("return"))
-    for seg in SEGMENT_LIMITS:
+    for seg in STAGE_SEGMENTS:
         for q in quantities:
             C.ineq(f"{pre}{seg}_{q}", ca.vertcat(*[e for name, e in rows[seg] if name == q]), -ca.inf, 0.0,
                    f"limits.{q}")

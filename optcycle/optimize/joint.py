@@ -48,11 +48,11 @@ import numpy as np
 
 from ..cycle import Cycle
 from ..layout import Layout
-from ..plates import LIMITED
+from ..plates import LIMITED, STAGE_SEGMENTS
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
-from .builders import (SEGMENT_LIMITS, Constraints, closed_loop, cycle_variables, dynamics, gain_variables,
+from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables,
                        ipopt_options, limits, optional_limits, plate_variables, stage, validity)
 from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, selector
 from .nlp import CycleNLP, Solution
@@ -317,7 +317,7 @@ class JointNLP(JointPoints):
             if name in FRICTION_ROWS:
                 fric = fric + var[i] / SIZES["ratio"] ** 2
         par_j = {**par, "apex": eff["apex"], **{f"mu_{r.split('_')[0]}": eff[r] for r in FRICTION_ROWS if r in eff},
-                 **{k: v for k, v in eff.items() if k.split("_")[0] in SEGMENT_LIMITS
+                 **{k: v for k, v in eff.items() if k.split("_")[0] in STAGE_SEGMENTS
                     and k.split("_", 1)[1] in LIMITED}}
         validity(C, out, plate_j, par_j, sc.model, pre)
         limits(C, out, plate_j, par_j, pre)
