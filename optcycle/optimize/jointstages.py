@@ -219,7 +219,7 @@ class JointStages:
             except (PhaseError, np.linalg.LinAlgError) as exc:
                 parts.append(f"their first {n} cycles shot had no start ({exc})")
                 break
-            done, iterations, last = None, 0, None
+            done, iterations, last, still = None, 0, None, []
             for w in SHOT_RAMP:
                 self._say(f"{n} cycles shot, share {w:g} of the corners' start-up cost")
                 sol, gp_w, it, _, _, js = self._rounds(Js, x, rows, gp, theta, w)
@@ -228,7 +228,8 @@ class JointStages:
                     last = status_text(js.status) if js is not None else "no round"
                     break
                 done, x, gp, rows = (sol, w), sol.x, gp_w, _rows(gp_w)
-                if not self._falling_corners(Js, sol):
+                still = self._falling_corners(Js, sol)     # of the last step that solved
+                if not still:
                     break                                 # the least start-up weight that holds every corner
             if done is None:
                 parts.append(f"their first {n} cycles shot did not solve ({last})")
@@ -237,7 +238,6 @@ class JointStages:
             sol.shot = w                                  # a steady floor keeps it
             K, Ki = Js.gains_of(sol.values)
             info = predicted(gp, K, Ki)
-            still = self._falling_corners(Js, sol)
             parts.append(
                 f"their first {n} cycles shot (share {w:g} of their start-up cost, {sol.status}, {iterations} "
                 f"iterations; worst closed-loop radius {max(info['radii']):.3g}, predicted sd(theta) up to "
