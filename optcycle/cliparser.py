@@ -7,7 +7,7 @@ from typing import Sequence
 
 
 def build_parser(c) -> argparse.ArgumentParser:
-    """The parser of every verb; ``c`` is the module holding the ``cmd_*`` functions (``optcycle.cli``)."""
+    """The parser of every verb; ``c`` holds the ``cmd_*`` functions (``optcycle.cli.VERBS``)."""
     ap = argparse.ArgumentParser(
         prog="optcycle",
         description="Design stable periodic motions of an active plate that rolls, tosses and catches a passive "

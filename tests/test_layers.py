@@ -47,7 +47,7 @@ def test_no_upward_imports(analysis):
 
 
 def test_cli_imports_only_the_api_and_its_presentation(analysis):
-    assert analysis.cli_imports == [], "cli.py imports past optcycle.api:\n" + _lines(analysis.cli_imports)
+    assert analysis.cli_imports == [], "the command line (cli*.py) imports past optcycle.api:\n" + _lines(analysis.cli_imports)
 
 
 def test_every_module_has_a_layer(analysis, imports):

@@ -97,13 +97,13 @@ def test_quiet_shows_nothing():
 @pytest.mark.parametrize("quiet, tty, mode", [(True, True, "off"), (True, False, "off"), (False, True, "live"),
                                               (False, False, "lines")])
 def test_the_command_line_picks_the_display(monkeypatch, quiet, tty, mode):
-    from optcycle import cli
+    from optcycle import clicommon
 
-    monkeypatch.setattr(cli.sys.stderr, "isatty", lambda: tty, raising=False)
-    with cli._display(argparse.Namespace(quiet=quiet, json=False)) as show:
+    monkeypatch.setattr(clicommon.sys.stderr, "isatty", lambda: tty, raising=False)
+    with clicommon.display(argparse.Namespace(quiet=quiet, json=False)) as show:
         assert show.mode == mode
-        assert cli.ON_INTERRUPT[0] == show.close     # an interrupt ends the line before saying so
-    assert show.close not in cli.ON_INTERRUPT
+        assert clicommon.ON_INTERRUPT[0] == show.close     # an interrupt ends the line before saying so
+    assert show.close not in clicommon.ON_INTERRUPT
 
 
 def _rosenbrock(n: int) -> ca.Function:

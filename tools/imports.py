@@ -44,15 +44,16 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("sweep", ("continuation", "ranges", "parallel", "transitions")),
     ("plots", ("plots",)),
     ("gallery", ("gallery",)),
-    ("faces", ("api", "cli", "cliparser", "__init__", "__main__")),
+    ("faces", ("api", "cli", "clicommon", "cliinspect", "clidesign", "cliparser", "__init__", "__main__")),
 )
 FORBIDDEN = {"plots": ("design",)}
 """Pairs the order alone allows but the roles do not: figures come from result files and the simulator."""
 
-CLI = f"{PACKAGE}.cli"
-CLI_ALLOWED = {f"{PACKAGE}.{m}" for m in ("api", "cliparser", "progress", "report")}
-"""What the command line may import: the API, and its own presentation (the parser, the progress line and
-the text of its reports). Everything else it reaches through ``optcycle.api``."""
+CLI = {f"{PACKAGE}.{m}" for m in ("cli", "clicommon", "cliinspect", "clidesign")}
+"""The command line: the process (``cli``), its verbs and what they share."""
+CLI_ALLOWED = CLI | {f"{PACKAGE}.{m}" for m in ("api", "cliparser", "progress", "report")}
+"""What the command line may import: itself, the API, and its own presentation (the parser, the progress line
+and the text of its reports). Everything else it reaches through ``optcycle.api``."""
 
 
 @dataclass(frozen=True)
@@ -208,7 +209,7 @@ def analyse(root: Path = ROOT) -> Analysis:
     a.cycles = strongly_connected(modules, es)
     member = {m: k for k, comp in enumerate(a.cycles) for m in comp}
     a.cycle_edges = [e for e in es if e.src in member and member.get(e.dst) == member[e.src]]
-    a.cli_imports = [e for e in es if e.src == CLI and e.dst not in CLI_ALLOWED]
+    a.cli_imports = [e for e in es if e.src in CLI and e.dst not in CLI_ALLOWED]
     for e in es:
         src, dst = layer_of(e.src), layer_of(e.dst)
         if RANK[dst] > RANK[src] or dst in FORBIDDEN.get(src, ()):
@@ -230,8 +231,9 @@ def report(a: Analysis) -> str:
         for e in a.cycle_edges:
             if e.src in comp:
                 lines.append(f"    {_short(e.src)} -> {_short(e.dst)}  ({e.kind}, line {e.line})")
-    lines += ["", f"cli.py imports besides {', '.join(sorted(_short(m) for m in CLI_ALLOWED))}: {len(a.cli_imports)}"]
-    lines += [f"  {_short(e.dst)}  ({e.kind}, line {e.line})" for e in a.cli_imports]
+    lines += ["", f"cli*.py imports besides {', '.join(sorted(_short(m) for m in CLI_ALLOWED - CLI))}: "
+                  f"{len(a.cli_imports)}"]
+    lines += [f"  {_short(e.src)} -> {_short(e.dst)}  ({e.kind}, line {e.line})" for e in a.cli_imports]
     lines += ["", f"upward imports (layers bottom first: {', '.join(n for n, _ in LAYERS)}): {len(a.upward)}"]
     lines += [f"  {_short(e.src)} [{layer_of(e.src)}] -> {_short(e.dst)} [{layer_of(e.dst)}]  ({e.kind}, line {e.line})"
               for e in a.upward]
