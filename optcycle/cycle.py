@@ -80,7 +80,9 @@ CONTACT: tuple[Contact, ...] = tuple(p for p in PHASES if isinstance(p, Contact)
 EVENTS: tuple[str, ...] = tuple(p.end for p in PHASES if p.end != "segment_end")
 """The event times a cycle locates, in order: ``t_nmin``, ``t_liftoff`` (hop start to lift-off),
 ``t_flight`` (lift-off to landing)."""
-SEGMENTS: tuple[str, ...] = tuple(dict.fromkeys(p.segment for p in CONTACT))
+if tuple(dict.fromkeys(p.segment for p in CONTACT)) != plates.SEGMENTS:     # pragma: no cover - a code change
+    raise ImportError(f"the contact phases run on {[p.segment for p in CONTACT]}, but a plate's segments are "
+                      f"{plates.SEGMENTS} (optcycle.plates.SEGMENTS): one of the two was changed alone")
 DT3_MIN = 1e-3
 """Shortest plate return after the hop, s."""
 
@@ -109,7 +111,7 @@ class Cycle:
         plate = Plate(fam, ca.vertsplit(p))
         self.ode: dict[str, ca.Function] = {}
         self.forces: dict[str, ca.Function] = {}
-        for seg in SEGMENTS:
+        for seg in plates.SEGMENTS:
             _, _, acc = plates.motion(plate.segment(seg), t)
             acc = ca.vertcat(*acc)
             self.ode[seg] = ca.Function(f"ode_{seg}", [q, t, p], [dyn.f_contact(q, acc)], ["q", "t", "p"], ["qdot"])
@@ -143,7 +145,7 @@ class Cycle:
     def segment_start(self, seg: str, p: Plate) -> tuple[Any, Any]:
         """Plate displacement from the cycle's start at the start of a segment."""
         x = y = 0.0
-        for s in SEGMENTS:
+        for s in plates.SEGMENTS:
             if s == seg:
                 return x, y
             ex, ey = plates.end(p.segment(s))
@@ -198,4 +200,4 @@ class Cycle:
         return ca.vertcat(qp, c[0])
 
 
-__all__ = ["CONTACT", "Contact", "Cycle", "DT3_MIN", "EVENTS", "Flight", "PHASES", "SEGMENTS"]
+__all__ = ["CONTACT", "Contact", "Cycle", "DT3_MIN", "EVENTS", "Flight", "PHASES"]

@@ -142,7 +142,8 @@ def test_the_segments_are_named_once_and_no_other_name_is_a_segment(plate):
     from optcycle import cycle
     from optcycle.plates import SEGMENTS, STAGE_SEGMENTS
 
-    assert cycle.SEGMENTS == SEGMENTS == tuple(ENDS)
+    assert tuple(dict.fromkeys(p.segment for p in cycle.CONTACT)) == SEGMENTS == tuple(ENDS)
+    assert not hasattr(cycle, "SEGMENTS")                 # no second spelling
     assert STAGE_SEGMENTS == SEGMENTS + ("return",)
     for what in ("segment", "accel2"):
         with pytest.raises(ValueError, match="no plate segment 'tail': a cycle's are roll, hop"):
