@@ -303,3 +303,4 @@ def test_a_corner_that_still_falls_with_3_shot_cycles_is_shot_6(started, solved,
         assert Js.shots == 3 and "; then their first 6 cycles shot did not solve (IPOPT reached its iteration " \
             "limit)" in text and sol.shot == 1.0       # the 3-cycle design at the ramp's end, its corner falling
     assert np.all(np.isfinite(gains[0])) and gains[0].shape == started["K"].shape
+

@@ -95,6 +95,12 @@ minimum."""
 FLOORS = {"theta_err_deg": (1.0, 0.0), "X_err": (0.0, 1.0)}
 """The weights ``w_theta, w_X`` of a goal's steady floor: the squared steady median of its error (:data:`MEDIANS`;
 with the slacks' penalty), beside the design's cost at :data:`FLOOR_COST`."""
+THETA_MAX_FACT = 10.0
+"""IPOPT's filter refuses every trial point whose constraint violation exceeds this factor times ``max(1, its
+start's)`` (IPOPT's default: 1e4). The joint NLP starts from a certified, nearly feasible design; with the default,
+at paper -15 deg (2026-12-18) it took a step of length 1.4e3 to a violation of 232, fell into restoration and ended
+at its iteration limit twice, where with 10 it solved in 103 iterations to the same optimum (J equal to 7 digits).
+At the shipped targets the path is the same (bit for bit: 45 and 19 iterations)."""
 MU_INIT = 1e-4
 """The initial barrier: the start is a certified design near the optimum, not a cold guess."""
 MAX_ITER = 500
@@ -237,7 +243,7 @@ class JointNLP(JointPoints):
         self._opts = {**ipopt_options(pb), "ipopt.max_iter": SHOT_MAX_ITER if shots else MAX_ITER,
                       "ipopt.tol": TOL, "ipopt.constr_viol_tol": 1e-9,
                       "ipopt.bound_push": 1e-9,
-                      "ipopt.bound_frac": 1e-9, "ipopt.mu_init": MU_INIT,
+                      "ipopt.bound_frac": 1e-9, "ipopt.mu_init": MU_INIT, "ipopt.theta_max_fact": THETA_MAX_FACT,
                       "ipopt.mu_strategy": "monotone", "show_eval_warnings": False}
         self._solver = None
         self.lbx, self.ubx = self.bounds(pb)
