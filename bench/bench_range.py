@@ -98,7 +98,7 @@ def point_breakdown(problem: str | None) -> dict:
 
     d.sim.cycle_map = counted
     out = {"build_s": build, "warm_solver_build_s": warm_build, "ipopt_s": ipopt, "ipopt_iterations": warm.iterations}
-    from optcycle.continuation import INITIAL_RUN
+    from optcycle.rangepoint import INITIAL_RUN
     for key, initial in (("map", INITIAL_RUN), ("solve", True)):
         calls["n"] = 0
         t0 = time.perf_counter()

@@ -10,7 +10,8 @@ import pytest
 
 import optcycle
 from optcycle import continuation
-from optcycle.continuation import COLD_SEEDS, Attempt
+from optcycle.continuation import COLD_SEEDS
+from optcycle.rangepoint import Attempt
 
 NOMINAL = Path(__file__).resolve().parents[1] / "problems" / "paper_nominal.yaml"
 

@@ -22,8 +22,8 @@ import pytest
 import optcycle
 from optcycle import parallel
 from optcycle.cli import main
-from optcycle.continuation import (attempt, classify, parse_limit, parse_theta, point_dir, problem_at, seed_of,
-                                   structure_key)
+from optcycle.continuation import parse_limit, parse_theta, point_dir, seed_of
+from optcycle.rangepoint import attempt, classify, problem_at, structure_key
 from optcycle.ranges import (RESOLUTION_DEG, STATUSES, RangeError, RangeMap, RangePoint, load_range, reach_of)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -385,7 +385,7 @@ def test_a_seed_that_fails_cold_is_continued_in_the_limit(monkeypatch, nominal_p
     """When the cold design at a limit value fails, the seed comes from the problem's own limits by warm steps
     in the limit's value."""
     from optcycle import continuation
-    from optcycle.continuation import Attempt
+    from optcycle.rangepoint import Attempt
 
     real, calls = continuation.attempt, []
 

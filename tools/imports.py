@@ -41,7 +41,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("sim", ("simulator", "integrate", "analysis")),
     ("verify", ("verification", "montecarlo", "verdict")),
     ("design", ("optimize",)),
-    ("sweep", ("continuation", "ranges", "parallel", "transitions")),
+    ("sweep", ("continuation", "rangepoint", "ranges", "parallel", "transitions")),
     ("plots", ("plots",)),
     ("gallery", ("gallery",)),
     ("faces", ("api", "cli", "clicommon", "cliinspect", "clidesign", "cliparser", "__init__", "__main__")),
