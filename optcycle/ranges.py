@@ -28,11 +28,11 @@ import math
 from pathlib import Path, PurePosixPath
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field, StrictBool, ValidationError, field_validator, model_validator
+from pydantic import Field, StrictBool, ValidationError, field_validator, model_validator
 
 from .problem import Problem, ProblemError
 from .problem.describe import describe_validation_error
-from .problem.schema import Frozen
+from .records import Strict
 from .result import read_json, write_json_atomic
 
 VERSION = 1
@@ -53,10 +53,6 @@ CSV_COLUMNS = ("limit", "limit_value", "theta_deg", "kind", "status", "spectral_
 
 class RangeError(ProblemError):
     """A range file that cannot be used; the message is one readable line."""
-
-
-class Strict(Frozen):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 
 class ThetaGrid(Strict):

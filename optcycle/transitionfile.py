@@ -17,7 +17,8 @@ from pydantic import Field, StrictBool
 
 from .plates import FAMILIES, Plate
 from .problem import Problem
-from .result import UNITS, Result, ResultError, Strict, read_json, validated, write_json_atomic
+from .records import Strict
+from .result import UNITS, Result, ResultError, read_json, validated, write_json_atomic
 
 VERSION = 1
 """The version of ``transition.json`` this code writes and reads."""

@@ -126,7 +126,7 @@ def verdict(problem: Problem, mc: dict[str, Any]):
     """The typed robustness block: the figures per model and the goals they miss; a missed error goal with a
     floor above it (``mc["floors"]``, per model and goal, :mod:`optcycle.optimize.floor`) says that no design
     of this target can meet it."""
-    from .result import CornerRun, GoalFloor, Robustness, RobustnessStats
+    from .records import CornerRun, GoalFloor, Robustness, RobustnessStats
 
     unc = problem.uncertainty
     goals = unc.goals if unc is not None else None

@@ -36,7 +36,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("plates", "sampled", "files")),
     ("problem", ("problem",)),
     ("model", ("physics", "cycle", "feedback", "checks", "controller", "setpoints")),
-    ("io", ("result", "report", "progress", "transitionfile")),
+    ("io", ("records", "result", "report", "progress", "transitionfile")),
     ("transcription", ("transcription", "rk8", "layout")),
     ("sim", ("simulator", "integrate", "analysis")),
     ("verify", ("verification", "montecarlo", "verdict")),
