@@ -57,7 +57,7 @@ from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain
 from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, selector
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn
-from .jointpoints import MEDIANS, JointPoints, Rounds
+from .jointpoints import DESIGN, MEDIANS, JointPoints, Rounds
 from .matrices import power, sym_matrix, tri, unit
 from .prediction import MEDIAN
 from .robust import JITTER, limited_quantities
@@ -83,8 +83,6 @@ def param_names(problem: Problem) -> tuple[str, ...]:
 TOL = 1e-8
 """IPOPT's own default tolerance (the problem's ``design.tol`` is for the plate NLP; covariances sum round-off over
 hundreds of terms)."""
-DESIGN = (1.0, 0.0, 0.0, 0.0)
-"""The weights ``w_cost, w_theta, w_X, w_window`` of a design: its cost."""
 FLOOR_COST = (1.0, 0.1, 0.01)
 """A steady floor keeps the design's cost beside its error's variance, at these weights in turn, each solve started
 from the last (a continuation from the design). Alone, that variance leaves the other gains' directions flat and
@@ -345,16 +343,6 @@ class JointNLP(JointPoints):
         return (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
                 + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1)), tuple(var_j)
 
-    @staticmethod
-    def _limit(par: dict, name: str) -> Any:
-        if name in FRICTION_ROWS:
-            return par["mu"]
-        if name == "apex":
-            return par["apex"]
-        if name == "landing_deg":
-            return par["max_landing_deg"]
-        return par[name.split("_", 1)[1]]
-
     def view(self, problem: Problem) -> "JointNLP":
         """The same NLP (and solver) for another problem of the same structure: its limits and bounds."""
         import copy
@@ -367,43 +355,11 @@ class JointNLP(JointPoints):
         other._solver = self._solver
         return other
 
-    # ----------------------------------------------------------------------------------------------
-    def parameters(self, theta: float, rows: Rounds, shot: float = 0.0, mix: tuple = DESIGN) -> np.ndarray:
-        """The NLP's parameters at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the share
-        ``shot`` of the corners' start-up cost that is their shot cycles' and the cost's ``mix`` (:data:`DESIGN`,
-        :data:`FLOORS`)."""
-        lim, unc = self.problem.limits, self.problem.uncertainty
-        mu = self.problem.object.mu
-        head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, mu,
-                mu if unc is None else unc.lowest_mu(mu), shot, *mix, *optional_limits(self.problem).values()]
-        tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
-        return np.concatenate([np.array(head, float), *tail])
-
     @property
     def solver(self) -> ca.Function:
         if self._solver is None:
             self._solver = ca.nlpsol("optcycle_joint", "ipopt", self._nlp, {**self._opts, **ipopt_progress()})
         return self._solver
-
-    def box(self, x0: np.ndarray, size: float | None) -> tuple[np.ndarray, np.ndarray]:
-        """The variable bounds with the plate held within ``size`` times its bounds' widths of where ``x0`` has
-        it (a trust region: the rows' sensitivities are a local model); ``None``: the plain bounds."""
-        lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        if size is not None:
-            sl = self.vars.slice("p")
-            width = np.where(np.isfinite(ubx[sl] - lbx[sl]), ubx[sl] - lbx[sl], 0.0)
-            lbx[sl] = np.maximum(lbx[sl], x0[sl] - size * width)
-            ubx[sl] = np.minimum(ubx[sl], x0[sl] + size * width)
-        return lbx, ubx
-
-    def at_box(self, x: np.ndarray, size: float, x0: np.ndarray, tol: float = 1e-6) -> bool:
-        """Does the plate of the point ``x`` rest on the trust region's edge (not on the problem's own bounds)?"""
-        lbx, ubx = self.box(x0, size)
-        sl = self.vars.slice("p")
-        x = x[sl]
-        edge = ((np.abs(x - lbx[sl]) < tol * (1 + np.abs(x))) & (lbx[sl] > self.lbx[sl])) | \
-               ((np.abs(ubx[sl] - x) < tol * (1 + np.abs(x))) & (ubx[sl] < self.ubx[sl]))
-        return bool(np.any(edge & (lbx[sl] < ubx[sl])))
 
     def solve(self, x0: np.ndarray, theta: float, rows: Rounds, box: float | None = None, shot: float = 0.0,
               mix: tuple = DESIGN) -> Solution:

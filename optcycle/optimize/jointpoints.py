@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 
 from ..simulator import Simulator
-from .gains import SIGMAS, GainProblem, lyapunov
+from .builders import optional_limits
+from .gains import FRICTION_ROWS, SIGMAS, GainProblem, lyapunov
 from .matrices import sym_values, unit
 from .nlp import Solution
 from .objectives import schur_cohn_start
@@ -22,6 +23,8 @@ MEDIANS = ("median_theta", "median_X")
 """The variables of the Monte-Carlo's steady medians of ``|theta - target|`` and ``|X - target|``, in units of
 :data:`.gains.SIZES`: the copies' mixture median of the covariances' entries (:func:`.prediction.mixture_median`)."""
 
+DESIGN = (1.0, 0.0, 0.0, 0.0)
+"""The weights ``w_cost, w_theta, w_X, w_window`` of a design: its cost."""
 SLACK0 = 1e-4
 """Each chance constraint's slack starts here (relative to its limit): a slack on its bound would make the barrier's
 gradient ``mu / slack`` huge."""
@@ -166,6 +169,47 @@ class JointPoints:
                 pre, _, q = name.partition("slack_")
                 out[f"{pre.rstrip('.') or 'nominal'}/{q}"] = float(v[0])
         return out
+
+    @staticmethod
+    def _limit(par: dict, name: str) -> Any:
+        if name in FRICTION_ROWS:
+            return par["mu"]
+        if name == "apex":
+            return par["apex"]
+        if name == "landing_deg":
+            return par["max_landing_deg"]
+        return par[name.split("_", 1)[1]]
+
+    def parameters(self, theta: float, rows: Rounds, shot: float = 0.0, mix: tuple = DESIGN) -> np.ndarray:
+        """The NLP's parameters at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the share
+        ``shot`` of the corners' start-up cost that is their shot cycles' and the cost's ``mix`` (:data:`DESIGN`,
+        :data:`FLOORS`)."""
+        lim, unc = self.problem.limits, self.problem.uncertainty
+        mu = self.problem.object.mu
+        head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, mu,
+                mu if unc is None else unc.lowest_mu(mu), shot, *mix, *optional_limits(self.problem).values()]
+        tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
+        return np.concatenate([np.array(head, float), *tail])
+
+    def box(self, x0: np.ndarray, size: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """The variable bounds with the plate held within ``size`` times its bounds' widths of where ``x0`` has
+        it (a trust region: the rows' sensitivities are a local model); ``None``: the plain bounds."""
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        if size is not None:
+            sl = self.vars.slice("p")
+            width = np.where(np.isfinite(ubx[sl] - lbx[sl]), ubx[sl] - lbx[sl], 0.0)
+            lbx[sl] = np.maximum(lbx[sl], x0[sl] - size * width)
+            ubx[sl] = np.minimum(ubx[sl], x0[sl] + size * width)
+        return lbx, ubx
+
+    def at_box(self, x: np.ndarray, size: float, x0: np.ndarray, tol: float = 1e-6) -> bool:
+        """Does the plate of the point ``x`` rest on the trust region's edge (not on the problem's own bounds)?"""
+        lbx, ubx = self.box(x0, size)
+        sl = self.vars.slice("p")
+        x = x[sl]
+        edge = ((np.abs(x - lbx[sl]) < tol * (1 + np.abs(x))) & (lbx[sl] > self.lbx[sl])) | \
+               ((np.abs(ubx[sl] - x) < tol * (1 + np.abs(x))) & (ubx[sl] < self.ubx[sl]))
+        return bool(np.any(edge & (lbx[sl] < ubx[sl])))
 
 
 __all__ = ["JointPoints", "MEDIANS", "Rounds", "SLACK0"]

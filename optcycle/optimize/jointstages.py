@@ -11,7 +11,8 @@ from ..simulator import PhaseError, Simulator
 from . import explain, robust
 from .prediction import predicted
 from .homotopy import DesignError, status_text
-from .joint import DESIGN, FLOOR_COST, FLOORS, JointNLP
+from .joint import FLOOR_COST, FLOORS, JointNLP
+from .jointpoints import DESIGN
 from .jointpoints import Rounds
 from .ladder import _copy_orbit
 from .nlp import Solution
