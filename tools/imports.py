@@ -38,7 +38,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("model", ("physics", "cycle", "feedback", "checks", "controller", "setpoints")),
     ("io", ("records", "result", "report", "progress", "transitionfile")),
     ("transcription", ("transcription", "rk8", "layout")),
-    ("sim", ("simulator", "integrate", "analysis")),
+    ("sim", ("simulator", "simrecords", "integrate", "analysis")),
     ("verify", ("verification", "montecarlo", "verdict")),
     ("design", ("optimize",)),
     ("sweep", ("continuation", "rangepoint", "ranges", "parallel", "transitions")),
