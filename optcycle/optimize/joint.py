@@ -70,7 +70,7 @@ PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg",
 one (the corners' shot cycles, :mod:`.transients`), the share of the corners' start-up cost that is the shot
 cycles' (the rest the linear Gramian's; both unused without shot cycles), the weights of the cost and of the squared
 steady medians of ``|theta - target|`` and ``|X - target|`` (:data:`MEDIANS`) over the squared medians of their typical
-sizes (:data:`DESIGN`, or a steady floor's, :data:`FLOORS`), and the share of the start-up left in the
+sizes (:data:`.jointpoints.DESIGN`, or a steady floor's, :data:`FLOORS`), and the share of the start-up left in the
 Monte-Carlo's window that those medians count (0 or 1; with ``medians`` only), then the optional limits the problem declares
 (:func:`.builders.optional_limits`). The rows' sensitivities follow them."""
 
@@ -365,7 +365,7 @@ class JointNLP(JointPoints):
               mix: tuple = DESIGN) -> Solution:
         """Solve from ``x0`` at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the plate
         inside the trust region ``box`` (:meth:`box`) and the share ``shot`` of the corners' start-up cost that is
-        their shot cycles' (with :attr:`shots`); ``mix`` the cost's (:data:`DESIGN`, :data:`FLOORS`). One solver
+        their shot cycles' (with :attr:`shots`); ``mix`` the cost's (:data:`.jointpoints.DESIGN`, :data:`FLOORS`). One solver
         serves every solve (its exact Hessian is the build's cost): a later round starts from the previous solution at
         IPOPT's small initial barrier."""
         par = self._par_last = self.parameters(theta, rows, shot, mix)

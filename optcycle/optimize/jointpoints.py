@@ -183,7 +183,7 @@ class JointPoints:
     def parameters(self, theta: float, rows: Rounds, shot: float = 0.0, mix: tuple = DESIGN) -> np.ndarray:
         """The NLP's parameters at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the share
         ``shot`` of the corners' start-up cost that is their shot cycles' and the cost's ``mix`` (:data:`DESIGN`,
-        :data:`FLOORS`)."""
+        :data:`.joint.FLOORS`)."""
         lim, unc = self.problem.limits, self.problem.uncertainty
         mu = self.problem.object.mu
         head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, mu,

@@ -12,8 +12,7 @@ from . import explain, robust
 from .prediction import predicted
 from .homotopy import DesignError, status_text
 from .joint import FLOOR_COST, FLOORS, JointNLP
-from .jointpoints import DESIGN
-from .jointpoints import Rounds
+from .jointpoints import DESIGN, Rounds
 from .ladder import _copy_orbit
 from .nlp import Solution
 from .starts import StartError
@@ -97,7 +96,7 @@ class JointStages:
     def _rounds(self, J, x0: np.ndarray, rows, gp, theta: float, shot: float = 0.0, mix: tuple = DESIGN):
         """Joint NLP solves in trust-region rounds, the rows re-linearised at each solution: ``(best, gp,
         iterations, inside, rounds, last)``; ``best`` None when no round solves. ``mix``: the cost's
-        (:data:`.joint.DESIGN`; a steady floor's, :meth:`_steady_floor`)."""
+        (:data:`.jointpoints.DESIGN`; a steady floor's, :meth:`_steady_floor`)."""
         best, iterations, box, x, inside, rounds, js = None, 0, None, x0, False, 0, None
         for rounds in range(1, JOINT_ROUNDS + 1):
             centre = x
