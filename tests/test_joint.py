@@ -103,6 +103,8 @@ def test_a_limit_too_tight_for_the_spread_is_held_elastically_and_named(started,
     tight = J.problem.with_changes(limits={**J.problem.limits.model_dump(),
                                            "max_landing_deg": J.problem.target.theta_deg + 0.5})
     Jt = J.view(tight)
+    with pytest.raises(ValueError, match="in discretisation"):
+        J.view(J.problem.with_changes(discretisation={"roll": {"nodes": 2, "steps": 2}, "hop": {"nodes": 1, "steps": 2}}))
     values = J.vars.unpack(started["x0"])
     states = [np.asarray(values["s" if j == 0 else f"sc{j}.s"]) for j in range(len(J.scenarios))]
     qs = [np.array([started["plate"][k] for k in J.fb_params])] + [np.asarray(values[f"sc{j}.q"])

@@ -344,9 +344,11 @@ class JointNLP(JointPoints):
                 + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1)), tuple(var_j)
 
     def view(self, problem: Problem) -> "JointNLP":
-        """The same NLP (and solver) for another problem of the same structure: its limits and bounds."""
+        """The same NLP (and solver) for another problem of the same structure (:meth:`.Problem.structure`, a
+        ``ValueError`` otherwise): its limits and bounds."""
         import copy
 
+        self.problem.same_structure(problem)
         other = copy.copy(self)
         other.problem = problem
         other.lbx, other.ubx = self.bounds(problem)

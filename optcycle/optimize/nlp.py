@@ -285,9 +285,11 @@ class CycleNLP:
 
     def view(self, problem: Problem) -> "CycleNLP":
         """The same NLP for another problem of the same structure: its limits, bounds, gain bound and
-        friction are taken from ``problem`` (they are parameters and bounds, not part of the expressions)."""
+        friction are taken from ``problem`` (they are parameters and bounds, not part of the expressions); a problem
+        of another structure (:meth:`.Problem.structure`) is a ``ValueError``."""
         import copy
 
+        self.problem.same_structure(problem)
         other = copy.copy(self)
         other.problem = problem
         other.lbx, other.ubx = self.bounds(problem)

@@ -85,6 +85,30 @@ class Problem(Frozen):
         """Plate parameters with design bounds, in the family's order."""
         return tuple(k for k in self.plate_family.names if k in self.bounds)
 
+    def structure(self) -> dict[str, Any]:
+        """What a built NLP bakes into its expressions, so that a view for another problem (``view``) must share it:
+        the model, the object's physics (its friction is a parameter), the plate family, the feedback's parameters and
+        integral action, the stage, the uncertainty set (its goals and the Monte-Carlo's size apart), the objective and
+        the discretisation. Limits, bounds, plate values, the gain bound, target and initial state are not in it."""
+        d = self.model_dump(mode="json")
+        obj = {k: v for k, v in d["object"].items() if k != "mu"}
+        fb = None if d["feedback"] is None else {k: v for k, v in d["feedback"].items() if k != "max_correction"}
+        unc = d["uncertainty"]
+        if unc is not None:
+            unc = {**{k: v for k, v in unc.items() if k != "goals"},
+                   "monte_carlo": {"transient": unc["monte_carlo"]["transient"]}}
+        return {"model": d["model"], "object": obj, "plate.family": d["plate"]["family"], "feedback": fb,
+                "stage": d["stage"], "uncertainty": unc, "design.objective": d["design"]["objective"],
+                "discretisation": d["discretisation"]}
+
+    def same_structure(self, other: "Problem") -> None:
+        """Raise ``ValueError`` naming the sections of :meth:`structure` in which ``other`` differs from this one."""
+        mine, theirs = self.structure(), other.structure()
+        differ = [k for k in mine if mine[k] != theirs[k]]
+        if differ:
+            raise ValueError(f"problem '{other.name}' differs from '{self.name}' in {', '.join(differ)}: these are built "
+                             "into the NLP's expressions, so it needs an NLP of its own (rebuilt), not a view")
+
     def with_changes(self, **changes: Any) -> "Problem":
         """A copy with top-level fields replaced, validated again (:class:`ProblemError` if invalid)."""
         data = self.model_dump()
