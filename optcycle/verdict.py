@@ -9,6 +9,7 @@ from typing import Any
 from .montecarlo import HOLD_STEPS
 from .problem import Problem
 from .problem.sections import UNCERTAIN
+from .records import CornerRun, GoalFloor, Robustness, RobustnessStats
 
 
 def hold_text(unc: Any, share: float) -> str:
@@ -122,12 +123,10 @@ def floor_text(floor: dict[str, Any], goal: float) -> str:
             f"the gains{tried}; {jitter}), so the goal is not shown out of reach")
 
 
-def verdict(problem: Problem, mc: dict[str, Any]):
+def verdict(problem: Problem, mc: dict[str, Any]) -> Robustness:
     """The typed robustness block: the figures per model and the goals they miss; a missed error goal with a
     floor above it (``mc["floors"]``, per model and goal, :mod:`optcycle.optimize.floor`) says that no design
     of this target can meet it."""
-    from .records import CornerRun, GoalFloor, Robustness, RobustnessStats
-
     unc = problem.uncertainty
     goals = unc.goals if unc is not None else None
     floors = mc.get("floors", {})
