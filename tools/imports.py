@@ -44,7 +44,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("sweep", ("continuation", "rangepoint", "ranges", "parallel", "transitions")),
     ("plots", ("plots",)),
     ("gallery", ("gallery",)),
-    ("faces", ("api", "cli", "clicommon", "cliinspect", "clidesign", "cliparser", "__init__", "__main__")),
+    ("faces", ("api", "apifiles", "cli", "clicommon", "cliinspect", "clidesign", "cliparser", "__init__", "__main__")),
 )
 FORBIDDEN = {"plots": ("design",)}
 """Pairs the order alone allows but the roles do not: figures come from result files and the simulator."""
