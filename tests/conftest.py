@@ -7,6 +7,7 @@ are used by several test files; building them here keeps the suite fast.
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from optcycle.cycle import Cycle
 from optcycle.problem import default_problem_path, load_problem
 from optcycle.simulator import Simulator
 
+ROOT = Path(__file__).resolve().parents[1]
 RIGID_GUESS = (0.005, 3.49, 0.0)
 """Start of the fixed-point search for the rigid model with the shipped plate motion.
 
@@ -96,3 +98,13 @@ def rigid_sim(rigid_cycle):
 @pytest.fixture(scope="session")
 def rigid_analysis(paper_problem):
     return analyze(paper_problem, model="rigid", guess=RIGID_GUESS)
+
+
+@pytest.fixture(scope="session")
+def paper_map():
+    """The committed map of paper_nominal.yaml (results/paper_nominal/range/range.json), read and validated."""
+    from optcycle.ranges import load_range
+
+    path = ROOT / "results" / "paper_nominal" / "range" / "range.json"
+    assert path.is_file(), "results/paper_nominal/range/range.json missing: run `optcycle gallery`"
+    return load_range(path)

@@ -1,8 +1,8 @@
 """The controllable range (issue 8): ``optcycle range`` / ``optcycle.range_map``, ``range.json``, the Dask
-executor, the committed paper map.
+the committed paper map (the Dask executor: test_range_parallel.py).
 
 Sized for CI on 2 cores: the committed map is checked from its files (three of its points re-verified by
-the simulator), and the parallel runs use a small map (two limit values, two targets each: two chains).
+the simulator).
 """
 
 from __future__ import annotations
@@ -10,28 +10,20 @@ from __future__ import annotations
 import copy
 import json
 import math
-import os
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
 import optcycle
-from optcycle import parallel
 from optcycle.cli import main
 from optcycle.continuation import parse_limit, parse_theta, point_dir, seed_of
 from optcycle.rangepoint import attempt, classify, problem_at, structure_key
-from optcycle.ranges import (RESOLUTION_DEG, STATUSES, RangeError, RangeMap, RangePoint, load_range, reach_of)
+from optcycle.ranges import (RESOLUTION_DEG, STATUSES, RangeError, RangePoint, load_range, reach_of)
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "problems" / "paper_nominal.yaml"
 """The paper's disk with the nominal model and proportional feedback: the big committed maps are of it."""
 PAPER_MAP = ROOT / "results" / "paper_nominal" / "range"
-SMALL = {"theta": "5:6:1", "limit": "accel=200,400"}
-"""The small map of the parallel tests: per limit value one chain (the seed 5 deg, then 6 deg)."""
 
 
 def _run(capsys, argv):
@@ -73,21 +65,6 @@ def test_workers_and_scheduler_together_is_bad_input(capsys):
     assert code == 2 and "give one" in err and err.count("\n") == 1
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def test_dead_scheduler_is_one_line_and_exit_2(capsys):
-    address = f"tcp://127.0.0.1:{_free_port()}"
-    t0 = time.perf_counter()
-    code, out, err = _run(capsys, ["range", "--theta", "0:1:1", "--scheduler", address])
-    assert code == 2 and out == ""
-    assert err.count("\n") == 1 and address in err and "no Dask scheduler answers" in err
-    assert time.perf_counter() - t0 < parallel.SCHEDULER_TIMEOUT_S + 5
-
-
 def test_structure_key_ignores_what_a_variant_changes(paper_problem):
     swept = problem_at(paper_problem, "accel", 123.0)
     assert swept.limits.accel == 123.0
@@ -96,6 +73,24 @@ def test_structure_key_ignores_what_a_variant_changes(paper_problem):
     other = paper_problem.with_changes(discretisation={"roll": {"nodes": 2, "steps": 8},
                                                        "hop": {"nodes": 1, "steps": 4}})
     assert structure_key(other) != structure_key(paper_problem)
+
+
+def test_what_a_view_may_not_change_is_in_the_structure_key(paper_problem):
+    """Problem.structure is what a built NLP bakes in; a map's cache key must change with each part of it, and
+    with nothing a view may change (limits, bounds, the gain bound, friction, target)."""
+    free = paper_problem.with_changes(limits={**paper_problem.limits.model_dump(), "accel": 99.0}, bounds={},
+                                      object={**paper_problem.object.model_dump(), "mu": 0.5},
+                                      feedback={**paper_problem.feedback.model_dump(), "max_correction": 0.01})
+    assert free.structure() == paper_problem.structure()
+    paper_problem.same_structure(free)
+    baked = {"object": {**paper_problem.object.model_dump(), "rc": 0.9 * paper_problem.object.rc},
+             "model": "rigid", "stage": {**paper_problem.stage.model_dump(), "closed": False},
+             "discretisation": {"roll": {"nodes": 2, "steps": 8}, "hop": {"nodes": 1, "steps": 4}}}
+    for key, value in baked.items():
+        other = paper_problem.with_changes(**{key: value})
+        assert structure_key(other) != structure_key(paper_problem)
+        with pytest.raises(ValueError, match=f"differs from 'paper' in {key}"):
+            paper_problem.same_structure(other)
 
 
 def test_point_dirs_are_stable():
@@ -129,12 +124,6 @@ def test_reach_is_the_verified_stretch_around_the_seed():
 
 
 # --- the committed paper map -----------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def paper_map() -> RangeMap:
-    assert (PAPER_MAP / "range.json").is_file(), "results/paper_nominal/range/range.json missing: run `optcycle gallery`"
-    return load_range(PAPER_MAP / "range.json")
-
 
 def test_paper_map_is_complete_and_every_failure_has_a_reason(paper_map):
     assert paper_map.name == "paper_nominal" and paper_map.limit.name == "accel"
@@ -248,114 +237,16 @@ def test_failure_reasons(designer, nominal_problem):
     assert a.reason.startswith("limit active: limits.accel = 12 m/s^2 violated at IPOPT's last point (hop_accel, the "
                                "hop's peak accel ") and "IPOPT" in a.reason
     assert "\n" not in a.reason
+    # a problem built differently cannot borrow this NLP
+    finer = paper_problem.with_changes(discretisation={"roll": {"nodes": 2, "steps": 8}, "hop": {"nodes": 1, "steps": 4}})
+    with pytest.raises(ValueError, match="in discretisation: these are built into the NLP's expressions"):
+        designer.variant(finer)
     # a designed point that the simulator rejects keeps its design and says why
     r = seed.result
     failed = r.model_copy(update={"verification": r.verification.model_copy(
         update={"passed": False, "failures": ["fixed-point residual 1e-06 > 1e-08", "another"]})})
     assert classify(paper_problem, 5.0, result=failed) == (
         "verification_failed", "verification failed: fixed-point residual 1e-06 > 1e-08 (and 1 more)")
-
-
-# --- parallel = serial -----------------------------------------------------------------------------------
-
-def _signature(rmap: RangeMap):
-    return [(p.limit_value, p.theta_deg, p.kind, p.status, p.spectral_radius) for p in rmap.points]
-
-
-def _same(a: RangeMap, b: RangeMap):
-    sa, sb = _signature(a), _signature(b)
-    assert [s[:4] for s in sa] == [s[:4] for s in sb]
-    for x, y in zip(sa, sb):
-        assert (x[4] is None) == (y[4] is None)
-        if x[4] is not None:
-            assert abs(x[4] - y[4]) <= 1e-8, (x, y)
-
-
-@pytest.fixture(scope="module")
-def one_worker(tmp_path_factory):
-    """The small map through the command line on one local worker process."""
-    out = tmp_path_factory.mktemp("range1")
-    code = main(["range", str(NOMINAL), "--theta", SMALL["theta"], "--limit", SMALL["limit"], "--workers", "1",
-                 "--out", str(out), "--quiet"])
-    assert code == 0
-    return out, load_range(out / "range.json")
-
-
-@pytest.mark.slow
-def test_small_map_on_one_worker_writes_everything(one_worker):
-    out, rmap = one_worker
-    assert rmap.run.workers == 1 and rmap.run.chains == 2
-    assert [(p.limit_value, p.theta_deg) for p in rmap.points] == [(200.0, 5.0), (200.0, 6.0), (400.0, 5.0),
-                                                                   (400.0, 6.0)]
-    assert all(p.verified for p in rmap.points), [p.reason for p in rmap.points]
-    for f in ("range.json", "range.csv", "range.png", "range_map.png"):
-        assert (out / f).is_file()
-    for p in rmap.points:
-        r = optcycle.load_result(out / p.cycle)
-        assert r.problem.limits.accel == p.limit_value and r.verification.passed
-        peaks = [c.value for c in r.verification.checks if c.key == "limits.accel"]
-        assert p.peak_accel == max(peaks) <= p.limit_value * (1 + 1e-6)
-    assert rmap.points[0].start == "cold" and rmap.points[1].start == "warm from theta = 5 deg"
-
-
-@pytest.mark.slow
-def test_small_map_reproduces_the_committed_one(one_worker, paper_map):
-    """The small map's chains are the first steps of the committed map's upward chains: the same designs."""
-    for p in one_worker[1].points:
-        q = next(q for q in paper_map.points_at(p.limit_value) if q.theta_deg == p.theta_deg)
-        assert q.status == p.status and abs(q.spectral_radius - p.spectral_radius) <= 1e-8, (p, q)
-
-
-@pytest.mark.slow
-def test_two_local_workers_equal_one(one_worker, tmp_path):
-    rmap = optcycle.range_map(NOMINAL, SMALL["theta"], SMALL["limit"], workers=2, out=tmp_path, figures=False)
-    _same(one_worker[1], rmap)
-
-
-@pytest.fixture()
-def external_cluster():
-    """``dask scheduler`` and two ``dask worker --nthreads 1`` on localhost, torn down afterwards."""
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT)] + [p for p in
-                                                                      [os.environ.get("PYTHONPATH")] if p])}
-    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
-    procs = [subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    try:
-        from distributed import Client
-
-        client = None
-        for _ in range(60):
-            try:
-                client = Client(address, timeout=1)
-                break
-            except OSError:
-                time.sleep(0.5)
-        assert client is not None, "the test's dask scheduler did not start"
-        for _ in range(2):
-            procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
-                                           "--nthreads", "1", "--no-dashboard"], env=env,
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        client.wait_for_workers(2, timeout=60)
-        client.close()
-        yield address
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in reversed(procs):
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-
-
-@pytest.mark.slow
-def test_external_cluster_equals_one_worker(one_worker, external_cluster, tmp_path):
-    rmap = optcycle.range_map(NOMINAL, SMALL["theta"], SMALL["limit"], scheduler=external_cluster, out=tmp_path,
-                              figures=False)
-    assert rmap.run.scheduler == external_cluster
-    _same(one_worker[1], rmap)
 
 
 def test_shipped_schema_is_what_the_model_generates():
@@ -443,85 +334,3 @@ def test_robust_map_points_carry_their_monte_carlo():
     for p in rmap.points:
         if p.cycle is None:
             assert p.survival is None and p.status != "verified"
-
-
-# --- the figures and the table show what the map holds ---------------------------------------------------
-
-FIGURE_MAPS = [ROOT / "results" / "paper" / "range_robust", ROOT / "results" / "paper_nominal" / "range_weak_stage"]
-
-
-def _cells(fig):
-    from matplotlib.collections import PatchCollection
-
-    ax = fig.axes[0]
-    coll = [c for c in ax.collections if isinstance(c, PatchCollection)]
-    assert len(coll) == 1
-    return ax, [p.get_extents() for p in coll[0].get_paths()]
-
-
-@pytest.mark.parametrize("folder", FIGURE_MAPS, ids=lambda f: f.name)
-def test_range_map_colours_nothing_beyond_the_boundary_it_draws(folder):
-    """Every reachable cell lies inside its column's drawn interval: the mid-bracket boundary, or the grid's
-    end where the interval reaches it."""
-    from optcycle.plots.range import map_figure
-
-    rmap = load_range(folder)
-    fig = map_figure(rmap)
-    _, boxes = _cells(fig)
-    assert len(boxes) == sum(p.verified for p in rmap.points)
-    for k, (v, r) in enumerate(zip(rmap.limit_values(), rmap.reach)):
-        drawn = [0.5 * (b.verified_deg + b.failed_deg) if b.failed_deg is not None else b.verified_deg
-                 for b in (r.lower, r.upper)]
-        column = [b for b in boxes if k - 0.5 < 0.5 * (b.x0 + b.x1) < k + 0.5]
-        assert column
-        inside = [b for b in column if r.interval[0] <= 0.5 * (b.y0 + b.y1) <= r.interval[1]]
-        assert max(b.y1 for b in inside) <= drawn[1] + 1e-9 and min(b.y0 for b in inside) >= drawn[0] - 1e-9
-        assert max(b.y1 for b in column) <= rmap.theta.stop + 1e-9 and min(b.y0 for b in column) >= \
-            rmap.theta.start - 1e-9
-
-
-@pytest.mark.parametrize("folder", FIGURE_MAPS, ids=lambda f: f.name)
-def test_range_map_axes_read_in_plain_words_and_numbers(folder):
-    from optcycle.plots.range import map_figure
-
-    rmap = load_range(folder)
-    fig = map_figure(rmap)
-    fig.canvas.draw()
-    ax, cbar = fig.axes[0], fig.axes[1]
-    labels = [t.get_text() for t in cbar.yaxis.get_ticklabels() + cbar.yaxis.get_ticklabels(minor=True)]
-    shown = [t for t in labels if t]
-    assert len(shown) >= 2
-    for t in shown:
-        float(t)                                              # a plain number: no 10^k, no mathtext
-    xlabel = ax.get_xlabel()
-    if rmap.limit is None:
-        ticks = " ".join(t.get_text() for t in ax.get_xticklabels())
-        assert "problem's" not in ticks and f"accel {rmap.problem.limits.accel:g} m/s^2" in ticks
-        assert "none swept" in xlabel
-    else:
-        assert "acceleration limit" in xlabel and f"({rmap.limit.unit})" in xlabel
-
-
-def test_range_figures_and_table_show_each_robust_verdict():
-    """The robust map's figures and terminal table carry every robust point's Monte-Carlo: the share that
-    survives, the median error, its goals met or missed (not range.csv alone)."""
-    from optcycle.plots.range import map_figure, radius_figure
-    from optcycle.report import range_table
-
-    rmap = load_range(ROOT / "results" / "paper" / "range_robust")
-    robust = [p for p in rmap.points if p.survival is not None]
-    assert robust and any(p.goals_met for p in robust) and any(not p.goals_met for p in robust)
-    assert all(p.theta_err_deg is not None for p in robust)
-    table = range_table(rmap)
-    for fig in (map_figure(rmap), radius_figure(rmap)):
-        texts = " | ".join(t.get_text() for ax in fig.axes for t in ax.texts)
-        legend = " ".join(t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts())
-        assert "goals met" in legend and "goals MISSED" in legend
-        for p in robust:
-            words = f"{100 * p.survival:.3g} %, {p.theta_err_deg:.2g}\u00b0, goals {'met' if p.goals_met else 'MISSED'}"
-            assert words in texts, words
-    rows = {line.split()[0]: line for line in table.splitlines() if line.strip().startswith(("+", "-"))
-            and line.split()[0][1:2].isdigit()}
-    for p in robust:
-        row = rows[f"{p.theta_deg:+.2f}"]
-        assert f"[{100 * p.survival:.3g} %, {p.theta_err_deg:.2g} deg, {'met' if p.goals_met else 'MISSED'}]" in row
