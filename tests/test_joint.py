@@ -224,6 +224,28 @@ def test_the_shot_corner_cycles_start_on_the_simulators_run_and_the_symbolic_law
     assert [v for v in Js.violated(g, tol=1e-7) if ".tr" in v] == []
 
 
+def test_at_approach_0_each_corners_shot_run_stays_on_its_own_cycle(started):
+    """The shot runs' homotopy (transients.shoot, ``approach``): started from each copy's own fixed point with its
+    steady integrator state, the law gives the copy's own corrected plate, so every shot landing is the copy's
+    fixed point (its integrators do not move: integral action holds each copy at the target) and nothing is
+    violated; half-way, the run's first landing is away from it."""
+    from optcycle.optimize.transients import SCHEDULE
+
+    J = started["J"]
+    Js = _SHOT_NLPS.get(SCHEDULE[0]) or _SHOT_NLPS.setdefault(SCHEDULE[0], JointNLP(J.problem, J.model,
+                                                                                  shots=SCHEDULE[0]))
+    states, qs = J.orbits_of(J.vars.unpack(started["x0"]), started["plate"])
+    for a in (0.0, 0.5):
+        x0, rows, _, _ = Js.start(started["plate"], states, qs, started["K"], started["Ki"], approach=a)
+        par = Js.parameters(started["theta"], rows, 1.0, approach=a)
+        g = np.asarray(Js.outputs.call({"x": x0, "par": par})["g"]).ravel()
+        assert [v for v in Js.violated(g, tol=1e-7) if ".tr" in v] == []
+        values = Js.vars.unpack(x0)
+        away = max(float(np.max(np.abs(np.asarray(values[f"sc{j}.tr{k}.s"]) - states[j]) / Js.T[:3]))
+                   for j in range(1, len(J.scenarios)) for k in range(SCHEDULE[0]))
+        assert (away < 1e-6) if a == 0.0 else (away > 1e-2), (a, away)
+
+
 def test_where_every_corner_survives_the_joint_design_is_kept(started, solved):
     """The shipped target: every corner's noise-free run from the nominal cycle survives under the joint design's
     law, so no shot cycles are added and the design is the joint NLP's own."""
@@ -277,13 +299,14 @@ def test_a_corner_that_still_falls_with_3_shot_cycles_is_shot_6(started, solved,
     assert SCHEDULE == (3, 6)
     d = started["designer"]
     J = started["J"]
-    built = []
+    built, approaches = [], []
 
     def falling(self, J_, sol):
         return [] if J_.shots >= falls_until else ["rc+10%,I-10%"]
 
-    def rounds(self, J_, x, rows, gp, theta, shot=0.0, mix=None):
+    def rounds(self, J_, x, rows, gp, theta, shot=0.0, mix=None, approach=1.0):
         built.append((J_.shots, shot))
+        approaches.append((J_.shots, shot, approach))
         if J_.shots == 6 and not six_solves:
             return None, gp, 7, False, 1, SimpleNamespace(status="Maximum_Iterations_Exceeded")
         sol = SimpleNamespace(x=x, values=J_.vars.unpack(x), status="Solve_Succeeded", shot=None)
@@ -295,6 +318,7 @@ def test_a_corner_that_still_falls_with_3_shot_cycles_is_shot_6(started, solved,
     sol, Js, gains, text = d._corner_safe(J, solved, None, "joint", started["theta"])
     counts = [n for n, _ in built]
     assert counts[0] == 3 and (6 in counts) == (falls_until > 3)
+    assert approaches[:2] == [(3, 0.1, 0.5), (3, 0.1, 1.0)]      # the runs' start moved to the nominal cycle first
     assert "their first 3 cycles shot (share" in text
     if falls_until == 3:
         assert Js.shots == 3 and "6 cycles" not in text and "every corner's run survives" in text

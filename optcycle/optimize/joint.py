@@ -64,11 +64,12 @@ from .robust import JITTER, limited_quantities
 from .scenarios import scenarios, weights
 from .transients import SymbolicLaw, shoot
 
-PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu", "mu_low", "w_shot", "w_cost",
-          "w_theta", "w_X", "w_window")
+PARAMS = ("theta_target", "speed", "accel", "stroke", "apex", "max_landing_deg", "mu", "mu_low", "w_shot", "approach",
+          "w_cost", "w_theta", "w_X", "w_window")
 """The NLP's scalar parameters: the target (rad), the limits (SI, deg), the friction coefficient and the set's lowest
 one (the corners' shot cycles, :mod:`.transients`), the share of the corners' start-up cost that is the shot
-cycles' (the rest the linear Gramian's; both unused without shot cycles), the weights of the cost and of the squared
+cycles' (the rest the linear Gramian's) and where their run starts (``approach``: 0 on the copy's own cycle, 1 on
+the nominal one as a Monte-Carlo run does; :func:`.transients.shoot`; both unused without shot cycles), the weights of the cost and of the squared
 steady medians of ``|theta - target|`` and ``|X - target|`` (:data:`MEDIANS`) over the squared medians of their typical
 sizes (:data:`.jointpoints.DESIGN`, or a steady floor's, :data:`FLOORS`), and the share of the start-up left in the
 Monte-Carlo's window that those medians count (0 or 1; with ``medians`` only), then the optional limits the problem declares
@@ -302,7 +303,7 @@ class JointNLP(JointPoints):
         if j and shots:             # the copy's first cycles as a run makes them (:mod:`.transients`)
             th_tr, shot = shoot(V, C, self.trs_shot[j], self.cycles[j].plate, law, pb, sc.model, par,
                                 lambda m_, z_, s_j=s_j, z=z: ca.vertcat(m_ - s_j, z_ - z) / self.T, Gs, Qe,
-                                th_max, pre, shots)
+                                th_max, pre, shots, (s_j, z))
             named.update({f"shot_theta{j}": th_tr, f"startup_linear{j}": startup, f"startup_shot{j}": shot})
             startup = (1 - par["w_shot"]) * startup + par["w_shot"] * shot
         # the rows' spreads
@@ -364,13 +365,14 @@ class JointNLP(JointPoints):
         return self._solver
 
     def solve(self, x0: np.ndarray, theta: float, rows: Rounds, box: float | None = None, shot: float = 0.0,
-              mix: tuple = DESIGN) -> Solution:
+              mix: tuple = DESIGN, approach: float = 1.0) -> Solution:
         """Solve from ``x0`` at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the plate
         inside the trust region ``box`` (:meth:`box`) and the share ``shot`` of the corners' start-up cost that is
-        their shot cycles' (with :attr:`shots`); ``mix`` the cost's (:data:`.jointpoints.DESIGN`, :data:`FLOORS`). One solver
+        their shot cycles' (with :attr:`shots`; their run from ``approach`` of the way from each copy's own cycle
+        to the nominal one, :func:`.transients.shoot`); ``mix`` the cost's (:data:`.jointpoints.DESIGN`, :data:`FLOORS`). One solver
         serves every solve (its exact Hessian is the build's cost): a later round starts from the previous solution at
         IPOPT's small initial barrier."""
-        par = self._par_last = self.parameters(theta, rows, shot, mix)
+        par = self._par_last = self.parameters(theta, rows, shot, mix, approach)
         lbx, ubx = self.box(x0, box)
         args = {"x0": x0, "p": par, "lbx": lbx, "ubx": ubx, "lbg": self.lbg, "ubg": self.ubg}
         solver = self.solver

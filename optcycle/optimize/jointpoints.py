@@ -44,11 +44,13 @@ class JointPoints:
     (``vars``), its outputs and its copies, and builds nothing."""
 
     def start(self, plate, states: list[np.ndarray], qs: list[np.ndarray], K: np.ndarray | None = None,
-              Ki: np.ndarray | None = None) -> tuple[np.ndarray, Rounds, GainProblem, tuple[np.ndarray, np.ndarray]]:
+              Ki: np.ndarray | None = None, approach: float = 1.0
+              ) -> tuple[np.ndarray, Rounds, GainProblem, tuple[np.ndarray, np.ndarray]]:
         """The start from a plate, each copy's fixed point and corrected parameters, and gains (the sequential
         design's, :mod:`.robust`; ``None``: designed here by the gain NLP on these copies): each copy's orbit
         re-simulated for this NLP's sensitivities, its linear data, every covariance, Gramian and certificate at
-        their values there, the slacks at what the start breaks. Returns ``x0``, the rows' sensitivities, the
+        their values there, the slacks at what the start breaks; the shot cycles (with :attr:`shots`) the run
+        from ``approach`` of the way from each copy's own cycle to the nominal one (:func:`.transients.shoot`). Returns ``x0``, the rows' sensitivities, the
         copies' linear data and the gains."""
         from types import SimpleNamespace
 
@@ -93,8 +95,10 @@ class JointPoints:
             values[f"{pre}z"] = np.linalg.lstsq(Ki, r, rcond=None)[0]
             if j and self.shots:
                 law = law_of(self.fb_params, self.integral.errors, K, Ki, states[0], plate)
-                values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law, states[0], pre,
-                                           self.shots))
+                rest = 1.0 - approach
+                values.update(start_values(Simulator(self.cycles[j]), self.trs_shot[j], law,
+                                           np.asarray(states[0]) - rest * ds0, pre, self.shots,
+                                           rest * values[f"{pre}z"]))
         if self.medians:
             values.update(self._window_values([np.asarray(ev[f"Acl{j}"]) for j in range(len(self.scenarios))]))
             values.update(self.median_values(values))
@@ -180,14 +184,15 @@ class JointPoints:
             return par["max_landing_deg"]
         return par[name.split("_", 1)[1]]
 
-    def parameters(self, theta: float, rows: Rounds, shot: float = 0.0, mix: tuple = DESIGN) -> np.ndarray:
+    def parameters(self, theta: float, rows: Rounds, shot: float = 0.0, mix: tuple = DESIGN,
+                   approach: float = 1.0) -> np.ndarray:
         """The NLP's parameters at the target ``theta`` (rad) with the rows' sensitivities ``rows``, the share
-        ``shot`` of the corners' start-up cost that is their shot cycles' and the cost's ``mix`` (:data:`DESIGN`,
-        :data:`.joint.FLOORS`)."""
+        ``shot`` of the corners' start-up cost that is their shot cycles', where their run starts (``approach``,
+        :data:`.joint.PARAMS`) and the cost's ``mix`` (:data:`DESIGN`, :data:`.joint.FLOORS`)."""
         lim, unc = self.problem.limits, self.problem.uncertainty
         mu = self.problem.object.mu
         head = [theta, lim.speed, lim.accel, lim.stroke, lim.apex, lim.max_landing_deg, mu,
-                mu if unc is None else unc.lowest_mu(mu), shot, *mix, *optional_limits(self.problem).values()]
+                mu if unc is None else unc.lowest_mu(mu), shot, approach, *mix, *optional_limits(self.problem).values()]
         tail = [np.asarray(R[j], float).ravel(order="F") for j in range(len(self.scenarios)) for R in (rows.Rs, rows.Rp, rows.Rj)]
         return np.concatenate([np.array(head, float), *tail])
 

@@ -30,6 +30,11 @@ joint design had predicted 0.61). Measured at paper 10 deg on an earlier design:
 design IPOPT ran to its iteration limit (1700 to 2000 iterations, steps of norm 1e3); this ramp solved every step
 (460, 46 and 875 iterations). On this stop's design there the ramp stops at 0.3 (3451 iterations) and every
 Monte-Carlo goal is met."""
+APPROACH = (0.5, 1.0)
+"""Where the corners' shot runs start at the ramp's first share, in turn (``approach``, :func:`.transients.shoot`):
+half-way from each copy's own cycle to the nominal one, then on it, each solve from the last. From the nominal
+cycle a falling corner's simulated run starts the NLP far outside its bounds (paper -15 deg: landings at -27.6,
+-49.4 and -130 deg); from half-way it starts near a feasible run."""
 CORNER_CYCLES = 30
 """Cycles of each corner's noise-free run from the nominal fixed point that decide whether the shot cycles are
 needed (a run that falls within them is a corner the linear design loses)."""
@@ -93,14 +98,16 @@ class JointStages:
                        f"{k} by {100 * v:.2g} %" for k, v in sorted(broke.items(), key=lambda kv: -kv[1])[:4]) + ")"))
         return best, (K, Ki), text
 
-    def _rounds(self, J, x0: np.ndarray, rows, gp, theta: float, shot: float = 0.0, mix: tuple = DESIGN):
+    def _rounds(self, J, x0: np.ndarray, rows, gp, theta: float, shot: float = 0.0, mix: tuple = DESIGN,
+                approach: float = 1.0):
         """Joint NLP solves in trust-region rounds, the rows re-linearised at each solution: ``(best, gp,
         iterations, inside, rounds, last)``; ``best`` None when no round solves. ``mix``: the cost's
-        (:data:`.jointpoints.DESIGN`; a steady floor's, :meth:`_steady_floor`)."""
+        (:data:`.jointpoints.DESIGN`; a steady floor's, :meth:`_steady_floor`); ``shot``, ``approach``: the corners'
+        shot cycles' (:meth:`.joint.JointNLP.solve`)."""
         best, iterations, box, x, inside, rounds, js = None, 0, None, x0, False, 0, None
         for rounds in range(1, JOINT_ROUNDS + 1):
             centre = x
-            js = J.solve(centre, theta, rows, box, shot, mix)
+            js = J.solve(centre, theta, rows, box, shot, mix, approach)
             iterations += js.iterations
             if not js.success:                            # a smaller step from the last good point
                 box = JOINT_BOX if box is None else box / 4
@@ -203,8 +210,8 @@ class JointStages:
     def _corner_safe(self, J, best: Solution, gains, text: str, theta: float):
         """Where a corner's run from the nominal cycle falls under the joint design's law, the joint NLP again
         from the joint design with each corner's first cycles shot (:data:`.transients.SCHEDULE`: the next count
-        where a corner still falls), their start-up cost raised along :data:`SHOT_RAMP` (docs/model.md section 9).
-        Returns ``(solution, NLP, gains, text)``: the last count's design that solved, the joint design itself
+        where a corner still falls), their start-up cost raised along :data:`SHOT_RAMP` (docs/model.md section 9),
+        their runs' start at its first share moved along :data:`APPROACH`. Returns ``(solution, NLP, gains, text)``: the last count's design that solved, the joint design itself
         where none did, said in the text."""
         fallen = self._falling_corners(J, best)
         if not fallen:
@@ -215,19 +222,26 @@ class JointStages:
         for n in SHOT_SCHEDULE:
             Js = self._shot_nlp(J.model, n)
             try:
-                x, rows, gp, _ = Js.start(best.plate, states, qs, *J.gains_of(best.values))
+                x, rows, gp, _ = Js.start(best.plate, states, qs, *J.gains_of(best.values), approach=APPROACH[0])
             except (PhaseError, np.linalg.LinAlgError) as exc:
                 parts.append(f"their first {n} cycles shot had no start ({exc})")
                 break
-            done, iterations, last, still = None, 0, None, []
+            done, iterations, last, still, held = None, 0, None, [], None
             for w in SHOT_RAMP:
-                self._say(f"{n} cycles shot, share {w:g} of the corners' start-up cost")
-                sol, gp_w, it, _, _, js = self._rounds(Js, x, rows, gp, theta, w)
-                iterations += it
+                for a in APPROACH if w == SHOT_RAMP[0] else (1.0,):
+                    self._say(f"{n} cycles shot, share {w:g} of the corners' start-up cost"
+                              + (f", their runs from {a:g} of the way from their own cycles" if a < 1 else ""))
+                    sol, gp_w, it, _, _, js = self._rounds(Js, x, rows, gp, theta, w, approach=a)
+                    iterations += it
+                    if sol is None:
+                        last = status_text(js.status) if js is not None else "no round"
+                        if held is not None and held < 1:
+                            last += f"; their runs held from {held:g} of the way from their own cycles"
+                        break
+                    x, gp, rows, held = sol.x, gp_w, _rows(gp_w), a
                 if sol is None:
-                    last = status_text(js.status) if js is not None else "no round"
                     break
-                done, x, gp, rows = (sol, w), sol.x, gp_w, _rows(gp_w)
+                done = (sol, w)
                 still = self._falling_corners(Js, sol)     # of the last step that solved
                 if not still:
                     break                                 # the least start-up weight that holds every corner

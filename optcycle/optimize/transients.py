@@ -59,14 +59,19 @@ class SymbolicLaw:
 
 def shoot(V: Layout, C: Constraints, tr: Transcription, plate_of: Any, law: SymbolicLaw, problem: Problem,
           model: str, par: dict[str, Any], x_of: Any, Gs: ca.SX, Qe: np.ndarray, th_max: float, pre: str,
-          cycles: int) -> tuple[ca.SX, ca.SX]:
-    """Add copy ``pre``'s first ``cycles`` cycles from ``law.s0``, each on the copy's transcription ``tr``
+          cycles: int, own: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """Add copy ``pre``'s first ``cycles`` cycles from ``law.s0`` with the integrators at zero, as a Monte-Carlo
+    run starts, or, with the parameter ``approach`` a below 1, from ``a`` of the way there from the copy's own
+    cycle (``own``: its fixed point and steady integrator state, where the run stays put at a = 0: a homotopy
+    whose every step starts near a feasible run; at a = 1 the start is ``law.s0`` and zero bit for bit). Each
+    cycle is on the copy's transcription ``tr``
     (built without sensitivities: nothing here needs the monodromy). ``plate_of`` maps a plate vector to a
     :class:`~optcycle.plates.Plate`, ``x_of(m, z)`` gives the copy's scaled error, ``Gs`` and ``Qe`` are the
     copy's start-up Gramian and weights. Returns the landing angles (rad) and the start-up's summed squared
     errors: the shot cycles' own, then the Gramian's linear tail from the last one,
     ``sum_{k<N} x_k^T Q x_k + x_N^T G x_N`` (for the linear loop exactly ``x_0^T G x_0``)."""
-    m, z = law.s0, ca.SX.zeros(len(law.err_idx))
+    rest = 1 - par["approach"]
+    m, z = law.s0 - rest * (law.s0 - own[0]), rest * own[1]
     thetas, total = [], 0
     for k in range(cycles):
         x = x_of(m, z)
@@ -89,11 +94,11 @@ def shoot(V: Layout, C: Constraints, tr: Transcription, plate_of: Any, law: Symb
     return ca.vertcat(*thetas), total + ca.mtimes([x.T, Gs, x])
 
 
-def start_values(sim: Simulator, tr: Transcription, law: FeedbackLaw, s0: np.ndarray, pre: str, cycles: int
-                 ) -> dict[str, np.ndarray]:
-    """The shot cycles' start: the run the law makes from ``s0`` (no noise). A cycle that cannot be simulated
-    repeats the last one that could (IPOPT starts from there)."""
-    ctl = law.controller()
+def start_values(sim: Simulator, tr: Transcription, law: FeedbackLaw, s0: np.ndarray, pre: str, cycles: int,
+                 z0: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The shot cycles' start: the run the law makes from ``s0`` (no noise), its integrators from ``z0`` (default
+    zero). A cycle that cannot be simulated repeats the last one that could (IPOPT starts from there)."""
+    ctl = law.controller(None if z0 is None else np.asarray(z0, float))
     s, values, last = np.asarray(s0, float), {}, None
     for k in range(cycles):
         try:
