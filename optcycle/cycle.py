@@ -1,6 +1,6 @@
-"""One cycle as data: an ordered list of phases with their plate law, vector field, guard and reset
-(docs/model.md section 3). The transcription, the simulator, the checks and the plots iterate over
-:data:`PHASES`; nothing else spells the phase sequence out.
+"""One cycle: the phases of :mod:`optcycle.phases` (plain data, re-exported here) with their plate law, vector
+field, guard and reset as CasADi functions (docs/model.md section 3). The transcription, the simulator, the checks
+and the plots iterate over :data:`PHASES`; nothing else spells the phase sequence out.
 
 A cycle starts just after a landing, the plate at rest at height ``y1``, on the section state
 ``s = (theta, dtheta, X)``:
@@ -29,60 +29,18 @@ one set of physics expressions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from . import plates
+from .phases import CONTACT, EVENTS, PHASES, Contact, Flight   # re-exported: the cycle's phases
 from .physics import Dynamics, make_dynamics
 from .plates import Plate
 from .problem import Problem
 
 
-@dataclass(frozen=True)
-class Contact:
-    """A contact phase: the disk rolls without slip on the plate's ``segment``.
-
-    It starts at the event ``start`` (``None``: the segment's start) and ends at the event ``end``:
-    ``"segment_end"`` or the name of a guard of :attr:`Cycle.guards` (a zero crossing, downwards)."""
-
-    name: str
-    segment: str
-    start: str | None
-    end: str
-    friction: bool
-    grid: str
-    label: str
-
-    kind = "contact"
-
-
-@dataclass(frozen=True)
-class Flight:
-    """The free flight until the landing guard, then the reset (the collision map)."""
-
-    name: str
-    end: str
-    label: str
-
-    kind = "flight"
-
-
-PHASES: tuple[Contact | Flight, ...] = (
-    Contact("roll", "roll", None, "segment_end", True, "roll", "roll"),
-    Contact("hop", "hop", None, "t_nmin", True, "hop", "hop (contact)"),
-    Contact("tail", "hop", "t_nmin", "t_liftoff", False, "tail", "hop (contact)"),
-    Flight("flight", "t_flight", "flight"),
-)
-CONTACT: tuple[Contact, ...] = tuple(p for p in PHASES if isinstance(p, Contact))
-EVENTS: tuple[str, ...] = tuple(p.end for p in PHASES if p.end != "segment_end")
-"""The event times a cycle locates, in order: ``t_nmin``, ``t_liftoff`` (hop start to lift-off),
-``t_flight`` (lift-off to landing)."""
-if tuple(dict.fromkeys(p.segment for p in CONTACT)) != plates.SEGMENTS:     # pragma: no cover - a code change
-    raise ImportError(f"the contact phases run on {[p.segment for p in CONTACT]}, but a plate's segments are "
-                      f"{plates.SEGMENTS} (optcycle.plates.SEGMENTS): one of the two was changed alone")
 DT3_MIN = 1e-3
 """Shortest plate return after the hop, s."""
 

@@ -38,7 +38,11 @@ PEAK_JERK = 60.0
 it jumps to the next segment's (mid-segment it is -30)."""
 SEGMENTS = ("roll", "hop")
 """A plate family's contact segments of a cycle, in order (:meth:`PlateFamily.segment`; the cycle's contact phases
-run on them, :data:`optcycle.cycle.PHASES`)."""
+run on them, :data:`optcycle.phases.PHASES`)."""
+LIFTOFF_SEGMENT = SEGMENTS[-1]
+"""The segment the disk lifts off from (the cycle's lift-off phase runs on it; :mod:`optcycle.cycle` checks): its
+duration bounds the lift-off, its deceleration lifts the disk off, its direction is the toss's, and the flight law
+finishes it."""
 STAGE_SEGMENTS = SEGMENTS + ("return",)
 """Every plate motion of a cycle a stage limit applies to: the contact segments and the return after the hop
 (:func:`return_segment`, the flight law's)."""

@@ -8,7 +8,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from .checks import Check
-from .plates import Plate, end
+from .plates import LIFTOFF_SEGMENT, Plate, end
 
 
 def table(rows: Sequence[Sequence[str]], header: Sequence[str] | None = None, indent: str = "  ") -> str:
@@ -28,7 +28,7 @@ def table(rows: Sequence[Sequence[str]], header: Sequence[str] | None = None, in
 def plate_line(p: Plate) -> str:
     units = p.family.units()
     parts = [f"{k} {float(v):.5g} {units[k]}" for k, v in p.items()]
-    ex, ey = end(p.segment("hop"))
+    ex, ey = end(p.segment(LIFTOFF_SEGMENT))
     phi = math.degrees(math.atan2(float(ey), float(ex)))
     fam = "" if p.family.name == "quintic" else f"   [family {p.family.name}]"
     return "   ".join(parts) + f"   (phi = {phi:.2f} deg){fam}"

@@ -12,7 +12,7 @@ import numpy as np
 
 from . import plates
 from .checks import Check, cycle_checks, failed
-from .cycle import CONTACT
+from .phases import CONTACT
 from .plates import Plate
 
 
@@ -25,7 +25,7 @@ class Trace:
     """Samples of one cycle in time (for plots): time from the cycle's start, s."""
 
     t: np.ndarray
-    phase: np.ndarray          # index into optcycle.cycle.PHASES
+    phase: np.ndarray          # index into optcycle.phases.PHASES
     theta: np.ndarray
     dtheta: np.ndarray
     plate_x: np.ndarray        # plate displacement from the cycle's start, m

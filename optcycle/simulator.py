@@ -18,7 +18,8 @@ import casadi as ca
 import numpy as np
 
 from . import plates
-from .cycle import CONTACT, Contact, Cycle
+from .cycle import Cycle
+from .phases import CONTACT, Contact
 from .integrate import DOP853, WorkLimit
 from .plates import Plate
 from .simrecords import CycleRecord, PhaseError, Simulation, Trace

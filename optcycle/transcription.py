@@ -2,7 +2,7 @@
 
 The cycle map ``P(s; p)`` is written as a square system of shooting equations in the inner unknowns
 ``w`` (a :class:`~optcycle.layout.Layout`: the node states of each contact phase of
-:data:`optcycle.cycle.PHASES`, the event times, the lifted sensitivities):
+:data:`optcycle.phases.PHASES`, the event times, the lifted sensitivities):
 
 - each contact phase: ``nodes`` intervals from its start to its end (the segment's end, or an event
   time that is an unknown with its guard as an equation), each ``steps`` steps of an explicit
@@ -27,9 +27,10 @@ import casadi as ca
 import numpy as np
 
 from . import rk8
-from .cycle import CONTACT, EVENTS, Cycle
+from .cycle import Cycle
+from .phases import CONTACT, EVENTS
 from .layout import Layout
-from .plates import motion
+from .plates import LIFTOFF_SEGMENT, motion
 from .problem import DiscretisationSpec, PhaseGrid
 
 FLIGHT_SAMPLES = 8
@@ -132,9 +133,9 @@ class Transcription:
         s_next = cycle.section_after(y_land)
         dt3, dx3 = cycle.flight_law(y_lo, t_lo, t_fl, p)
         clear, heights = [], []
-        T_hop = p.segment("hop").T
+        T_hop = p.segment(LIFTOFF_SEGMENT).T
         ret = cycle.return_motion(dt3, dx3, p)
-        _, y_end = cycle.segment_start("hop", p)
+        _, y_end = cycle.segment_start(LIFTOFF_SEGMENT, p)
         y_end = y_end + p.hop_rise
         for j in range(1, FLIGHT_SAMPLES + 1):
             sigma = dt3 * j / (FLIGHT_SAMPLES + 1)                # time into the plate's return

@@ -35,7 +35,7 @@ PACKAGE = "optcycle"
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("plates", "sampled", "files")),
     ("problem", ("problem",)),
-    ("model", ("physics", "cycle", "feedback", "checks", "controller", "setpoints")),
+    ("model", ("phases", "physics", "cycle", "feedback", "checks", "controller", "setpoints")),
     ("io", ("records", "result", "report", "progress", "transitionfile")),
     ("transcription", ("transcription", "rk8", "layout")),
     ("sim", ("simulator", "simrecords", "integrate", "analysis")),

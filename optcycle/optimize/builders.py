@@ -12,9 +12,10 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from ..cycle import CONTACT, DT3_MIN
+from ..cycle import DT3_MIN
+from ..phases import CONTACT
 from ..layout import Layout
-from ..plates import LIMITED, SEGMENTS, STAGE_SEGMENTS, Plate, quintic_limits
+from ..plates import LIFTOFF_SEGMENT, LIMITED, SEGMENTS, STAGE_SEGMENTS, Plate, quintic_limits
 from ..problem import Problem
 from ..transcription import Transcription
 from .objectives import OBJECTIVES, Lifted
@@ -178,7 +179,7 @@ def validity(C: Constraints, out: dict[str, ca.SX], p: Plate, par: dict[str, ca.
     C.ineq(f"{pre}clearance", out["clearance"], 0.0, ca.inf)
     C.ineq(f"{pre}apex", out["heights"] - par["apex"], -ca.inf, 0.0, "limits.apex")
     C.ineq(f"{pre}dt3", out["dt3"], DT3_MIN, ca.inf)
-    T_hop = p.segment("hop").T
+    T_hop = p.segment(LIFTOFF_SEGMENT).T
     C.ineq(f"{pre}event_order", ca.vertcat(out["t_liftoff"] - out["t_nmin"], T_hop - out["t_liftoff"]), 0.0, ca.inf)
     if model == "rigid":
         C.ineq(f"{pre}liftoff_gap_accel", out["gap_accel"], 0.0, ca.inf)

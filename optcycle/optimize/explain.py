@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..plates import LIMITED, STAGE_SEGMENTS, peaks, return_segment
+from ..plates import LIFTOFF_SEGMENT, LIMITED, STAGE_SEGMENTS, peaks, return_segment
 from ..problem import STATE_NAMES, Problem
 from .builders import violated
 from .nlp import CycleNLP, Solution
@@ -145,7 +145,7 @@ def _limit_text(seg: str, q: str, value: float, limit: float) -> str:
     unit = {"speed": "m/s", "accel": "m/s^2", "stroke": "m", "jerk": "m/s^3"}[q]
     word = WORDS.get(q, q)
     why = (": a hop lifts off only when the plate decelerates faster than g, and the hop's rise and duration set how "
-           "hard it must" if seg == "hop" and q == "accel" else "")
+           "hard it must" if seg == LIFTOFF_SEGMENT and q == "accel" else "")
     return f"the {seg} needs a peak {word} of {value:.4g} {unit} > limits.{q} = {limit:g} {unit}{why}"
 
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..cycle import Cycle
 from ..layout import Layout
-from ..plates import Plate
+from ..plates import LIFTOFF_SEGMENT, Plate
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
@@ -143,7 +143,7 @@ class CycleNLP:
         # objective; the regularisation weights are NLP parameters (a cold solve starts with weaker ones)
         self.weights = (des.nonnormality, des.gain_weight)
         p = self.cycle.plate(pv)
-        effort = p.family.accel2("hop", p) / par["accel"] ** 2
+        effort = p.family.accel2(LIFTOFF_SEGMENT, p) / par["accel"] ** 2
         J = self.objective.cost(gamma, effort, des) + par["w_nonnormal"] * sum(ca.sumsqr(Ms) for _, Ms in maps)
         if defect is not None:
             J = J + self.defect_weight * defect

@@ -10,6 +10,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..feedback import FeedbackLaw, Integral
+from ..plates import LIFTOFF_SEGMENT
 from ..problem import STATE_NAMES, Problem
 from ..result import BindingOut, FeedbackOut, IntegralOut, Result, complex_list
 from ..simulator import PhaseError, Simulator
@@ -306,13 +307,13 @@ class Designer(JointStages):
                 return sol, how                      # exact enough, not an integration error, or enough
             previous = residual
             d = self.problem.discretisation
-            finer = {"roll": {"nodes": d.roll.nodes, "steps": 2 * d.roll.steps},
-                     "hop": {"nodes": d.hop.nodes, "steps": 2 * d.hop.steps}}
+            finer = {name: {"nodes": grid.nodes, "steps": 2 * grid.steps} for name, grid in d}
             trial = resolve(self.problem.with_changes(discretisation=finer), sol)
             if trial is None:
                 return sol, how
             sol = trial
-            how += f"; refined to {2 * d.roll.steps}/{2 * d.hop.steps} steps (fixed-point residual was {residual:.1e})"
+            how += (f"; refined to {'/'.join(str(g['steps']) for g in finer.values())} steps (fixed-point residual was "
+                    f"{residual:.1e})")
         return sol, how
 
     def _resolve_plate(self, problem: Problem, sol: Solution, theta: float) -> Solution | None:
@@ -352,7 +353,7 @@ class Designer(JointStages):
             bound["abs_cos_theta"] = abs(math.cos(s[0]))
         obj, X0 = pb.object, pb.target.X
         t_lo, t_fl = sol.event("t_liftoff"), sol.event("t_flight")
-        dt3 = t_lo + t_fl - float(p.segment("hop").T)
+        dt3 = t_lo + t_fl - float(p.segment(LIFTOFF_SEGMENT).T)
         travel = self.sim.cycle_map(s, p).travel if ver.fixed_point_residual is not None else None
         return Result(
             name=pb.name, model=nlp.cycle.model,

@@ -18,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
+from ..phases import SPAN_LABELS
 from .panels import Run
 
 DPI = 100
@@ -26,8 +27,9 @@ DPI = 100
 STYLE = {"font.size": 9.5, "axes.titlesize": 10.5, "axes.labelsize": 9.5, "legend.fontsize": 8.5,
          "figure.titlesize": 11, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.4}
 
-PHASE_NAMES = ("roll", "hop (contact)", "flight")
-"""Shaded spans of a cycle: the roll, the hop until lift-off (its tail included), the flight."""
+PHASE_NAMES = SPAN_LABELS
+"""Shaded spans of a cycle (:data:`optcycle.cycle.SPAN_LABELS`): the roll, the hop until lift-off (its tail
+included), the flight."""
 PHASE_COLOURS = ("#cfe3f7", "#fbd9b0", "#e3f1dc")
 RUN_COLOURS = ("#1f5fa8", "#c2401f", "#2b8a3e", "#7d3c98", "#b8860b")
 
