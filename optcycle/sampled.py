@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .plates import Param, PlateFamily, _deriv, _horner
+from .plates import SEGMENTS, Param, PlateFamily, _deriv, _horner
 
 
 class SampledPath:
@@ -91,15 +91,18 @@ class SampledSegment:
 
 
 class SampledFamily(PlateFamily):
-    """A cycle's ``roll`` (``durations["roll"]`` long, from ``start``) and ``hop`` (next) on a sampled path."""
+    """A cycle's segments (:data:`optcycle.plates.SEGMENTS`, the roll then the hop), each ``durations[name]`` long,
+    one after the other from ``start``, on a sampled path."""
 
     name = "sampled"
     description = "roll and hop interpolated from a controller's setpoints"
     params = (Param("alpha", "m", "flight-phase offset of the plate under the object (the article's Eq. 35)"),)
 
     def __init__(self, path: SampledPath, durations: Mapping[str, float], start: float = 0.0) -> None:
-        T1, T2 = float(durations["roll"]), float(durations["hop"])
-        self.segments = {"roll": SampledSegment(path, start, T1), "hop": SampledSegment(path, start + T1, T2)}
+        self.segments, t = {}, float(start)
+        for name in SEGMENTS:
+            self.segments[name] = SampledSegment(path, t, float(durations[name]))
+            t += float(durations[name])
 
     def segment(self, name: str, p: Mapping[str, Any]) -> SampledSegment:  # type: ignore[override]
         return self.segments[name]

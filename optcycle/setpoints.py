@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .files import write_text
-from .plates import Plate, Segment, end, motion, return_segment
+from .plates import SEGMENTS, Plate, Segment, end, motion, return_segment
 
 COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("t", "s", "time from the first cycle's start (just after a landing)"),
@@ -37,8 +37,8 @@ FORMATS = ("csv", "json")
 
 def cycle_segments(plate: Plate, dt3: float) -> list[tuple[str, Segment]]:
     """The plate's segments of one cycle: roll, hop and the re-centring return of duration ``dt3`` (s)."""
-    return [("roll", plate.segment("roll")), ("hop", plate.segment("hop")),
-            ("return", return_segment(dt3, -plate.travel(), plate.hop_rise))]
+    return ([(name, plate.segment(name)) for name in SEGMENTS]
+            + [("return", return_segment(dt3, -plate.travel(), plate.hop_rise))])
 
 
 @dataclass(frozen=True)

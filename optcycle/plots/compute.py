@@ -20,7 +20,7 @@ import numpy as np
 
 from ..analysis import AnalysisError, fd_jacobian, find_fixed_point, multipliers as eigs
 from ..cycle import Cycle
-from ..plates import LIMITED
+from ..plates import LIFTOFF_SEGMENT, LIMITED, SEGMENTS
 from ..problem import Problem
 from ..result import Result
 from ..simulator import CycleRecord, PhaseError, Simulation, Simulator
@@ -90,7 +90,7 @@ def _track(run: Simulation, problem: Problem, cycles: int) -> Track:
         tr = rec.trace
         parts.append((t0 + tr.t, np.full(tr.t.size, k), tr.phase, tr.theta, tr.dtheta,
                       x0 + plate_starts[k] + tr.plate_x, y1 + tr.plate_y, run.origin + tr.centre_x, y1 + tr.centre_y))
-        t_roll = float(rec.plate.segment("roll").T)
+        t_roll = float(rec.plate.segment(SEGMENTS[0]).T)
         spans.append((t0, t0 + t_roll, t0 + t_roll + rec.t_liftoff, t0 + float(tr.t[-1])))
         t0 += float(tr.t[-1])
         starts.append(t0)
@@ -131,10 +131,10 @@ def _orbit(sims: _Sims) -> Orbit | None:
     tr, p = rec.trace, rec.plate
     left = np.logspace(-9, math.log10(rec.t_liftoff), ZOOM_SAMPLES)
     t = rec.t_liftoff - left
-    N, f = sims.sim.forces("hop", rec.contact_state("hop", t), t, p.vector())
+    N, f = sims.sim.forces(LIFTOFF_SEGMENT, rec.contact_state(LIFTOFF_SEGMENT, t), t, p.vector())
     return Orbit(t=tr.t, contact=tr.contact, theta=tr.theta, plate_x=tr.plate_x, plate_y=tr.plate_y,
-                 normal=tr.normal, friction=tr.friction, t_roll=float(p.segment("roll").T),
-                 t_hop=float(p.segment("hop").T), t_nmin=rec.t_nmin, t_liftoff=rec.t_liftoff, t_flight=rec.t_flight,
+                 normal=tr.normal, friction=tr.friction, t_roll=float(p.segment(SEGMENTS[0]).T),
+                 t_hop=float(p.segment(LIFTOFF_SEGMENT).T), t_nmin=rec.t_nmin, t_liftoff=rec.t_liftoff, t_flight=rec.t_flight,
                  dt3=rec.dt3, min_normal_force=rec.min_normal_force, max_friction_ratio=rec.max_friction_ratio,
                  slip_window_s=rec.slip_window_s, zoom_left=left, zoom_normal=N, zoom_friction=f)
 
