@@ -254,7 +254,7 @@ class Simulator:
             liftoff_gap_accel=float(cyc.liftoff_gap_accel(y_lo, t_lo, p)),
             landing_deg=abs(math.degrees(float(y_land[0]))),
         )
-        segs = {"roll": p.segment("roll"), "hop": p.segment("hop"), "return": cyc.return_motion(dt3, dx3, p)}
+        segs = {**{name: p.segment(name) for name in plates.SEGMENTS}, "return": cyc.return_motion(dt3, dx3, p)}
         for name, seg in segs.items():
             quantities.update({f"{name}_{k}": v for k, v in plates.peaks(seg).items()})
         s1 = np.asarray(cyc.section_after(y_land)).ravel()
@@ -287,7 +287,7 @@ class Simulator:
         from scipy.optimize import brentq
 
         mu, pv = self.mu, p.vector()
-        hop = [ph for ph in CONTACT if ph.segment == "hop"]
+        hop = [ph for ph in CONTACT if ph.segment == plates.LIFTOFF_SEGMENT]
         t = np.concatenate([samples[ph.name][0] for ph in hop])
         h = np.concatenate([mu * samples[ph.name][2] - np.abs(samples[ph.name][3]) for ph in hop])
         h[-1] = -1.0                                     # at lift-off N = 0 while f is finite
@@ -296,7 +296,7 @@ class Simulator:
             return t_lo
         i = int(ok[-1])
         where = {ph.name: (samples[ph.name][0][0], samples[ph.name][0][-1]) for ph in hop}
-        forces = self._forces1["hop"]
+        forces = self._forces1[plates.LIFTOFF_SEGMENT]
 
         def margin(tt: float) -> float:
             name = next(n for n, (a, b) in where.items() if a <= tt <= b)
@@ -310,7 +310,10 @@ class Simulator:
     def _trace(self, s0, p: Plate, samples, t_f, y_f, cy, plate_f) -> Trace:
         cyc, r = self.cycle, self.cycle.dyn.r
         parts = []
-        t_start = {"roll": 0.0, "hop": float(p.segment("roll").T)}
+        t_start, t = {}, 0.0
+        for name in plates.SEGMENTS:                     # each segment's start in the cycle
+            t_start[name] = t
+            t += float(p.segment(name).T)
         for i, ph in enumerate(CONTACT):
             ts, qs, N, f = samples[ph.name]
             (px, py), _, _ = cyc.plate_state(ph.segment, ts, p)
