@@ -17,7 +17,7 @@ def test_the_joint_nlp_solves_where_a_far_infeasible_step_sent_it_into_restorati
     (committed: the designer's problem, on the steps its refinement doubled, the sequential design, the rows): with
     IPOPT's default filter bound
     (``theta_max_fact`` 1e4) one step went to a constraint violation of 232, restoration followed and the solve
-    ended at its iteration limit, twice; with :data:`~optcycle.optimize.joint.THETA_MAX_FACT` it solves, to a design
+    ended at its iteration limit, twice; with :data:`~optcycle.optimize.jointipopt.THETA_MAX_FACT` it solves, to a design
     that needs no slack."""
     from optcycle.optimize.jointpoints import Rounds
     from optcycle.problem import Problem

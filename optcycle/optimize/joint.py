@@ -52,11 +52,12 @@ from ..plates import LIMITED, STAGE_SEGMENTS
 from ..problem import STATE_NAMES, Problem
 from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
-from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables,
-                       ipopt_options, limits, optional_limits, plate_variables, stage, validity)
+from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables, limits,
+                       optional_limits, plate_variables, stage, validity)
 from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, selector
 from .nlp import CycleNLP, Solution
 from .objectives import schur_cohn
+from .jointipopt import options
 from .jointpoints import DESIGN, MEDIANS, JointPoints, Rounds
 from .matrices import power, sym_matrix, tri, unit
 from .prediction import MEDIAN
@@ -81,9 +82,6 @@ def param_names(problem: Problem) -> tuple[str, ...]:
     return PARAMS + tuple(optional_limits(problem))
 
 
-TOL = 1e-8
-"""IPOPT's own default tolerance (the problem's ``design.tol`` is for the plate NLP; covariances sum round-off over
-hundreds of terms)."""
 FLOOR_COST = (1.0, 0.1, 0.01)
 """A steady floor keeps the design's cost beside its error's variance, at these weights in turn, each solve started
 from the last (a continuation from the design). Alone, that variance leaves the other gains' directions flat and
@@ -94,21 +92,6 @@ minimum."""
 FLOORS = {"theta_err_deg": (1.0, 0.0), "X_err": (0.0, 1.0)}
 """The weights ``w_theta, w_X`` of a goal's steady floor: the squared steady median of its error (:data:`MEDIANS`;
 with the slacks' penalty), beside the design's cost at :data:`FLOOR_COST`."""
-THETA_MAX_FACT = 10.0
-"""IPOPT's filter refuses every trial point whose constraint violation exceeds this factor times ``max(1, its
-start's)`` (IPOPT's default: 1e4). The joint NLP starts from a certified, nearly feasible design; with the default,
-at paper -15 deg (2026-12-18) it took a step of length 1.4e3 to a violation of 232, fell into restoration and ended
-at its iteration limit twice, where with 10 it solved in 103 iterations to the same optimum (J equal to 7 digits).
-At the shipped targets the path is the same (bit for bit: 45 and 19 iterations)."""
-MU_INIT = 1e-4
-"""The initial barrier: the start is a certified design near the optimum, not a cold guess."""
-MAX_ITER = 500
-"""IPOPT's iteration limit per joint solve. Measured (2026-12-17): from the nominal design at the paper's target the
-joint NLP solved in 343 iterations, past the 300 it had."""
-SHOT_MAX_ITER = 1500
-"""The iteration limit with the corners' first cycles shot (:attr:`JointNLP.shots`): at paper 15 deg
-(2026-12-17) the ramp reached :data:`MAX_ITER` in every round of its first step, where at this limit it solved
-every step (987 iterations in all) and every corner's run survives."""
 
 
 @dataclass
@@ -181,18 +164,7 @@ class JointNLP(JointPoints):
         self.rows = limited_quantities(pb)
         m = len(self.rows)
         scales = np.array(des.scales.vector())
-        self.typ = np.concatenate([scales, scales[self.err_idx]])
-        # the covariances' and Gramians' coordinates: the typical sizes the cost measures in
-        size = np.array([SIZES["theta"], SIZES["theta"] * scales[1] / scales[0], SIZES["X"]])
-        self.T = np.concatenate([size, size[self.err_idx]])
-        Ti, Sc = np.diag(1 / self.T), np.diag(self.typ)
-        Sv = np.diag(np.asarray(unc.noise.vector(), float) ** 2)
-        Sj = np.diag([getattr(unc.jitter, k) ** 2 for k in self.jitter])
-        Csel = selector(self.err_idx)
-        th_max = math.radians(pb.limits.max_landing_deg)
-        qe = np.zeros(n)
-        qe[0], qe[2] = 1 / SIZES["theta"] ** 2, 1 / SIZES["X"] ** 2
-        Qe = self.Qe = np.diag(self.T) @ np.diag(qe) @ np.diag(self.T)       # the start-up's weights, scaled
+        Ti, Sc, Sv, Sj, Csel, th_max, Qe = self._constants(scales, n)
 
         V = self.vars = Layout()
         self.param_names = param_names(pb)
@@ -219,15 +191,7 @@ class JointNLP(JointPoints):
             for k in range(2):
                 spread[k].append(var_j[k])
             cost = cost + shares[j] * term
-        # the errors' spreads the floor weighs, over their typical sizes: the set's mean variances, or the Monte-Carlo's
-        # steady medians of |theta - target| and |X - target| (over MEDIAN): the copies' mixture median
-        # (:func:`.prediction.mixture_median`), each a variable with its defining equation
-        weighed = [sum(w * v for w, v in zip(shares, var)) for var in spread]
-        for k, (name, var) in enumerate(zip(MEDIANS, spread) if self.medians else ()):
-            m_ = V.add(name, ca.SX.sym(name), 0.0, ca.inf)
-            C.eq(name, sum(w * ca.erf(m_ / ca.sqrt(2 * ca.fmax(v, 1e-12))) for w, v in zip(shares, var)) - 0.5,
-                 "uncertainty")
-            weighed[k] = (m_ / MEDIAN) ** 2
+        weighed = self._weighed(V, C, shares, spread)
         y = ca.vertcat(ca.vec(K) * np.repeat(scales, nfb), ca.vec(Ki) * np.repeat(scales[self.err_idx], nfb))
         y = y / fb.max_correction
         J = (par["w_cost"] * cost + par["w_theta"] * weighed[0] + par["w_X"] * weighed[1] + 1e-6 * ca.sumsqr(y)
@@ -238,15 +202,39 @@ class JointNLP(JointPoints):
         self._nlp = {"x": V.x, "p": self._par_syms, "f": J, "g": g}
         self.outputs = ca.Function("joint_outputs", [V.x, self._par_syms], [*named.values(), g, J],
                                    ["x", "par"], [*named, "g", "J"])
-        # started from a design with its plate on bounds and slacks at zero: IPOPT must not push them inside
-        self._opts = {**ipopt_options(pb), "ipopt.max_iter": SHOT_MAX_ITER if shots else MAX_ITER,
-                      "ipopt.tol": TOL, "ipopt.constr_viol_tol": 1e-9,
-                      "ipopt.bound_push": 1e-9,
-                      "ipopt.bound_frac": 1e-9, "ipopt.mu_init": MU_INIT, "ipopt.theta_max_fact": THETA_MAX_FACT,
-                      "ipopt.mu_strategy": "monotone", "show_eval_warnings": False}
+        self._opts = options(pb, shots)
         self._solver = None
         self.lbx, self.ubx = self.bounds(pb)
         self._m = m
+
+    def _constants(self, scales: np.ndarray, n: int) -> tuple:
+        """The constant matrices every copy uses (:class:`_Shared`): the covariances' and Gramians' coordinates
+        (``T``, the typical sizes the cost measures in, and ``typ``, the design's scales), the noise's and jitter's
+        covariances, the integrators' selector, the landing bound (rad) and the start-up's weights, scaled."""
+        pb, unc = self.problem, self.problem.uncertainty
+        self.typ = np.concatenate([scales, scales[self.err_idx]])
+        size = np.array([SIZES["theta"], SIZES["theta"] * scales[1] / scales[0], SIZES["X"]])
+        self.T = np.concatenate([size, size[self.err_idx]])
+        Ti, Sc = np.diag(1 / self.T), np.diag(self.typ)
+        Sv = np.diag(np.asarray(unc.noise.vector(), float) ** 2)
+        Sj = np.diag([getattr(unc.jitter, k) ** 2 for k in self.jitter])
+        qe = np.zeros(n)
+        qe[0], qe[2] = 1 / SIZES["theta"] ** 2, 1 / SIZES["X"] ** 2
+        self.Qe = np.diag(self.T) @ np.diag(qe) @ np.diag(self.T)
+        return Ti, Sc, Sv, Sj, selector(self.err_idx), math.radians(pb.limits.max_landing_deg), self.Qe
+
+    def _weighed(self, V: Layout, C: Constraints, shares: Any, spread: list) -> list:
+        """The errors' spreads the floor weighs, over their typical sizes: the set's mean variances, or (with
+        :attr:`medians`) the Monte-Carlo's steady medians of ``|theta - target|`` and ``|X - target|`` over
+        :data:`.prediction.MEDIAN`: the copies' mixture median (:func:`.prediction.mixture_median`), each a variable
+        with its defining equation."""
+        weighed = [sum(w * v for w, v in zip(shares, var)) for var in spread]
+        for k, (name, var) in enumerate(zip(MEDIANS, spread) if self.medians else ()):
+            m_ = V.add(name, ca.SX.sym(name), 0.0, ca.inf)
+            C.eq(name, sum(w * ca.erf(m_ / ca.sqrt(2 * ca.fmax(v, 1e-12))) for w, v in zip(shares, var)) - 0.5,
+                 "uncertainty")
+            weighed[k] = (m_ / MEDIAN) ** 2
+        return weighed
 
     def _add_copy(self, b: "_Shared", j: int, sc: Any, tr: Transcription, R: dict, slacks: list, named: dict
                   ) -> tuple[Any, tuple[Any, Any]]:
