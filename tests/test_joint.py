@@ -40,6 +40,16 @@ def solved(started):
     return s["J"].solve(s["x0"], s["theta"], s["rows"])
 
 
+_SHOT_NLPS: dict = {}
+"""The shot NLPs of the paper's problem by shot count, built once for this file's tests (as one designer keeps them)."""
+
+
+def _shot_nlp(J, shots: int) -> JointNLP:
+    if shots not in _SHOT_NLPS:
+        _SHOT_NLPS[shots] = JointNLP(J.problem, J.model, shots=shots)
+    return _SHOT_NLPS[shots]
+
+
 def _cost(J, x, s):
     return float(J.outputs.call({"x": x, "par": J.parameters(s["theta"], s["rows"])})["J"])
 
@@ -213,7 +223,7 @@ def test_the_shot_corner_cycles_start_on_the_simulators_run_and_the_symbolic_law
     from optcycle.optimize.transients import SCHEDULE
 
     J = started["J"]
-    Js = JointNLP(J.problem, J.model, shots=SCHEDULE[0])
+    Js = _shot_nlp(J, SCHEDULE[0])
     states, qs = J.orbits_of(J.vars.unpack(started["x0"]), started["plate"])
     x0, rows, _, _ = Js.start(started["plate"], states, qs, started["K"], started["Ki"])
     g = np.asarray(Js.outputs.call({"x": x0, "par": Js.parameters(started["theta"], rows, 1.0)})["g"]).ravel()
@@ -232,8 +242,7 @@ def test_at_approach_0_each_corners_shot_run_stays_on_its_own_cycle(started):
     from optcycle.optimize.transients import SCHEDULE
 
     J = started["J"]
-    Js = _SHOT_NLPS.get(SCHEDULE[0]) or _SHOT_NLPS.setdefault(SCHEDULE[0], JointNLP(J.problem, J.model,
-                                                                                  shots=SCHEDULE[0]))
+    Js = _shot_nlp(J, SCHEDULE[0])
     states, qs = J.orbits_of(J.vars.unpack(started["x0"]), started["plate"])
     for a in (0.0, 0.5):
         x0, rows, _, _ = Js.start(started["plate"], states, qs, started["K"], started["Ki"], approach=a)
@@ -280,8 +289,6 @@ def test_a_joint_design_less_exact_than_the_verification_asks_is_refined_on_fine
     assert sol.success and after < before / 4
 
 
-_SHOT_NLPS: dict = {}
-"""The shot NLPs the schedule's cases build, shared by them (as one designer keeps them)."""
 
 
 @pytest.mark.parametrize("falls_until, six_solves", [(3, True), (6, True), (6, False)])
