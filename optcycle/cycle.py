@@ -75,7 +75,7 @@ class Cycle:
             self.ode[seg] = ca.Function(f"ode_{seg}", [q, t, p], [dyn.f_contact(q, acc)], ["q", "t", "p"], ["qdot"])
             N, f = dyn.f_forces(q, acc)
             self.forces[seg] = ca.Function(f"forces_{seg}", [q, t, p], [N, f], ["q", "t", "p"], ["N", "f"])
-        N_hop = self.forces["hop"](q, t, p)[0]
+        N_hop = self.forces[plates.LIFTOFF_SEGMENT](q, t, p)[0]
         self.guards = {"t_nmin": ca.Function("guard_nmin", [q, t, p], [N_hop - self.n_min], ["q", "t", "p"], ["g"]),
                        "t_liftoff": ca.Function("guard_liftoff", [q, t, p], [N_hop], ["q", "t", "p"], ["g"])}
         y = ca.SX.sym("y", 6)
@@ -124,9 +124,9 @@ class Cycle:
         """Plate displacement from the cycle's start at times ``t`` after lift-off (numbers or arrays):
         the rest of the hop, then the return."""
         tau = np.asarray(t_liftoff + np.asarray(t, float))
-        T = float(p.segment("hop").T)
-        (xh, yh), _, _ = self.plate_state("hop", np.minimum(tau, T), p)
-        (xe, ye), _, _ = self.plate_state("hop", T, p)
+        T = float(p.segment(plates.LIFTOFF_SEGMENT).T)
+        (xh, yh), _, _ = self.plate_state(plates.LIFTOFF_SEGMENT, np.minimum(tau, T), p)
+        (xe, ye), _, _ = self.plate_state(plates.LIFTOFF_SEGMENT, T, p)
         (x3, y3), _, _ = plates.motion(self.return_motion(dt3, dx3, p), np.maximum(tau - T, 0.0))
         hop = tau <= T
         return np.where(hop, xh, xe + x3), np.where(hop, yh, ye + y3)
@@ -135,20 +135,20 @@ class Cycle:
     def liftoff_state(self, s0: Any, q_lo: Any, t_lo: Any, p: Plate) -> Any:
         """Flight state at lift-off from the section state ``s0 = (theta, dtheta, X)``: the contact point
         has moved with the plate and rolled ``r (theta - theta0)``."""
-        (dx, dy), (vx, vy), _ = self.plate_state("hop", t_lo, p)
+        (dx, dy), (vx, vy), _ = self.plate_state(plates.LIFTOFF_SEGMENT, t_lo, p)
         X = s0[2] + dx + self.dyn.r * (q_lo[0] - s0[0])
         centre = ca.vertcat(X, self.y1 + dy + self.dyn.r)
         return self.dyn.f_liftoff(q_lo, centre, ca.vertcat(vx, vy))
 
     def flight_law(self, y_lo: Any, t_lo: Any, t_fl: Any, p: Plate) -> tuple[Any, Any]:
         """``(dt3, dx3)``: the plate's return duration and sideways travel (docs/model.md section 3)."""
-        dt3 = t_lo + t_fl - p.segment("hop").T
+        dt3 = t_lo + t_fl - p.segment(plates.LIFTOFF_SEGMENT).T
         cv = self.centre_rates(y_lo)[1]
         return dt3, cv[0] * dt3 + p["alpha"]
 
     def liftoff_gap_accel(self, y_lo: Any, t_lo: Any, p: Plate) -> Any:
         """Second derivative of the disk-plate gap just after lift-off (negative: re-contact)."""
-        _, _, (_, ay) = self.plate_state("hop", t_lo, p)
+        _, _, (_, ay) = self.plate_state(plates.LIFTOFF_SEGMENT, t_lo, p)
         return self.centre_rates(y_lo)[2][1] - ay
 
     def section_after(self, y_land: Any) -> Any:

@@ -39,14 +39,16 @@ SAMPLE_STAGES = (6, 9, 10)
 """Stages (c = 0.25, 0.6, 0.857) whose values sample the contact forces inside each step."""
 EVENT_LB = {"t_nmin": 1e-6, "t_liftoff": 1e-6, "t_flight": 1e-3}
 """Lower bounds of the event times, s."""
-OUTPUTS = ("gaps", "s_next", "M", "B", "dtau", "dt3", "dx3", "clearance", "heights", "gap_accel", "N_roll",
-           "f_roll", "N_hop", "f_hop", "N_tail", "f_tail", "t_nmin", "t_liftoff", "t_flight")
+OUTPUTS = (("gaps", "s_next", "M", "B", "dtau", "dt3", "dx3", "clearance", "heights", "gap_accel")
+           + tuple(f"{k}_{ph.name}" for ph in CONTACT for k in ("N", "f")) + EVENTS)
 
 
 def grids(d: DiscretisationSpec) -> dict[str, PhaseGrid]:
-    """Shooting grid of each contact phase: the problem's ``roll`` and ``hop``; the hop's tail (from
-    ``N = n_min`` to lift-off, tens of microseconds) in one interval of half the hop's steps."""
-    return {"roll": d.roll, "hop": d.hop, "tail": PhaseGrid(nodes=1, steps=max(2, d.hop.steps // 2))}
+    """Shooting grid of each contact phase (its ``grid``, :data:`optcycle.phases.PHASES`): the problem's grid of each
+    plate segment (``discretisation.roll``, ``.hop``); the tail (from ``N = n_min`` to lift-off, tens of
+    microseconds) in one interval of half the lift-off segment's steps."""
+    lift = getattr(d, LIFTOFF_SEGMENT)
+    return {**dict(d), "tail": PhaseGrid(nodes=1, steps=max(2, lift.steps // 2))}
 
 
 def _rk(ode, q, t0, h, steps: int, p):
