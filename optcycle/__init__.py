@@ -18,8 +18,8 @@ _API = ("analyze", "build_gallery", "check_figures", "default_problem_path", "de
         "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness",
         "plot_simulation", "problem_warnings", "range_chains", "result_data", "result_warnings", "range_map", "robustness",
         "save_robustness", "simulate",
-        "parse_target", "startup", "theta_grid", "transition", "transition_summary", "verify", "with_target",
-        "write_transition")
+        "parse_target", "startup", "theta_grid", "transition", "transition_summary", "unreachable_modes", "verify",
+        "with_target", "write_transition")
 _TYPES = {"Problem": "problem", "ProblemError": "problem", "Result": "result", "ResultError": "result",
           "DesignError": "optimize.homotopy", "RangeMap": "ranges",
           "RangeError": "ranges"}

@@ -12,7 +12,7 @@ import numpy as np
 
 from .apifiles import (_problem, _result, build_gallery, check_figures, discard_partial_files, json_schema,
                        load_problem, load_range, plot_robustness, plot_simulation, problem_warnings, result_warnings,
-                       save_robustness)
+                       save_robustness, unreachable_modes)
 from .problem import Problem, ProblemError, default_problem_path
 from .result import Result, ResultError, Verification, load_result, result_data
 
@@ -326,5 +326,5 @@ def transition_summary(tr: "Transition") -> str:
 __all__ = ["Problem", "ProblemError", "Result", "ResultError", "analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files",
            "export", "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness", "result_data",
            "plot_simulation", "problem_warnings", "range_chains", "result_warnings", "range_map", "robustness", "save_robustness", "simulate",
-           "parse_target", "startup", "theta_grid", "transition", "transition_summary", "verify", "with_target",
-           "write_transition"]
+           "parse_target", "startup", "theta_grid", "transition", "transition_summary", "unreachable_modes", "verify",
+           "with_target", "write_transition"]

@@ -39,6 +39,15 @@ def result_warnings(result: Result | str | Path) -> list[str]:
             + ([] if rob is None else [f"Monte-Carlo: {f}" for f in rob.failures]))
 
 
+def unreachable_modes(result: Result | str | Path) -> list[str]:
+    """The modes of a design that no gain on its feedback parameters can move, as its design says (one line each,
+    naming the copies, the multiplier and the plate parameters that would reach it); empty when none. What makes a
+    target's best cycle unstable where the feedback cannot help (at 0 deg with ``dx1, dy2``, say)."""
+    from .optimize.robust import unreachable_in
+
+    return unreachable_in(str(_result(result).solver.get("start", "")))
+
+
 def problem_warnings(problem: Problem | str | Path | Mapping[str, Any] | None) -> list[str]:
     """What the problem allows but probably does not mean (a starting plate motion that breaks the stage's
     limits), one line each naming the problem-file key; empty when none. (What would make every solve fail is

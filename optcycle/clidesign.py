@@ -53,8 +53,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
     emit(args, report.design_summary(result, wall) + f"\n  wrote {path}" +
           (f" and {len(figures)} figures in {out}" if figures else "") + (f"\n  {startup}" if startup else ""), data)
     if result.spectral_radius >= 1:
+        modes = api.unreachable_modes(result)
+        why = "" if not modes else f"; {modes[0]}" + (f" (and {len(modes) - 1} more)" if len(modes) > 1 else "")
         raise CliError(f"solve: no stable cycle found: the best cycle has spectral radius {result.spectral_radius:.6g}"
-                       f"{_bound_text(result)} (written to {path} for inspection)", EXIT_NO_CYCLE)
+                       f"{_bound_text(result)}{why} (written to {path} for inspection)", EXIT_NO_CYCLE)
     return EXIT_OK if result.passed else EXIT_UNVERIFIED
 
 

@@ -4,6 +4,8 @@ summary line. No NLP is built here."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from optcycle.optimize.robust import backed_off, gain_text, limited_quantities
 from optcycle.optimize.scenarios import NOMINAL_WEIGHT, scenarios, weights
 from optcycle.problem import load_problem
 
+ROOT = Path(__file__).resolve().parents[1]
 I0 = 0.3 * 0.05**2 / 2
 """The article's disk: I = m r^2 / 2 = 3.75e-4 kg m^2 (problems/paper.yaml leaves I to the default)."""
 CORNERS = [("rc-10%,I-10%", 0.027, 0.9 * I0), ("rc-10%,I+10%", 0.027, 1.1 * I0),
@@ -185,3 +188,26 @@ def test_the_largest_share_of_the_set_that_holds_is_bisected_on_the_corner_runs(
     assert len(calls) == 4 * montecarlo.HOLD_STEPS
     assert sorted({run for run, _ in calls}) == [20, 21, 22, 23]
     assert verdict.hold_text(pb.uncertainty, 0.0).startswith("no share of the set")
+
+
+def test_a_mode_out_of_reach_is_named_in_the_one_line_of_an_exit_4(tmp_path, capsys, monkeypatch):
+    """A design whose best cycle is unstable because a mode is out of reach of the declared feedback (rigid 0 deg
+    with dx1, dy2, measured 2026-12-18): the exit-4 line names the mode, the copies and the parameter that would reach
+    it, as the design's text says it (robust.unreachable_in reads back what robust writes). The design is stubbed: the
+    committed paper design with an unstable radius and that text."""
+    import optcycle
+    from optcycle import api
+    from optcycle.cli import main
+    from optcycle.optimize.robust import _unreachable_text, unreachable_in
+
+    said = "copies nominal, sc1: " + _unreachable_text(1.0 + 0j, ("dx1", "dy2"), ["dx2"])
+    assert unreachable_in(f"gains by the H2 NLP (no stabilising gain found); {said}; the joint NLP did not solve") == [said]
+    r = optcycle.load_result(ROOT / "results" / "paper" / "cycle.json")
+    bad = r.model_copy(update={"spectral_radius": 1.47, "solver": {**r.solver, "start": f"a start; {said}; more"}})
+    assert api.unreachable_modes(bad) == [said]
+    monkeypatch.setattr(api, "design", lambda *a, **k: bad)
+    code = main(["solve", "--no-plots", "--quiet", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 4 and err.count("\n") == 1
+    assert "spectral radius 1.47; copies nominal, sc1: the multiplier +1 (|z| = 1) is out of reach of feedback on dx1, dy2 " \
+           "(feedback.parameters); feedback on dx2 would reach it (written to" in err

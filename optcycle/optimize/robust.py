@@ -17,6 +17,7 @@ The joint NLP (:mod:`.joint`) then chooses plate and gains together, started fro
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -153,6 +154,24 @@ def _rank_deficient(Aa: np.ndarray, Ba: np.ndarray, lam: complex) -> bool:
     return bool(np.linalg.svd(M, compute_uv=False)[-1] < PBH_TOL)
 
 
+def _unreachable_text(lam: complex, params: tuple[str, ...], reach: list[str]) -> str:
+    z = f"{lam.real:+.4g}" + (f"{lam.imag:+.3g}j" if abs(lam.imag) > 1e-9 else "")
+    return (f"the multiplier {z} (|z| = {abs(lam):.4g}) is out of reach of feedback on {', '.join(params)} "
+            "(feedback.parameters)" + (f"; feedback on {', '.join(reach)} would reach it" if reach else
+                                       "; no other plate parameter with bounds reaches it either"))
+
+
+UNREACHABLE = re.compile(r"cop(?:y|ies) [^:;]+: the multiplier \S+ \(\|z\| = [^)]+\) is out of reach of feedback on "
+                         r"[^;()]+ \(feedback\.parameters\); (?:feedback on [^;()]+ would reach it|no other plate "
+                         r"parameter with bounds reaches it either)")
+"""What :func:`unreachable` says of each mode, as it stands in a design's text (``Result.solver["start"]``)."""
+
+
+def unreachable_in(text: str) -> list[str]:
+    """The modes out of reach of the feedback that a design's text names (:data:`UNREACHABLE`), in order."""
+    return UNREACHABLE.findall(text)
+
+
 def unreachable(nlp: CycleNLP, sol: Solution, gp: GainProblem) -> list[str]:
     """The slow modes (``|z| >= rho_max``) of each copy's augmented map that no gain on the declared feedback
     parameters can move (PBH rank test), and which other plate parameters with design bounds would reach them
@@ -177,11 +196,7 @@ def unreachable(nlp: CycleNLP, sol: Solution, gp: GainProblem) -> list[str]:
                 b, _ = _param_column(sim, s_j, p_j, k, [])
                 if not _rank_deficient(Aa, np.hstack([Ba, np.concatenate([b, np.zeros(ne)])[:, None] / sc[:, None]]), lam):
                     reach.append(k)
-            z = f"{lam.real:+.4g}" + (f"{lam.imag:+.3g}j" if abs(lam.imag) > 1e-9 else "")
-            out.append((c.name or str(j), f"the multiplier {z} (|z| = {abs(lam):.4g}) is out of reach of feedback on "
-                        f"{', '.join(nlp.fb_params)} (feedback.parameters)"
-                        + (f"; feedback on {', '.join(reach)} would reach it" if reach else
-                           "; no other plate parameter with bounds reaches it either")))
+            out.append((c.name or str(j), _unreachable_text(lam, nlp.fb_params, reach)))
     grouped: dict[str, list[str]] = {}
     for name, what in out:
         grouped.setdefault(what, []).append(name)
@@ -229,4 +244,4 @@ def gain_text(info: dict) -> str:
 
 
 __all__ = ["BACKOFF_ROUNDS", "PBH_TOL", "backed_off", "gain_problem", "gain_text", "gains_for", "gains_of", "limited_quantities",
-           "linearise_copy", "unreachable"]
+           "linearise_copy", "unreachable", "unreachable_in"]
