@@ -31,7 +31,7 @@ def started(paper_problem):
     qs = [np.array([nlp.copy_plate(sol, j)[k] for k in nlp.fb_params]) for j in range(len(nlp.scenarios))]
     J = JointNLP(d.problem, nlp.model)
     x0, rows, _, _ = J.start(sol.plate, states, qs, K, Ki)
-    return dict(J=J, x0=x0, rows=rows, gp=gp, K=K, Ki=Ki, theta=theta, plate=sol.plate, designer=d)
+    return dict(J=J, x0=x0, rows=rows, gp=gp, K=K, Ki=Ki, theta=theta, plate=sol.plate, designer=d, sequential=sol)
 
 
 @pytest.fixture(scope="module")
@@ -375,3 +375,38 @@ def test_a_floor_step_that_does_not_solve_is_split(started, solved, monkeypatch,
         assert tried == [1.0, 0.1, round(math.sqrt(0.1), 6), 0.1, round(math.sqrt(math.sqrt(0.1) * 0.1), 6), 0.1]
         assert floor == {"median": None, "status": "IPOPT found the constraints infeasible (at the design's cost "
                                                    "weighed 0.1)"}
+
+
+@pytest.mark.parametrize("out_of_reach", [False, True])
+def test_the_joint_nlp_is_not_tried_where_a_mode_is_out_of_reach_of_the_feedback(started, monkeypatch, out_of_reach):
+    """Where the gain NLP names a mode no gain on the feedback parameters moves (robust.unreachable: rigid 0 deg
+    with dx1, dy2, where the joint NLP then spent 600 s failing in three trust regions and from the nominal design),
+    the joint NLP is not tried and the text says why; otherwise it is. The stages are stubbed around the gate."""
+    from optcycle.optimize.robust import _unreachable_text
+
+    d, seq = started["designer"], started["sequential"]
+    said = "copies nominal, sc1: " + _unreachable_text(1.0 + 0j, ("dx1", "dy2"), ["dx2"])
+    calls = []
+
+    class Stop(Exception):
+        pass
+
+    def result(self, final, how, *args, **kwargs):
+        calls.append(("result", how))
+        raise Stop
+
+    monkeypatch.setattr(Designer, "solve", lambda self, theta, warm=None, fallback=True: (seq, "start"))
+    monkeypatch.setattr(Designer, "_refine", lambda self, sol, how, theta, *a: (sol, how))
+    monkeypatch.setattr(Designer, "_gains", lambda self, sol, how, theta: (
+        sol, (started["K"], started["Ki"]), how + ("; " + said if out_of_reach else "")))
+    monkeypatch.setattr(Designer, "_joint", lambda self, sol, gains, how, theta: calls.append(("joint", how)) or (
+        sol, self.nlp, gains, how))
+    monkeypatch.setattr(Designer, "result", result)
+    with pytest.raises(Stop):
+        d.design_with_solution()
+    if out_of_reach:
+        assert [c[0] for c in calls] == ["result"] and calls[0][1].endswith(
+            f"{said}; the joint NLP not tried: its certificate needs every copy's modes below design.rho_max, and no "
+            "gain on the feedback parameters moves the one named")
+    else:
+        assert [c[0] for c in calls] == ["joint", "result"]

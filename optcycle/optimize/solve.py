@@ -178,7 +178,10 @@ class Designer(JointStages):
                 if self.nlp.plate_only:
                     sol, gains, how = self._gains(sol, how, theta)
                     final = sol
-                    if self._rescuable(True):
+                    if self._rescuable(True) and robust.unreachable_in(how):
+                        how += ("; the joint NLP not tried: its certificate needs every copy's modes below "
+                                "design.rho_max, and no gain on the feedback parameters moves the one named")
+                    elif self._rescuable(True):
                         final, final_nlp, gains, how = self._joint(sol, gains, how, theta)
         if isinstance(final_nlp, JointNLP):
             final, final_nlp, how = self._refine_joint(final, final_nlp, how, theta)
