@@ -339,44 +339,6 @@ def test_a_corner_that_still_falls_with_3_shot_cycles_is_shot_6(started, solved,
 
 
 
-@pytest.mark.parametrize("fails_at_tenth", [1, 3])
-def test_a_floor_step_that_does_not_solve_is_split(started, solved, monkeypatch, fails_at_tenth):
-    """The steady floor's continuation down joint.FLOOR_COST (1, 0.1, 0.01): where the step to 0.1 does not solve,
-    the weight half-way (geometric) from the last that solved comes first, at most jointstages.FLOOR_SPLITS times;
-    then the floor goes on (to its median step) or says at which weight it stopped. The NLP solves are stubbed
-    (each returns its start, "solved", except the first ``fails_at_tenth`` at weight 0.1, and the median step's)."""
-    from types import SimpleNamespace
-
-    from optcycle.optimize import jointstages
-    from optcycle.optimize.joint import FLOOR_COST
-
-    assert FLOOR_COST == (1.0, 0.1, 0.01) and jointstages.FLOOR_SPLITS == 2
-    d, J = started["designer"], started["J"]
-    tried, tenth = [], []
-
-    def rounds(self, J_, x, rows, gp, theta, shot=0.0, mix=None, approach=1.0):
-        if J_ is not J:                                              # the median step
-            return None, gp, 3, False, 1, SimpleNamespace(status="Maximum_Iterations_Exceeded")
-        tried.append(round(mix[0], 6))
-        if mix[0] == 0.1 and len(tenth) < fails_at_tenth:
-            tenth.append(1)
-            return None, gp, 3, False, 1, SimpleNamespace(status="Infeasible_Problem_Detected")
-        sol = SimpleNamespace(x=x, values=J_.vars.unpack(x), status="Solve_Succeeded")
-        return sol, gp, 5, True, 1, sol
-
-    monkeypatch.setattr(Designer, "_rounds", rounds)
-    monkeypatch.setattr(d, "joint_medians", SimpleNamespace(problem=J.problem, lift=lambda J_, best: best.x))
-    start = SimpleNamespace(x=solved.x, values=solved.values, plate=solved.plate, shot=0.0)
-    floor, _ = d._steady_floor(J, start, started["theta"], "theta_err_deg")
-    if fails_at_tenth == 1:
-        assert tried == [1.0, 0.1, round(math.sqrt(0.1), 6), 0.1, 0.01]
-        assert floor["status"].endswith("(on the median, from the mean variance's floor)")
-    else:
-        assert tried == [1.0, 0.1, round(math.sqrt(0.1), 6), 0.1, round(math.sqrt(math.sqrt(0.1) * 0.1), 6), 0.1]
-        assert floor == {"median": None, "status": "IPOPT found the constraints infeasible (at the design's cost "
-                                                   "weighed 0.1)"}
-
-
 @pytest.mark.parametrize("out_of_reach", [False, True])
 def test_the_joint_nlp_is_not_tried_where_a_mode_is_out_of_reach_of_the_feedback(started, monkeypatch, out_of_reach):
     """Where the gain NLP names a mode no gain on the feedback parameters moves (robust.unreachable: rigid 0 deg

@@ -35,11 +35,6 @@ APPROACH = (0.5, 1.0)
 half-way from each copy's own cycle to the nominal one, then on it, each solve from the last. From the nominal
 cycle a falling corner's simulated run starts the NLP far outside its bounds (paper -15 deg: landings at -27.6,
 -49.4 and -130 deg); from half-way it starts near a feasible run."""
-FLOOR_SPLITS = 2
-"""Where a steady floor's step down :data:`.joint.FLOOR_COST` does not solve, the weight half-way (geometric) from the
-last that solved is tried first, at most this many times per floor. Measured on a user's disk at 15 deg
-(2026-12-18): the step from 1 to 0.1 reached the iteration limit, then IPOPT found the constraints infeasible in
-every smaller trust region, and the floor was not found."""
 CORNER_CYCLES = 30
 """Cycles of each corner's noise-free run from the nominal fixed point that decide whether the shot cycles are
 needed (a run that falls within them is a corner the linear design loses)."""
@@ -150,21 +145,14 @@ class JointStages:
         except PhaseError:
             return None, None
         x, rows = sol.x, _rows(gp)
-        weights, done, splits = list(FLOOR_COST), None, 0
-        while weights:
-            w = weights[0]
-            best, gp_w, _, inside, rounds, js = self._rounds(J, x, rows, gp, theta, sol.shot,
-                                                             (w, *FLOORS[goal], 0.0))
+        for w in FLOOR_COST:
+            best, gp, _, inside, rounds, js = self._rounds(J, x, rows, gp, theta, sol.shot,
+                                                           (w, *FLOORS[goal], 0.0))
             if best is None:
-                if done is not None and splits < FLOOR_SPLITS:     # a smaller step from the last weight that solved
-                    splits += 1
-                    weights.insert(0, float(np.sqrt(done * w)))
-                    self._say(f"the floor's step to the cost weighed {w:g} did not solve: {weights[0]:.3g} first")
-                    continue
                 why = status_text(js.status) if js is not None else "no round"
-                at = f" (at the design's cost weighed {w:.3g})" if w < 1 else ""
+                at = f" (at the design's cost weighed {w:g})" if w < 1 else ""
                 return {"median": None, "status": why + at}, None
-            done, gp, x, rows = weights.pop(0), gp_w, best.x, _rows(gp_w)
+            x, rows = best.x, _rows(gp)
         # the last step on the Monte-Carlo's median itself (the copies' mixture) where the mean variance led
         if self.joint_medians is None or self.joint_medians.problem is not J.problem:
             self.joint_medians = JointNLP(J.problem, J.model, medians=True)
