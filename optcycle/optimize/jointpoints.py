@@ -50,8 +50,8 @@ class JointPoints:
         design's, :mod:`.robust`; ``None``: designed here by the gain NLP on these copies): each copy's orbit
         re-simulated for this NLP's sensitivities, its linear data, every covariance, Gramian and certificate at
         their values there, the slacks at what the start breaks; the shot cycles (with :attr:`shots`) the run
-        from ``approach`` of the way from each copy's own cycle to the nominal one (:func:`.transients.shoot`). Returns ``x0``, the rows' sensitivities, the
-        copies' linear data and the gains."""
+        from ``approach`` of the way from each copy's own cycle to the nominal one (:func:`.transients.shoot`).
+        Returns ``x0``, the rows' sensitivities, the copies' linear data and the gains."""
         from types import SimpleNamespace
 
         values: dict[str, Any] = {"p": plate.vector()}

@@ -63,7 +63,7 @@ def shoot(V: Layout, C: Constraints, tr: Transcription, plate_of: Any, law: Symb
     """Add copy ``pre``'s first ``cycles`` cycles from ``law.s0`` with the integrators at zero, as a Monte-Carlo
     run starts, or, with the parameter ``approach`` a below 1, from ``a`` of the way there from the copy's own
     cycle (``own``: its fixed point and steady integrator state, where the run stays put at a = 0: a homotopy
-    whose every step starts near a feasible run; at a = 1 the start is ``law.s0`` and zero bit for bit). Each
+    whose every step starts near a feasible run; at a = 1 the start is exactly ``law.s0`` and zero). Each
     cycle is on the copy's transcription ``tr``
     (built without sensitivities: nothing here needs the monodromy). ``plate_of`` maps a plate vector to a
     :class:`~optcycle.plates.Plate`, ``x_of(m, z)`` gives the copy's scaled error, ``Gs`` and ``Qe`` are the
