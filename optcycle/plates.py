@@ -40,7 +40,7 @@ SEGMENTS = ("roll", "hop")
 """A plate family's contact segments of a cycle, in order (:meth:`PlateFamily.segment`; the cycle's contact phases
 run on them, :data:`optcycle.phases.PHASES`)."""
 LIFTOFF_SEGMENT = SEGMENTS[-1]
-"""The segment the disk lifts off from (the cycle's lift-off phase runs on it; :mod:`optcycle.cycle` checks): its
+"""The segment the disk lifts off from (the cycle's lift-off phase runs on it; :mod:`optcycle.phases` checks): its
 duration bounds the lift-off, its deceleration lifts the disk off, its direction is the toss's, and the flight law
 finishes it."""
 STAGE_SEGMENTS = SEGMENTS + ("return",)

@@ -24,7 +24,7 @@ def started(paper_problem):
     theta = math.radians(paper_problem.target.theta_deg)
     sol, how = d.solve(theta)
     sol, how = d._refine(sol, how, theta)
-    sol, (K, Ki), how = d._gains(sol, how, theta)
+    sol, (K, Ki), how, _ = d._gains(sol, how, theta)
     nlp = d.nlp
     gp = robust.gain_problem(nlp, sol)
     states = [np.asarray(sol.values["s" if j == 0 else f"sc{j}.s"], float) for j in range(len(nlp.scenarios))]
@@ -360,7 +360,8 @@ def test_the_joint_nlp_is_not_tried_where_a_mode_is_out_of_reach_of_the_feedback
     monkeypatch.setattr(Designer, "solve", lambda self, theta, warm=None, fallback=True: (seq, "start"))
     monkeypatch.setattr(Designer, "_refine", lambda self, sol, how, theta, *a: (sol, how))
     monkeypatch.setattr(Designer, "_gains", lambda self, sol, how, theta: (
-        sol, (started["K"], started["Ki"]), how + ("; " + said if out_of_reach else "")))
+        sol, (started["K"], started["Ki"]), how + ("; " + said if out_of_reach else ""),
+        [said] if out_of_reach else []))
     monkeypatch.setattr(Designer, "_joint", lambda self, sol, gains, how, theta: calls.append(("joint", how)) or (
         sol, self.nlp, gains, how))
     monkeypatch.setattr(Designer, "result", result)

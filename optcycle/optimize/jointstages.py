@@ -346,7 +346,7 @@ class JointStages:
                 qs.append(np.asarray(q_j, float))
             x0, rows, gp, found = J.start(plate, states, qs)
         except (PhaseError, np.linalg.LinAlgError) as err:
-            sol, gains, how = nominal._gains(nsol, head, theta)
+            sol, gains, how, _ = nominal._gains(nsol, head, theta)
             return sol, nominal.nlp, gains, how + (f"; the joint NLP had no start from the nominal design ({err}): "
                                                    "kept the nominal design")
         best, gains, text = self._joint_rounds(J, x0, rows, gp, theta)

@@ -176,9 +176,9 @@ class Designer(JointStages):
                 sol, how = self._refine(sol, how, theta)
                 gains, final, final_nlp = None, sol, self.nlp
                 if self.nlp.plate_only:
-                    sol, gains, how = self._gains(sol, how, theta)
+                    sol, gains, how, out_of_reach = self._gains(sol, how, theta)
                     final = sol
-                    if self._rescuable(True) and robust.unreachable_in(how):
+                    if self._rescuable(True) and out_of_reach:
                         how += ("; the joint NLP not tried: its certificate needs every copy's modes below "
                                 "design.rho_max, and no gain on the feedback parameters moves the one named")
                     elif self._rescuable(True):
@@ -271,7 +271,9 @@ class Designer(JointStages):
     def _gains(self, sol: Solution, how: str, theta: float):
         """The gains of a robust plate (the H2 NLP); where their predicted spreads break a limit's chance
         constraint, the plate is solved again with that limit backed off by the spread (warm, the same NLP with
-        other limit parameters) and the gains designed again, at most :data:`robust.BACKOFF_ROUNDS` times."""
+        other limit parameters) and the gains designed again, at most :data:`robust.BACKOFF_ROUNDS` times. Returns
+        ``(solution, (K, K_i), text, out_of_reach)``, the last the modes no gain on the feedback parameters moves
+        (:func:`.robust.unreachable`; empty where the gains hold every copy)."""
         self._say("gains: the H2 NLP on every copy's Lyapunov equation")
         K, Ki, info = robust.gains_for(self.nlp, sol)
         tight, rounds = self.problem, 0
@@ -290,7 +292,7 @@ class Designer(JointStages):
                 break
             sol, K, Ki, info, tight = trial, K2, Ki2, info2, tighter
             how += f"; plate backed off ({_backoff_text(self.problem, tighter)})"
-        return sol, (K, Ki), f"{how}; {robust.gain_text(info)}"
+        return sol, (K, Ki), f"{how}; {robust.gain_text(info)}", info.get("unreachable", [])
 
     def _refine(self, sol: Solution, how: str, theta: float,
                 resolve: Callable[[Problem, Solution], Solution | None] | None = None) -> tuple[Solution, str]:

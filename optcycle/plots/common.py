@@ -27,9 +27,6 @@ DPI = 100
 STYLE = {"font.size": 9.5, "axes.titlesize": 10.5, "axes.labelsize": 9.5, "legend.fontsize": 8.5,
          "figure.titlesize": 11, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.4}
 
-PHASE_NAMES = SPAN_LABELS
-"""Shaded spans of a cycle (:data:`optcycle.cycle.SPAN_LABELS`): the roll, the hop until lift-off (its tail
-included), the flight."""
 PHASE_COLOURS = ("#cfe3f7", "#fbd9b0", "#e3f1dc")
 RUN_COLOURS = ("#1f5fa8", "#c2401f", "#2b8a3e", "#7d3c98", "#b8860b")
 
@@ -84,7 +81,7 @@ def shade_phases(ax, spans: list[tuple[float, float, float, float]], labels: boo
     for i, (t0, t1, t2, t3) in enumerate(spans):
         for j, (a, b) in enumerate(((t0, t1), (t1, t2), (t2, t3))):
             ax.axvspan(a, b, color=PHASE_COLOURS[j], lw=0, zorder=0,
-                       label=PHASE_NAMES[j] if labels and i == 0 else None)
+                       label=SPAN_LABELS[j] if labels and i == 0 else None)
 
 
 def fmt_state(s) -> str:
