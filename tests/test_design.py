@@ -234,9 +234,12 @@ def test_a_target_the_direct_solve_misses_is_reached_through_the_homotopy(paper)
 @pytest.mark.slow
 def test_refinement_doubles_the_steps_until_the_simulator_agrees(paper):
     """At 40 deg the NLP's 4-step Runge-Kutta leaves a fixed-point residual above 1e-9 in the simulator: the
-    design is re-solved with 8 steps and then agrees to well within the verification's 1e-8."""
+    design is re-solved with 8 steps and then agrees to well within the verification's 1e-8. The design is the
+    refined designer's; the designer itself keeps its own steps (its next target starts on them)."""
     des = Designer.build(paper)
     r = des.design(40.0)
     assert "refined to 8/8 steps" in r.solver["start"]
-    assert des.problem.discretisation.roll.steps == 8 and des.problem.discretisation.hop.steps == 8
+    assert r.problem.discretisation.roll.steps == 8 and r.problem.discretisation.hop.steps == 8
+    assert des.problem.discretisation.roll.steps == paper.discretisation.roll.steps == 4
+    assert [k[0][2] for k in des.finer] == [8]
     assert r.verification.passed and r.verification.fixed_point_residual < 1e-9

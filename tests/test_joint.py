@@ -23,7 +23,7 @@ def started(paper_problem):
     d = Designer.build(paper_problem)
     theta = math.radians(paper_problem.target.theta_deg)
     sol, how = d.solve(theta)
-    sol, how = d._refine(sol, how, theta)
+    sol, how, d = d._refine(sol, how, theta)
     sol, (K, Ki), how, _ = d._gains(sol, how, theta)
     nlp = d.nlp
     gp = robust.gain_problem(nlp, sol)
@@ -269,26 +269,31 @@ def test_a_joint_design_less_exact_than_the_verification_asks_is_refined_on_fine
                                                                                           monkeypatch):
     """The joint design's fixed point, where the simulator finds it less exact than the verification's tolerance
     (here set just below its residual), is solved again by the joint NLP on twice the Runge-Kutta steps, from the
-    design: the residual falls, the designer's problem and NLPs are the finer ones, and the text says so."""
+    design: the residual falls, the text says so, and the design is the refined designer's, whose problem and NLPs
+    are the finer ones; the designer refined from is unchanged (the next target starts on its own grid), and a warm
+    start from the refined design continues on the refined designer."""
     import dataclasses
 
     import optcycle.optimize.solve as solve
+    from optcycle.optimize.nlp import grid_key
 
-    d = dataclasses.replace(started["designer"], joint=started["J"])       # its own copy: refining replaces them
+    d = dataclasses.replace(started["designer"], joint=started["J"], finer={})
+    problem, nlp = d.problem, d.nlp
     s = np.asarray(solved.values["s"], float)
     before = float(np.max(np.abs(d.sim.cycle_map(s, solved.plate).s1 - s)))
     monkeypatch.setattr(solve, "RESIDUAL_TOL", before)                    # refine while above 1/10 of it
-    sol, J, how = d._refine_joint(solved, started["J"], "joint", started["theta"])
+    sol, J, how, f = d._refine_joint(solved, started["J"], "joint", started["theta"])
     steps = started["J"].problem.discretisation
-    assert J is d.joint and J is not started["J"] and d.problem is J.problem is d.nlp.problem
+    assert f is not d and J is f.joint and J is not started["J"] and f.problem is J.problem is f.nlp.problem
+    assert d.problem is problem and d.nlp is nlp and d.joint is started["J"]
     assert (J.problem.discretisation.roll.steps, J.problem.discretisation.hop.steps) == (2 * steps.roll.steps,
                                                                                          2 * steps.hop.steps)
     assert f"; refined to {2 * steps.roll.steps}/{2 * steps.hop.steps} steps (fixed-point residual was " in how
     s = np.asarray(sol.values["s"], float)
     after = float(np.max(np.abs(d.sim.cycle_map(s, sol.plate).s1 - s)))
     assert sol.success and after < before / 4
-
-
+    assert sol.grid == grid_key(f.problem) != grid_key(d.problem)
+    assert d._at(sol) is f and d._at(solved) is d and d._at(None) is d
 
 
 @pytest.mark.parametrize("falls_until, six_solves", [(3, True), (6, True), (6, False)])
@@ -358,7 +363,7 @@ def test_the_joint_nlp_is_not_tried_where_a_mode_is_out_of_reach_of_the_feedback
         raise Stop
 
     monkeypatch.setattr(Designer, "solve", lambda self, theta, warm=None, fallback=True: (seq, "start"))
-    monkeypatch.setattr(Designer, "_refine", lambda self, sol, how, theta, *a: (sol, how))
+    monkeypatch.setattr(Designer, "_refine", lambda self, sol, how, theta, *a: (sol, how, self))
     monkeypatch.setattr(Designer, "_gains", lambda self, sol, how, theta: (
         sol, (started["K"], started["Ki"]), how + ("; " + said if out_of_reach else ""),
         [said] if out_of_reach else []))

@@ -215,7 +215,7 @@ def test_the_designer_hands_out_the_monte_carlo_it_judged(shipped, monkeypatch):
     designed = shipped.model_copy(update={"problem": pb, "robustness": None})
     d = Designer(pb, SimpleNamespace(plate_only=False), None)
     monkeypatch.setattr(d, "solve", lambda theta, warm, fallback: ("solution", "how"))
-    monkeypatch.setattr(d, "_refine", lambda sol, how, theta: (sol, how))
+    monkeypatch.setattr(d, "_refine", lambda sol, how, theta: (sol, how, d))
     monkeypatch.setattr(d, "result", lambda *a, **k: designed)
     seen, counts, said = [], [], []
     d.on_monte_carlo, d.mc_progress, d.say = seen.append, lambda i, n: counts.append((i, n)), said.append

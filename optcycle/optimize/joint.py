@@ -55,7 +55,7 @@ from ..transcription import Transcription, grids
 from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables, limits,
                        optional_limits, plate_variables, stage, validity)
 from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, selector
-from .nlp import CycleNLP, Solution
+from .nlp import CycleNLP, Solution, grid_key
 from .objectives import schur_cohn
 from .jointipopt import options
 from .jointpoints import DESIGN, MEDIANS, JointPoints, Rounds
@@ -385,4 +385,4 @@ class JointNLP(JointPoints):
                         M_design=np.asarray(ev["Acl0"]), x=x, g=g, lam_g=np.asarray(sol["lam_g"]).ravel(),
                         lam_x=np.asarray(sol["lam_x"]).ravel(), violations=self.violated(g),
                         plate=self.cycle.plate(values["p"]), flight_law=(float(fl[0]), float(fl[1])),
-                        copies=[np.asarray(ev[f"Acl{j}"]) for j in range(1, nc)])
+                        copies=[np.asarray(ev[f"Acl{j}"]) for j in range(1, nc)], grid=grid_key(self.problem))

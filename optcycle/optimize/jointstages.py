@@ -268,32 +268,30 @@ class JointStages:
         return (*kept, text + head)
 
     def _refine_joint(self, sol: Solution, J, how: str, theta: float):
-        """:meth:`_refine` on a joint design: the joint NLP (with shot cycles where ``J`` has them) built on the
-        finer steps, its rounds from the design, the design's share of shot cycles kept; the designer's problem
-        and NLPs become the finer ones where it solves. Returns ``(solution, NLP, text)``."""
-        built = [J]
+        """:meth:`_refine` on a joint design: the joint NLP (with shot cycles where ``J`` has them) of the designer of
+        the finer steps (:meth:`refined`), its rounds from the design, the design's share of shot cycles kept.
+        Returns ``(solution, NLP, text, designer)``: the designer and its joint NLP of the grid the design ends on
+        (this one and ``J`` where it is not refined)."""
 
-        def resolve(problem, at: Solution) -> Solution | None:
-            d = problem.discretisation
-            self._say(f"the joint NLP again on {d.roll.steps}/{d.hop.steps} Runge-Kutta steps per interval")
-            finer = JointNLP(problem, J.model, shots=J.shots)
+        def resolve(d, problem, at: Solution):
+            f = d.refined(problem)
+            self._say(f"the joint NLP again on {'/'.join(str(g.steps) for _, g in problem.discretisation)} "
+                      "Runge-Kutta steps per interval")
+            finer = f._shot_nlp(J.model, J.shots) if J.shots else f._joint_nlp()
             try:
                 gp = robust.gain_problem(finer, at, finer.maps(at))
             except PhaseError:
                 return None
-            best = self._rounds(finer, at.x, _rows(gp), gp, theta, at.shot)[0]
+            best = f._rounds(finer, at.x, _rows(gp), gp, theta, at.shot)[0]
             if best is None:
                 return None
             best.shot = at.shot
-            self.problem, self.nlp, built[0] = problem, self.nlp.rebuilt(problem), finer
-            if J.shots:
-                self.joint_shot[J.shots] = finer
-            else:
-                self.joint = finer
-            return best
+            return best, f
 
-        sol, how = self._refine(sol, how, theta, resolve)
-        return sol, built[0], how
+        sol, how, d = self._refine(sol, how, theta, resolve)
+        if d is self:
+            return sol, J, how, self
+        return sol, d._shot_nlp(J.model, J.shots) if J.shots else d._joint_nlp(), how, d
 
     def _continue_joint(self, warm: Solution, theta: float):
         """The joint NLP from a neighbour's joint design at another target (a range map's step): its rows

@@ -78,9 +78,15 @@ class Solution:
     flight_law: tuple[float, float] = (math.nan, math.nan)     # (dt3, dx3) at the point, s and m
     copies: list[np.ndarray] = field(default_factory=list)     # each scenario copy's designed map
     shot: float = 0.0      # a joint design's share of its corners' start-up cost that is their shot cycles'
+    grid: tuple = ()       # the discretisation it is a point of (:func:`grid_key`)
 
     def event(self, name: str) -> float:
         return float(self.values[f"cycle.{name}"][0])
+
+
+def grid_key(problem: Problem) -> tuple:
+    """The discretisation a solution is a point of: ``(name, nodes, steps)`` of each grid."""
+    return tuple((name, g.nodes, g.steps) for name, g in problem.discretisation)
 
 
 class CycleNLP:
@@ -335,7 +341,8 @@ class CycleNLP:
                         wall_s=wall, values=values, M=M, B=B, M_design=Md, x=x, g=g,
                         lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel(),
                         violations=self.violated(g), plate=self.cycle.plate(values["p"]),
-                        flight_law=(float(fl.ravel()[0]), float(fl.ravel()[1])), copies=self._maps(ev)[1:])
+                        flight_law=(float(fl.ravel()[0]), float(fl.ravel()[1])), copies=self._maps(ev)[1:],
+                        grid=grid_key(self.problem))
 
     def gains(self, sol: Solution) -> tuple[np.ndarray | None, np.ndarray | None]:
         """``(K, K_i)`` of a solution (None where the design has none)."""

@@ -18,18 +18,17 @@ from ..verification import RESIDUAL_TOL, Design, verify
 from . import explain, robust
 from .gains import closed_map
 from .prediction import broken as gains_broken
-from .floor import ROWS as FLOOR_GOALS
-from .floor import floors
 from .homotopy import DesignError, solve_from, status_text
-from .joint import FLOOR_COST, JointNLP
+from .joint import JointNLP
 from .jointstages import JointStages
-from .nlp import CycleNLP, Solution
+from .verdicts import Verdicts
+from .nlp import CycleNLP, Solution, grid_key
 from .ladder import rungs, start_from
 from .starts import StartError, multistart
 
 MAX_REFINEMENTS = 2
 @dataclass
-class Designer(JointStages):
+class Designer(JointStages, Verdicts):
     """A built NLP and simulator for one problem, reusable across targets (warm starts). The joint NLP's stages
     (:class:`.jointstages.JointStages`) are its methods too."""
 
@@ -44,6 +43,7 @@ class Designer(JointStages):
     joint: Any = None                             # the joint NLP (built on first use); False: the sequential design
     joint_shot: dict = field(default_factory=dict)  # the joint NLPs with the corners' first cycles shot, by count
     joint_medians: Any = None                     # the joint NLP with the steady medians (a steady floor's last step)
+    finer: dict = field(default_factory=dict)     # the designers refined from this one (:meth:`refined`), by grid
 
     def _say(self, msg: str) -> None:
         if self.say is not None:
@@ -68,6 +68,28 @@ class Designer(JointStages):
         plate_only = problem.uncertainty is not None and problem.feedback is not None and not open_loop
         nlp = CycleNLP(problem, model, open_loop, robust=robust, plate_only=plate_only)
         return cls(problem, nlp, Simulator(nlp.cycle), monte_carlo=not nominal)
+
+    def refined(self, problem: Problem) -> "Designer":
+        """The designer of ``problem``, this one's on another discretisation (a refinement, :meth:`_refine`): its
+        NLP rebuilt, the simulator shared, built once and kept in :attr:`finer`, the one record every designer
+        refined from the same one shares; its messages and Monte-Carlo settings this one's. No designer changes its
+        own problem or NLPs: a design at one target does not change how the next is started."""
+        key = grid_key(problem)
+        d = self.finer.get(key)
+        if d is None:
+            d = self.finer[key] = Designer(problem, self.nlp.rebuilt(problem), self.sim,
+                                           joint=False if self.joint is False else None, finer=self.finer)
+        d.say, d.monte_carlo, d.mapper = self.say, self.monte_carlo, self.mapper
+        d.mc_progress, d.on_monte_carlo = self.mc_progress, self.on_monte_carlo
+        return d
+
+    def _at(self, warm: Solution | None) -> "Designer":
+        """The designer a warm start is a point of: this one, or the one on the finer grid it was refined to."""
+        grid = getattr(warm, "grid", ())
+        if not grid or grid == grid_key(self.problem):
+            return self
+        return self.refined(self.problem.with_changes(
+            discretisation={name: {"nodes": nodes, "steps": steps} for name, nodes, steps in grid}))
 
     def variant(self, problem: Problem) -> "Designer":
         """A designer for another problem of the same structure (other limits, bounds or gain bound), sharing
@@ -156,8 +178,21 @@ class Designer(JointStages):
                 f"target theta = {theta_deg:.4g} deg cannot be reached: the disk lands at theta*, and landings are "
                 f"admitted up to |theta| = {th_max:g} deg (limits.max_landing_deg; the collision map needs |theta| < "
                 f"90 deg); nearest admissible target: theta = {math.copysign(th_max, theta_deg):g} deg")
-        theta = math.radians(theta_deg)
-        continued = None
+        return self._at(warm)._designed(math.radians(theta_deg), theta_deg, warm, verify_cycles, progress, fallback,
+                                        initial_run)
+
+    def _designed(self, theta: float, theta_deg: float, warm: Solution | None, verify_cycles: int | None, progress,
+                  fallback: bool, initial_run: bool) -> tuple[Result, Solution]:
+        """:meth:`design_with_solution` on this designer's grid: the design (:meth:`_designing`), then its verdict
+        by the designer of the grid it ended on (:meth:`_judged`)."""
+        d, sol, final, final_nlp, gains, how = self._designing(theta, warm, fallback)
+        return d._judged(sol, final, final_nlp, gains, how, theta, theta_deg, verify_cycles, progress, initial_run)
+
+    def _designing(self, theta: float, warm: Solution | None, fallback: bool):
+        """The design at ``theta`` (rad): ``(designer, solution, final, NLP, gains, text)``, the designer that of
+        the grid the design ended on (this one, or one it refined to, :meth:`refined`); ``solution`` the plate
+        NLP's where it has one."""
+        d, continued = self, None
         if warm is not None and self.joint is not None and warm.x.size == self.joint.lbx.size:
             continued = self._continue_joint(warm, theta)      # a neighbour's joint design: continue it
             warm = getattr(warm, "plate_solution", None)       # else the plate NLP from the neighbour's plate
@@ -173,100 +208,23 @@ class Designer(JointStages):
                 final, final_nlp, gains, how = self._from_nominal(theta, exc)
                 sol = None
             else:
-                sol, how = self._refine(sol, how, theta)
-                gains, final, final_nlp = None, sol, self.nlp
-                if self.nlp.plate_only:
-                    sol, gains, how, out_of_reach = self._gains(sol, how, theta)
+                sol, how, d = self._refine(sol, how, theta)
+                gains, final, final_nlp = None, sol, d.nlp
+                if d.nlp.plate_only:
+                    sol, gains, how, out_of_reach = d._gains(sol, how, theta)
                     final = sol
-                    if self._rescuable(True) and out_of_reach:
+                    if d._rescuable(True) and out_of_reach:
                         how += ("; the joint NLP not tried: its certificate needs every copy's modes below "
                                 "design.rho_max, and no gain on the feedback parameters moves the one named")
-                    elif self._rescuable(True):
-                        final, final_nlp, gains, how = self._joint(sol, gains, how, theta)
+                    elif d._rescuable(True):
+                        final, final_nlp, gains, how = d._joint(sol, gains, how, theta)
         if isinstance(final_nlp, JointNLP):
-            final, final_nlp, how = self._refine_joint(final, final_nlp, how, theta)
+            final, final_nlp, how, d = d._refine_joint(final, final_nlp, how, theta)
             gains = final_nlp.gains_of(final.values)
-        if final_nlp is not self.nlp:
+        if final_nlp is not d.nlp:
             final.plate_solution = sol            # the joint design is the warm start; the plate NLP's beside it
             sol = final
-        self._say("verifying by simulation")
-        result = self.result(final, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
-                             initial_run, nlp=final_nlp)
-        if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
-            from ..montecarlo import monte_carlo
-            from ..verdict import missed_goals, verdict
-
-            self._say("Monte-Carlo against the uncertainty set ...")
-            mc = monte_carlo(result, mapper=self.mapper, progress=self.mc_progress)
-            if self.on_monte_carlo is not None:
-                self.on_monte_carlo(mc)
-            missed = [g for g in missed_goals(pb, mc, result.model) if g in FLOOR_GOALS]
-            found, at_floor = self._floors(missed, theta, final, final_nlp, result.model) if missed else ({}, {})
-            met = self._floor_design(at_floor, found, mc, result, how, verify_cycles or pb.simulation.cycles,
-                                     progress, initial_run, self.joint_medians)
-            if met is not None:                       # the floor's design meets every goal: it is the design
-                result, mc, at = met
-                at = self.joint.point_of(at)          # a map's warm start: the joint NLP's point
-                at.plate_solution, sol, found = getattr(sol, "plate_solution", None), at, {}
-            mc = {**mc, "floors": {result.model: found}} if found else mc
-            result = result.model_copy(update={"robustness": verdict(pb, mc)})
-        return result, sol
-
-    def _floors(self, missed: list[str], theta: float, final: Solution, final_nlp, model: str) -> tuple[dict, dict]:
-        """The floors of the missed error goals (:func:`.floor.floors`): the jitter's, and where the design is the
-        joint NLP's, its steady floor beside each (:meth:`_steady_floor`); and the steady floors' solutions."""
-        self._say(f"the floor of {', '.join(missed)}: the smallest spread the timing jitter leaves")
-        found = floors(self.problem, model, missed, theta, final.plate, np.asarray(final.values["s"], float))
-        designs = {}
-        J, start = final_nlp, final
-        if isinstance(J, JointNLP) and J.shots:           # the shot cycles hold the start-up, not the steady spread:
-            J = self._joint_nlp()                         # without them the floor is no higher, so still a floor
-            start = J.point_of(final, shot=0.0)
-        for g in found if isinstance(J, JointNLP) else ():
-            steady, at = self._steady_floor(J, start, theta, g)
-            if steady is not None:
-                found[g]["steady"] = steady
-            if at is not None and not steady["limits_broken"]:
-                designs[g] = [d for d in (self._window_design(at, theta, g), at) if d is not None]
-        return found, designs
-
-    def _floor_design(self, designs: dict, found: dict, mc: dict, result: Result, how: str, cycles: int, progress,
-                      initial_run: bool, nlp) -> tuple[Result, dict, Solution] | None:
-        """Each steady floor's candidates (:meth:`_floors`: the design nearest it, :meth:`_window_design`, then the
-        floor's own solution) as the design, verified and judged by its own Monte-Carlo: the first that meets every
-        goal, as ``(result, Monte-Carlo, solution)``; ``None`` if none does (the cost's optimum stays the design,
-        its floors said in the verdict, each with the smallest error its candidates measured in ``found``)."""
-        from ..montecarlo import monte_carlo
-        from ..verdict import measured, measured_text, missed_goals
-
-        pb = self.problem
-        figures = measured_text(pb, mc, result.model, FLOOR_GOALS)
-        before = (f"{how}; at the cost's optimum the Monte-Carlo missed {', '.join(missed_goals(pb, mc, result.model))} "
-                  f"({figures})")
-        for goal, candidates in designs.items():
-            steady = found[goal]["steady"]
-            for k, at in enumerate(candidates):
-                window = len(candidates) > 1 and k == 0
-                what = ("the one nearest the steady floor of" if window else "the steady floor of") + f" {goal}"
-                self._say(f"{what} as the design: verifying it and its Monte-Carlo")
-                spread = "the median in the Monte-Carlo's window" if window else "its predicted spread"
-                text = (f"{before}: the design is {what} (the joint NLP minimising {spread} beside "
-                        f"{FLOOR_COST[-1]:g} of the cost, {at.status})")
-                trial = self.result(at, text, result.problem.target.theta_deg, cycles, progress,
-                                    nlp.gains_of(at.values), initial_run, nlp)
-                if not trial.verification.passed:
-                    steady.setdefault("measured_missed", ["verification"])
-                    continue
-                mc2 = monte_carlo(trial, mapper=self.mapper, progress=self.mc_progress)
-                value, missed = measured(pb, mc2, trial.model, goal), missed_goals(pb, mc2, trial.model)
-                if not missed or steady.get("measured") is None or (value is not None and value < steady["measured"]):
-                    steady["measured"], steady["measured_missed"] = value, missed
-                if missed:
-                    continue
-                if self.on_monte_carlo is not None:
-                    self.on_monte_carlo(mc2)
-                return trial, mc2, at
-        return None
+        return d, sol, final, final_nlp, gains, how
 
     def _gains(self, sol: Solution, how: str, theta: float):
         """The gains of a robust plate (the H2 NLP); where their predicted spreads break a limit's chance
@@ -295,39 +253,38 @@ class Designer(JointStages):
         return sol, (K, Ki), f"{how}; {robust.gain_text(info)}", info.get("unreachable", [])
 
     def _refine(self, sol: Solution, how: str, theta: float,
-                resolve: Callable[[Problem, Solution], Solution | None] | None = None) -> tuple[Solution, str]:
+                resolve: Callable[["Designer", Problem, Solution], tuple[Solution, "Designer"] | None] | None = None
+                ) -> tuple[Solution, str, "Designer"]:
         """Double the Runge-Kutta steps (up to twice) while the simulator finds the NLP's fixed point less
-        exact than the verification asks: the NLP's integration error is what it sees. ``resolve(problem, sol)``
-        solves the design's NLP built on the finer ``problem`` from ``sol`` and adopts it (``None`` where it does
-        not solve); by default the plate NLP's (a joint design's: :meth:`_refine_joint`)."""
-        resolve = resolve or (lambda problem, at: self._resolve_plate(problem, at, theta))
-        previous = math.inf
+        exact than the verification asks: the NLP's integration error is what it sees. ``resolve(designer, problem,
+        sol)`` solves the design's NLP built on the finer ``problem`` from ``sol``: ``(solution, the designer of
+        that grid)``, ``None`` where it does not solve; by default the plate NLP's (a joint design's:
+        :meth:`_refine_joint`). Returns the solution, the text and the designer of the grid it is a point of (this
+        one, or one refined from it, :meth:`refined`)."""
+        resolve = resolve or (lambda d, problem, at: d._resolve_plate(problem, at, theta))
+        previous, d = math.inf, self
         for attempt in range(MAX_REFINEMENTS + 1):
             s = np.asarray(sol.values["s"], float)
             try:
                 residual = float(np.max(np.abs(self.sim.cycle_map(s, sol.plate).s1 - s)))
             except PhaseError:
-                return sol, how                      # verification will say why
+                return sol, how, d                   # verification will say why
             if residual <= RESIDUAL_TOL / 10 or residual > previous / 4 or attempt == MAX_REFINEMENTS:
-                return sol, how                      # exact enough, not an integration error, or enough
+                return sol, how, d                   # exact enough, not an integration error, or enough
             previous = residual
-            d = self.problem.discretisation
-            finer = {name: {"nodes": grid.nodes, "steps": 2 * grid.steps} for name, grid in d}
-            trial = resolve(self.problem.with_changes(discretisation=finer), sol)
-            if trial is None:
-                return sol, how
-            sol = trial
+            finer = {name: {"nodes": grid.nodes, "steps": 2 * grid.steps} for name, grid in d.problem.discretisation}
+            out = resolve(d, d.problem.with_changes(discretisation=finer), sol)
+            if out is None:
+                return sol, how, d
+            sol, d = out
             how += (f"; refined to {'/'.join(str(g['steps']) for g in finer.values())} steps (fixed-point residual was "
                     f"{residual:.1e})")
-        return sol, how
+        return sol, how, d
 
-    def _resolve_plate(self, problem: Problem, sol: Solution, theta: float) -> Solution | None:
-        nlp = self.nlp.rebuilt(problem)
-        trial = nlp.solve(sol.x, theta)          # same variables; more force samples, so no multipliers
-        if not trial.success:
-            return None
-        self.problem, self.nlp = problem, nlp
-        return trial
+    def _resolve_plate(self, problem: Problem, sol: Solution, theta: float) -> tuple[Solution, "Designer"] | None:
+        finer = self.refined(problem)
+        trial = finer.nlp.solve(sol.x, theta)    # same variables; more force samples, so no multipliers
+        return (trial, finer) if trial.success else None
 
     # --- result -----------------------------------------------------------------------------
     def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None,
