@@ -54,11 +54,11 @@ from ..progress import ipopt_options as ipopt_progress
 from ..transcription import Transcription, grids
 from .builders import (Constraints, closed_loop, cycle_variables, dynamics, gain_variables, limits,
                        optional_limits, plate_variables, stage, validity)
-from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC, selector
+from .gains import FRICTION_ROWS, SIGMAS, SIZES, STARTUP_WEIGHT, W_ELASTIC
 from .nlp import CycleNLP, Solution, grid_key
 from .objectives import schur_cohn
 from .jointipopt import options
-from .jointpoints import DESIGN, MEDIANS, JointPoints, Rounds
+from .jointpoints import DESIGN, MEDIANS, JointPoints, Rounds, coordinates
 from .matrices import power, sym_matrix, tri, unit
 from .prediction import MEDIAN
 from .robust import JITTER, limited_quantities
@@ -96,9 +96,8 @@ with the slacks' penalty), beside the design's cost at :data:`FLOOR_COST`."""
 
 @dataclass
 class _Shared:
-    """What every copy's block of the joint NLP shares (:meth:`JointNLP._add_copy`): the layout, the constraints,
-    the parameters, the nominal copy's plate, orbit and corrections, the gains and the law, the sizes and the
-    constant matrices (the scaled coordinates, the noise's and jitter's covariances, the start-up's weights)."""
+    """The symbols every copy's block of the joint NLP shares (:meth:`JointNLP._add_copy`): the layout and the
+    constraints it adds to, the parameters, the nominal copy's plate, orbit and corrections, the gains and the law."""
 
     V: Layout
     C: Constraints
@@ -109,19 +108,7 @@ class _Shared:
     K: Any
     Ki: Any
     q0: Any
-    idx: list
     law: SymbolicLaw
-    nfb: int
-    ne: int
-    n: int
-    jcol: list
-    Ti: np.ndarray
-    Sc: np.ndarray
-    Sv: np.ndarray
-    Sj: np.ndarray
-    Csel: np.ndarray
-    th_max: float
-    Qe: np.ndarray
 
 
 class JointNLP(JointPoints):
@@ -150,9 +137,8 @@ class JointNLP(JointPoints):
         names = pb.plate.values().keys()
         self.jitter = tuple(k for k in JITTER if getattr(unc.jitter, k) > 0 and k in names)
         dirs = self.fb_params + tuple(k for k in self.jitter if k not in self.fb_params)
-        jcol = [dirs.index(k) for k in self.jitter]
-        nfb, ne = len(self.fb_params), len(self.err_idx)
-        n = 3 + ne
+        self.jcol = [dirs.index(k) for k in self.jitter]
+        nfb = len(self.fb_params)
         self.scenarios = scenarios(pb, self.model, True)
         shares = self.shares = weights(self.scenarios)
         self.window = max(unc.monte_carlo.cycles - unc.monte_carlo.transient, 1)
@@ -164,7 +150,8 @@ class JointNLP(JointPoints):
         self.rows = limited_quantities(pb)
         m = len(self.rows)
         scales = np.array(des.scales.vector())
-        Ti, Sc, Sv, Sj, Csel, th_max, Qe = self._constants(scales, n)
+        co = self.coords = coordinates(pb, self.err_idx, self.jitter)
+        self.T, self.typ, self.Qe = co.T, co.typ, co.Qe
 
         V = self.vars = Layout()
         self.param_names = param_names(pb)
@@ -172,20 +159,21 @@ class JointNLP(JointPoints):
         R = [{k: ca.SX.sym(f"{k}{j}", m, w) for k, w in (("Rs", 3), ("Rp", nfb), ("Rj", len(self.jitter)))}
              for j in range(len(self.scenarios))]
         pv = plate_variables(V, pb)
+        th_max = co.th_max
         s0 = V.add("s", ca.SX.sym("s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
         w0 = cycle_variables(V, self.tr, "cycle")
         K = gain_variables(V, "K", pb, nfb, scales)
         Ki = gain_variables(V, "K_i", pb, nfb, scales[self.err_idx])
         self.K, self.K_i = K, Ki
         fam_names = self.cycle.family.names
-        idx = [fam_names.index(k) for k in self.fb_params]
+        self.fb_idx = [fam_names.index(k) for k in self.fb_params]
         C = Constraints()
         cost, slacks, self._lifted, named = 0, [], [], {}
         spread = [[], []]                   # each copy's variances of theta and X over their typical sizes
-        q0 = pv[idx]
+        q0 = pv[self.fb_idx]
         nc = len(self.scenarios)
-        law = SymbolicLaw(pv, idx, q0, K, Ki, s0, self.err_idx)
-        b = _Shared(V, C, par, pv, s0, w0, K, Ki, q0, idx, law, nfb, ne, n, jcol, Ti, Sc, Sv, Sj, Csel, th_max, Qe)
+        law = SymbolicLaw(pv, self.fb_idx, q0, K, Ki, s0, self.err_idx)
+        b = _Shared(V, C, par, pv, s0, w0, K, Ki, q0, law)
         for j, (sc, tr) in enumerate(zip(self.scenarios, self.trs)):
             term, var_j = self._add_copy(b, j, sc, tr, R[j], slacks, named)
             for k in range(2):
@@ -207,22 +195,6 @@ class JointNLP(JointPoints):
         self.lbx, self.ubx = self.bounds(pb)
         self._m = m
 
-    def _constants(self, scales: np.ndarray, n: int) -> tuple:
-        """The constant matrices every copy uses (:class:`_Shared`): the covariances' and Gramians' coordinates
-        (``T``, the typical sizes the cost measures in, and ``typ``, the design's scales), the noise's and jitter's
-        covariances, the integrators' selector, the landing bound (rad) and the start-up's weights, scaled."""
-        pb, unc = self.problem, self.problem.uncertainty
-        self.typ = np.concatenate([scales, scales[self.err_idx]])
-        size = np.array([SIZES["theta"], SIZES["theta"] * scales[1] / scales[0], SIZES["X"]])
-        self.T = np.concatenate([size, size[self.err_idx]])
-        Ti, Sc = np.diag(1 / self.T), np.diag(self.typ)
-        Sv = np.diag(np.asarray(unc.noise.vector(), float) ** 2)
-        Sj = np.diag([getattr(unc.jitter, k) ** 2 for k in self.jitter])
-        qe = np.zeros(n)
-        qe[0], qe[2] = 1 / SIZES["theta"] ** 2, 1 / SIZES["X"] ** 2
-        self.Qe = np.diag(self.T) @ np.diag(qe) @ np.diag(self.T)
-        return Ti, Sc, Sv, Sj, selector(self.err_idx), math.radians(pb.limits.max_landing_deg), self.Qe
-
     def _weighed(self, V: Layout, C: Constraints, shares: Any, spread: list) -> list:
         """The errors' spreads the floor weighs, over their typical sizes: the set's mean variances, or (with
         :attr:`medians`) the Monte-Carlo's steady medians of ``|theta - target|`` and ``|X - target|`` over
@@ -236,72 +208,113 @@ class JointNLP(JointPoints):
             weighed[k] = (m_ / MEDIAN) ** 2
         return weighed
 
-    def _add_copy(self, b: "_Shared", j: int, sc: Any, tr: Transcription, R: dict, slacks: list, named: dict
+    def _add_copy(self, b: _Shared, j: int, sc: Any, tr: Transcription, R: dict, slacks: list, named: dict
                   ) -> tuple[Any, tuple[Any, Any]]:
         """Copy ``j``'s block of the NLP (the nominal cycle for ``j`` 0, a corner of the set otherwise): its orbit
-        and corrected parameters, its closed loop, covariance, start-up Gramian and certificate, its start-up
-        (its first cycles shot, with :attr:`shots`), its chance constraints (slacks appended to ``slacks``) and
-        validity, the window's Gramians (with :attr:`medians`); its outputs into ``named``. Returns its cost term
-        (before its share) and its variances of theta and X (over their typical sizes, the window's start-up
-        counted with :attr:`medians`)."""
-        V, C, par, pv, s0, w0, K, Ki, q0 = b.V, b.C, b.par, b.pv, b.s0, b.w0, b.K, b.Ki, b.q0
-        idx, law, nfb, ne, n, jcol, th_max, Qe = b.idx, b.law, b.nfb, b.ne, b.n, b.jcol, b.th_max, b.Qe
-        Ti, Sc, Sv, Sj, Csel = b.Ti, b.Sc, b.Sv, b.Sj, b.Csel
-        pb, des, unc, shots = self.problem, self.problem.design, self.problem.uncertainty, self.shots
-        pre = "" if j == 0 else f"sc{j}."
-        if j == 0:
-            s_j, w_j, p_j, q_j = s0, w0, pv, q0
-        else:
-            s_j = V.add(f"{pre}s", ca.SX.sym(f"{pre}s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
-            w_j = cycle_variables(V, tr, f"{pre}cycle")
-            q_j = V.add(f"{pre}q", ca.SX.sym(f"{pre}q", nfb))
-            entries = ca.vertsplit(pv)
-            for k, i in enumerate(idx):
-                entries[i] = q_j[k]
-            p_j = ca.vertcat(*entries)
+        and corrected parameters, its closed loop, covariance, start-up Gramian and certificate
+        (:meth:`_spreads`), its start-up (:meth:`_startup`; its first cycles shot, with :attr:`shots`), its chance
+        constraints (:meth:`_chance`, slacks appended to ``slacks``) and validity, the window's Gramians (with
+        :attr:`medians`, :meth:`_window_spreads`); its outputs into ``named``. Returns its cost term (before its
+        share) and its variances of theta and X (over their typical sizes, the window's start-up counted with
+        :attr:`medians`)."""
+        pb, nfb, pre = self.problem, len(self.fb_params), "" if j == 0 else f"sc{j}."
+        s_j, w_j, p_j, q_j = self._copy_point(b, j, tr, pre)
         out = tr.function().call({"s": s_j, "p": p_j, "w": w_j})
         plate_j = self.cycles[j].plate(p_j)
-        dynamics(C, out, s_j, par["theta_target"], pre)
-        out = stage(C, out, plate_j, pb, j == 0, pre)
-        A, B, Bj = out["M"], out["B"][:, :nfb], out["B"][:, jcol]
-        Acl = closed_loop(A, B, K, Ki, self.err_idx)
-        Gn = ca.vertcat(ca.mtimes(B, K), ca.DM(Csel))
+        dynamics(b.C, out, s_j, b.par["theta_target"], pre)
+        out = stage(b.C, out, plate_j, pb, j == 0, pre)
+        A, B, Bj = out["M"], out["B"][:, :nfb], out["B"][:, self.jcol]
+        Acl, W, As, Ps, Gs = self._spreads(b, pre, A, B, Bj)
+        P = ca.mtimes([np.diag(self.T), Ps, np.diag(self.T)])
+        x0, startup = self._startup(b, j, sc, pre, s_j, q_j, Gs, named)
+        eff, fric = self._chance(b, pre, R, P, slacks)
+        par_j = {**b.par, "apex": eff["apex"], **{f"mu_{r.split('_')[0]}": eff[r] for r in FRICTION_ROWS if r in eff},
+                 **{k: v for k, v in eff.items() if k.split("_")[0] in STAGE_SEGMENTS
+                    and k.split("_", 1)[1] in LIMITED}}
+        validity(b.C, out, plate_j, par_j, sc.model, pre)
+        limits(b.C, out, plate_j, par_j, pre)
+        if "landing_deg" in eff:
+            lim_th = eff["landing_deg"] * math.pi / 180
+            b.C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
+                     "limits.max_landing_deg")
+        var_j = self._window_spreads(b, pre, As, Ps, x0)
+        named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
+                      f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
+        unc = pb.uncertainty
+        return (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
+                + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1)), var_j
+
+    def _copy_point(self, b: _Shared, j: int, tr: Transcription, pre: str) -> tuple[Any, Any, Any, Any]:
+        """Copy ``j``'s section state, cycle variables, plate and corrected parameters: the nominal copy's, or
+        (a corner) its own, its plate the nominal one with its own corrections."""
+        if j == 0:
+            return b.s0, b.w0, b.pv, b.q0
+        th_max, V = self.coords.th_max, b.V
+        s_j = V.add(f"{pre}s", ca.SX.sym(f"{pre}s", 3), [-th_max, -ca.inf, -ca.inf], [th_max, ca.inf, ca.inf])
+        w_j = cycle_variables(V, tr, f"{pre}cycle")
+        q_j = V.add(f"{pre}q", ca.SX.sym(f"{pre}q", len(self.fb_params)))
+        entries = ca.vertsplit(b.pv)
+        for k, i in enumerate(self.fb_idx):
+            entries[i] = q_j[k]
+        return s_j, w_j, ca.vertcat(*entries), q_j
+
+    def _spreads(self, b: _Shared, pre: str, A: Any, B: Any, Bj: Any) -> tuple[Any, Any, Any, Any, Any]:
+        """A copy's closed loop ``Acl`` and noise ``W``, its loop in the ``T`` coordinates ``As``, its covariance
+        ``Ps`` and start-up Gramian ``Gs`` (variables with their Lyapunov equations, in those coordinates) and its
+        certificate (the strict lifted Schur-Cohn conditions on the scaled loop, ``|z| < rho_max``)."""
+        co, V, C, des, ne = self.coords, b.V, b.C, self.problem.design, len(self.err_idx)
+        n = 3 + ne
+        Acl = closed_loop(A, B, b.K, b.Ki, self.err_idx)
+        Gn = ca.vertcat(ca.mtimes(B, b.K), ca.DM(co.Csel))
         Gj = ca.vertcat(Bj, ca.DM.zeros(ne, len(self.jitter)))
-        W = ca.mtimes([Gn, Sv, Gn.T]) + ca.mtimes([Gj, Sj, Gj.T])
+        W = ca.mtimes([Gn, co.Sv, Gn.T]) + ca.mtimes([Gj, co.Sj, Gj.T])
+        Ti = co.Ti
         As = ca.mtimes([Ti, Acl, np.diag(self.T)])
         Ps = sym_matrix(V, f"{pre}P", n)
         C.eq(f"{pre}covariance", tri(Ps - ca.mtimes([As, Ps, As.T]) - ca.mtimes([Ti, W, Ti])), "uncertainty")
         Gs = sym_matrix(V, f"{pre}G", n)
-        C.eq(f"{pre}gramian", tri(Gs - ca.mtimes([As.T, Gs, As]) - Qe), "uncertainty")
-        # the certificate: the strict lifted Schur-Cohn conditions on the scaled loop, |z| < rho_max
-        lifted = schur_cohn(ca.mtimes([np.linalg.inv(Sc), Acl, Sc]), des.rho_max, des.margin, f"{pre}cert_")
+        C.eq(f"{pre}gramian", tri(Gs - ca.mtimes([As.T, Gs, As]) - co.Qe), "uncertainty")
+        lifted = schur_cohn(ca.mtimes([np.linalg.inv(co.Sc), Acl, co.Sc]), des.rho_max, des.margin, f"{pre}cert_")
         for name, var, lo, hi in lifted.variables:
             V.add(name, var, lo, hi)
         C.eq(f"{pre}certificate", ca.vertcat(*lifted.equalities), "design.rho_max")
         for e, lo, hi in lifted.inequalities:
             C.ineq(f"{pre}certificate_trace", e, lo, hi, "design.rho_max")
         self._lifted.append(lifted)
-        P = ca.mtimes([np.diag(self.T), Ps, np.diag(self.T)])
-        # the start-up: the integrators' state that holds this copy's target
-        ds0 = s0 - s_j
-        z = V.add(f"{pre}z", ca.SX.sym(f"{pre}z", ne))
-        C.eq(f"{pre}startup_state", ca.mtimes(Ki.T, ca.mtimes(Ki, z) - (q_j - q0) - ca.mtimes(K, ds0)))
+        return Acl, W, As, Ps, Gs
+
+    def _startup(self, b: _Shared, j: int, sc: Any, pre: str, s_j: Any, q_j: Any, Gs: Any, named: dict
+                 ) -> tuple[Any, Any]:
+        """A copy's start-up from the nominal fixed point: the integrators' state ``z`` that holds its target (a
+        variable with its equation), the error it starts with ``x0`` (over the typical sizes) and its cost, the
+        linear Gramian's, blended with its first cycles shot as a run makes them (:mod:`.transients`; a corner,
+        with :attr:`shots`)."""
+        V, C, par, K, Ki = b.V, b.C, b.par, b.K, b.Ki
+        ds0 = b.s0 - s_j
+        z = V.add(f"{pre}z", ca.SX.sym(f"{pre}z", len(self.err_idx)))
+        C.eq(f"{pre}startup_state", ca.mtimes(Ki.T, ca.mtimes(Ki, z) - (q_j - b.q0) - ca.mtimes(K, ds0)))
         x0 = ca.vertcat(ds0, -z) / self.T
         startup = ca.mtimes([x0.T, Gs, x0])
-        if j and shots:             # the copy's first cycles as a run makes them (:mod:`.transients`)
-            th_tr, shot = shoot(V, C, self.trs_shot[j], self.cycles[j].plate, law, pb, sc.model, par,
-                                lambda m_, z_, s_j=s_j, z=z: ca.vertcat(m_ - s_j, z_ - z) / self.T, Gs, Qe,
-                                th_max, pre, shots, (s_j, z))
+        if j and self.shots:
+            th_tr, shot = shoot(V, C, self.trs_shot[j], self.cycles[j].plate, b.law, self.problem, sc.model, par,
+                                lambda m_, z_, s_j=s_j, z=z: ca.vertcat(m_ - s_j, z_ - z) / self.T, Gs, self.Qe,
+                                self.coords.th_max, pre, self.shots, (s_j, z))
             named.update({f"shot_theta{j}": th_tr, f"startup_linear{j}": startup, f"startup_shot{j}": shot})
             startup = (1 - par["w_shot"]) * startup + par["w_shot"] * shot
-        # the rows' spreads
+        return x0, startup
+
+    def _chance(self, b: _Shared, pre: str, R: dict, P: Any, slacks: list) -> tuple[dict, Any]:
+        """A copy's chance constraints: every limited quantity's limit less 3 predicted sd (``H P H^T`` with the
+        rows' sensitivities ``R``, the noise and the jitter), elastic (its slack appended to ``slacks``). Returns
+        each row's effective limit and the friction ratios' variances over their typical size."""
+        co, V, C, K = self.coords, b.V, b.C, b.K
         RpK = ca.mtimes(R["Rp"], K)
-        H = ca.horzcat(R["Rs"] + RpK, ca.mtimes(R["Rp"], Ki))
-        var = ca.diag(ca.mtimes([H, P, H.T]) + ca.mtimes([RpK, Sv, RpK.T])
-                      + ca.mtimes([R["Rj"], Sj, R["Rj"].T]))
+        H = ca.horzcat(R["Rs"] + RpK, ca.mtimes(R["Rp"], b.Ki))
+        var = ca.diag(ca.mtimes([H, P, H.T]) + ca.mtimes([RpK, co.Sv, RpK.T])
+                      + ca.mtimes([R["Rj"], co.Sj, R["Rj"].T]))
         eff, fric = {}, 0
         for i, (name, key, _) in enumerate(self.rows):
-            lim = self._limit(par, name)
+            lim = self._limit(b.par, name)
             sd = ca.sqrt(var[i] + (1e-6 * lim) ** 2)
             sl = V.add(f"{pre}slack_{name}", ca.SX.sym(f"{pre}slack_{name}"), 0.0, ca.inf)
             slacks.append(sl)
@@ -309,28 +322,22 @@ class JointNLP(JointPoints):
             C.ineq(f"{pre}chance_{name}", eff[name], 0.0, ca.inf, key)
             if name in FRICTION_ROWS:
                 fric = fric + var[i] / SIZES["ratio"] ** 2
-        par_j = {**par, "apex": eff["apex"], **{f"mu_{r.split('_')[0]}": eff[r] for r in FRICTION_ROWS if r in eff},
-                 **{k: v for k, v in eff.items() if k.split("_")[0] in STAGE_SEGMENTS
-                    and k.split("_", 1)[1] in LIMITED}}
-        validity(C, out, plate_j, par_j, sc.model, pre)
-        limits(C, out, plate_j, par_j, pre)
-        if "landing_deg" in eff:
-            lim_th = eff["landing_deg"] * math.pi / 180
-            C.ineq(f"{pre}landing", ca.vertcat(lim_th - s_j[0], lim_th + s_j[0]), 0.0, ca.inf,
-                   "limits.max_landing_deg")
-        var_j = []
+        return eff, fric
+
+    def _window_spreads(self, b: _Shared, pre: str, As: Any, Ps: Any, x0: Any) -> tuple[Any, Any]:
+        """A copy's variances of theta and X over their typical sizes; with :attr:`medians`, the start-up left in
+        the Monte-Carlo's window counted too (``x_T^T X_i x_T`` over the window's cycles, the window's Gramians
+        variables with their equations)."""
+        n, out = 3 + len(self.err_idx), []
         for i in (0, 2):
             var_i = Ps[i, i]
-            if self.medians:                  # the start-up left in the window: x_T^T X_i x_T / window's cycles
-                Xw = sym_matrix(V, f"{pre}Xw{i}", n)
-                C.eq(f"{pre}gramian_window{i}", tri(Xw - ca.mtimes([As.T, Xw, As]) - unit(n, i)), "uncertainty")
-                xT = ca.mtimes(power(As, unc.monte_carlo.transient), x0)
-                var_i = var_i + par["w_window"] * ca.mtimes([xT.T, Xw, xT]) / self.window
-            var_j.append(var_i)
-        named.update({f"M{j}": A, f"B{j}": B, f"Bjit{j}": Bj, f"Acl{j}": Acl, f"W{j}": W,
-                      f"flight_law{j}": ca.vertcat(out["dt3"], out["dx3"])})
-        return (P[0, 0] / SIZES["theta"] ** 2 + P[2, 2] / SIZES["X"] ** 2 + fric
-                + STARTUP_WEIGHT * startup / max(unc.monte_carlo.transient, 1)), tuple(var_j)
+            if self.medians:
+                Xw = sym_matrix(b.V, f"{pre}Xw{i}", n)
+                b.C.eq(f"{pre}gramian_window{i}", tri(Xw - ca.mtimes([As.T, Xw, As]) - unit(n, i)), "uncertainty")
+                xT = ca.mtimes(power(As, self.problem.uncertainty.monte_carlo.transient), x0)
+                var_i = var_i + b.par["w_window"] * ca.mtimes([xT.T, Xw, xT]) / self.window
+            out.append(var_i)
+        return tuple(out)
 
     def view(self, problem: Problem) -> "JointNLP":
         """The same NLP (and solver) for another problem of the same structure (:meth:`.Problem.structure`, a

@@ -1,5 +1,6 @@
-"""Points of the joint robust NLP (:mod:`.joint`): its start from a design, a solution carried into another build
-of the same problem, and what a solution holds (every copy's orbit, the gains, the broken chance constraints)."""
+"""Points of the joint robust NLP (:mod:`.joint`): the coordinates its covariances are posed in, its start from a
+design, a solution carried into another build of the same problem, and what a solution holds (every copy's orbit,
+the gains, the broken chance constraints)."""
 
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from ..problem import Problem
 from ..simulator import Simulator
 from .builders import optional_limits
-from .gains import FRICTION_ROWS, SIGMAS, GainProblem, lyapunov
+from .gains import FRICTION_ROWS, SIGMAS, SIZES, GainProblem, lyapunov, selector
 from .matrices import sym_values, unit
 from .nlp import Solution
 from .objectives import schur_cohn_start
@@ -28,6 +30,44 @@ DESIGN = (1.0, 0.0, 0.0, 0.0)
 SLACK0 = 1e-4
 """Each chance constraint's slack starts here (relative to its limit): a slack on its bound would make the barrier's
 gradient ``mu / slack`` huge."""
+
+
+@dataclass(frozen=True)
+class Coordinates:
+    """The constant matrices every copy's block uses: the typical sizes the cost and the covariances measure in
+    (``T``), the design's scales the certificate is posed in (``typ``), the noise's and the jitter's covariances
+    (``Sv``, ``Sj``), the integrators' selector (``Csel``), the landing bound (rad) and the start-up's weights in
+    the ``T`` coordinates (``Qe``)."""
+
+    T: np.ndarray
+    typ: np.ndarray
+    Sv: np.ndarray
+    Sj: np.ndarray
+    Csel: np.ndarray
+    th_max: float
+    Qe: np.ndarray
+
+    @property
+    def Ti(self) -> np.ndarray:
+        return np.diag(1 / self.T)
+
+    @property
+    def Sc(self) -> np.ndarray:
+        return np.diag(self.typ)
+
+
+def coordinates(problem: Problem, err_idx: list[int], jitter: tuple[str, ...]) -> Coordinates:
+    """The :class:`Coordinates` of a problem whose integrators act on the errors ``err_idx`` and whose timing
+    jitter is on ``jitter``."""
+    unc, scales = problem.uncertainty, np.array(problem.design.scales.vector())
+    size = np.array([SIZES["theta"], SIZES["theta"] * scales[1] / scales[0], SIZES["X"]])
+    T = np.concatenate([size, size[err_idx]])
+    qe = np.zeros(len(T))
+    qe[0], qe[2] = 1 / SIZES["theta"] ** 2, 1 / SIZES["X"] ** 2
+    return Coordinates(T=T, typ=np.concatenate([scales, scales[err_idx]]),
+                       Sv=np.diag(np.asarray(unc.noise.vector(), float) ** 2),
+                       Sj=np.diag([getattr(unc.jitter, k) ** 2 for k in jitter]), Csel=selector(err_idx),
+                       th_max=math.radians(problem.limits.max_landing_deg), Qe=np.diag(T) @ np.diag(qe) @ np.diag(T))
 
 
 @dataclass
