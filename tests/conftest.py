@@ -7,7 +7,6 @@ are used by several test files; building them here keeps the suite fast.
 from __future__ import annotations
 
 import copy
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +17,8 @@ from optcycle.cycle import Cycle
 from optcycle.problem import default_problem_path, load_problem
 from optcycle.simulator import Simulator
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 RIGID_GUESS = (0.005, 3.49, 0.0)
 """Start of the fixed-point search for the rigid model with the shipped plate motion.
 

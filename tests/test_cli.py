@@ -15,12 +15,7 @@ from optcycle.cli import main
 from optcycle.problem import default_problem_path
 
 from handcalc import ballistic_landing_time, liftoff_time, paper_cycle, roll_friction_ratio_upright
-
-
-def _run(capsys, argv):
-    code = main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
+from helpers import run as _run
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,8 @@ from optcycle.result import load_result
 
 from handcalc import meets_goals
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 ROBUST = ROOT / "results" / "paper" / "range_robust"
 WEAK = ROOT / "results" / "paper_nominal" / "range_weak_stage"
 

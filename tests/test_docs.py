@@ -8,7 +8,8 @@ import os
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 DOC = ROOT / "docs" / "model.md"
 OLD = "MODEL" + ".md"                      # spelled so that this file does not match itself
 PENDING: set[str] = set()

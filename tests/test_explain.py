@@ -17,7 +17,7 @@ import yaml
 import optcycle
 from optcycle.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
 
 USER_DISK = {
     "name": "userdisk", "model": "paper",

@@ -2,7 +2,6 @@
 the independent simulator, and how the Monte-Carlo's verdict states it."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +13,8 @@ from optcycle.optimize.floor import MEDIAN, FloorNLP
 from optcycle.result import Result
 from optcycle.simulator import Simulator
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 POINT = ROOT / "results" / "paper" / "range_robust" / "points" / "theta_+20.00" / "cycle.json"
 """A committed robust design whose theta goal is missed (paper 20 deg)."""
 
@@ -130,7 +130,6 @@ def test_the_steady_floor_is_said_above_or_below_the_goal_and_kept(point):
         back = Result.model_validate_json(r.model_copy(update={"robustness": v}).model_dump_json())
         kept = back.robustness.floors[r.model]["theta_err_deg"].steady
         assert kept.median == steady["median"] and kept.measured == steady.get("measured")
-
 
 
 @pytest.mark.slow

@@ -2,7 +2,6 @@
 
 import math
 import re
-from pathlib import Path
 
 import pytest
 
@@ -11,7 +10,8 @@ from optcycle.plots import FIGURES
 from optcycle.problem import load_problem
 from optcycle.result import load_result
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 PROBLEMS = gallery.shipped_problems()
 
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +23,8 @@ from optcycle.problem import ProblemError, load_problem, parse_problem
 from optcycle.result import Result
 from optcycle.simulator import Simulator
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 SHARE = 0.7
 """The nominal design's jerk limit, as a share of the unconstrained design's own jerk peak."""
 

@@ -10,26 +10,17 @@ from __future__ import annotations
 import copy
 import json
 import math
-from pathlib import Path
 
 import pytest
 
 import optcycle
-from optcycle.cli import main
 from optcycle.continuation import parse_limit, parse_theta, point_dir, seed_of
 from optcycle.rangepoint import attempt, classify, problem_at, structure_key
 from optcycle.ranges import (RESOLUTION_DEG, STATUSES, RangeError, RangePoint, load_range, reach_of)
 
-ROOT = Path(__file__).resolve().parents[1]
-NOMINAL = ROOT / "problems" / "paper_nominal.yaml"
-"""The paper's disk with the nominal model and proportional feedback: the big committed maps are of it."""
+from helpers import ROOT, NOMINAL, run as _run
+
 PAPER_MAP = ROOT / "results" / "paper_nominal" / "range"
-
-
-def _run(capsys, argv):
-    code = main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 # --- input ---------------------------------------------------------------------------------------------

@@ -4,13 +4,12 @@ robust point's Monte-Carlo verdict."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import pytest
 
 from optcycle.ranges import load_range
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
 
 FIGURE_MAPS = [ROOT / "results" / "paper" / "range_robust", ROOT / "results" / "paper_nominal" / "range_weak_stage"]
 

@@ -9,7 +9,6 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -18,17 +17,10 @@ from optcycle import parallel
 from optcycle.cli import main
 from optcycle.ranges import RangeMap, load_range
 
-ROOT = Path(__file__).resolve().parents[1]
-NOMINAL = ROOT / "problems" / "paper_nominal.yaml"
-"""The paper's disk with the nominal model and proportional feedback: the committed maps are of it."""
+from helpers import ROOT, NOMINAL, run as _run
+
 SMALL = {"theta": "5:6:1", "limit": "accel=200,400"}
 """The small map: per limit value one chain (the seed 5 deg, then 6 deg)."""
-
-
-def _run(capsys, argv):
-    code = main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _free_port() -> int:

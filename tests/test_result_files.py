@@ -13,7 +13,8 @@ import pytest
 from optcycle.cli import main
 from optcycle.result import Result, ResultError, json_schema, load_result
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 RESULT = ROOT / "results" / "paper" / "cycle.json"
 
 

@@ -4,7 +4,6 @@ summary line. No NLP is built here."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +13,8 @@ from optcycle.optimize.robust import backed_off, gain_text, limited_quantities
 from optcycle.optimize.scenarios import NOMINAL_WEIGHT, scenarios, weights
 from optcycle.problem import load_problem
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 I0 = 0.3 * 0.05**2 / 2
 """The article's disk: I = m r^2 / 2 = 3.75e-4 kg m^2 (problems/paper.yaml leaves I to the default)."""
 CORNERS = [("rc-10%,I-10%", 0.027, 0.9 * I0), ("rc-10%,I+10%", 0.027, 1.1 * I0),

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +19,8 @@ from optcycle.verdict import verdict
 
 from handcalc import meets_goals
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 RESULT = ROOT / "results" / "paper" / "cycle.json"
 
 
