@@ -191,6 +191,30 @@ def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> di
     }
 
 
+INTERVAL_LEVEL, INTERVAL_RESAMPLES = 0.9, 1000
+"""The sampling interval of a Monte-Carlo median (:func:`median_interval`): its level and the resamples drawn."""
+ERRORS = {"theta_err_deg": ("theta_err", math.degrees), "X_err": ("X_err", float)}
+"""The per-cycle errors each error goal's median is of, in a run's record, and the goal's unit from SI."""
+
+
+def median_interval(runs: Sequence[dict[str, Any]], goal: str, transient: int, seed: int = 0
+                    ) -> tuple[float, float] | None:
+    """How far the pooled median of an error (``goal``: ``theta_err_deg`` or ``X_err``, in its unit) moves with
+    the runs drawn: its :data:`INTERVAL_LEVEL` interval over :data:`INTERVAL_RESAMPLES` resamples of the runs with
+    replacement (a bootstrap over runs, each run's cycles kept together, since a run's errors are correlated from
+    cycle to cycle). Seeded, so the same runs give the same interval. ``None`` with fewer than two runs measured."""
+    key, unit = ERRORS[goal]
+    per_run = [np.asarray(r[key][transient:], float) for r in runs]
+    per_run = [e for e in per_run if e.size]
+    if len(per_run) < 2:
+        return None
+    rng = np.random.default_rng([seed, 7])
+    picks = rng.integers(0, len(per_run), size=(INTERVAL_RESAMPLES, len(per_run)))
+    medians = [np.median(np.concatenate([per_run[i] for i in pick])) for pick in picks]
+    lo, hi = np.percentile(medians, [50 * (1 - INTERVAL_LEVEL), 50 * (1 + INTERVAL_LEVEL)])
+    return unit(float(lo)), unit(float(hi))
+
+
 def monte_carlo(result: Result, runs: int | None = None, cycles: int | None = None, seed: int | None = None,
                 transient: int | None = None, models: Iterable[str] | None = None,
                 mapper: Callable[[Callable, list], list] | None = None,
@@ -330,5 +354,5 @@ def basin(result: Result, offsets_deg: Sequence[float], offsets_degps: Sequence[
     return out
 
 
-__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "corners", "contracting", "disturbances", "draw", "flags", "machine", "monte_carlo",
+__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "corners", "contracting", "disturbances", "draw", "flags", "machine", "median_interval", "monte_carlo",
            "run_one", "simulator_for", "summarise"]

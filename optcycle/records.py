@@ -67,6 +67,9 @@ class SteadyFloor(Strict):
                                    "the design nearest it that minimises the median in the Monte-Carlo's window: the "
                                    "smallest median |error| their own Monte-Carlos measured, in the goal's unit (None: "
                                    "not tried, or not verified)")
+    measured_interval: list[float] | None = Field(
+        default=None, min_length=2, max_length=2,
+        description="the 90 % interval of `measured` over its Monte-Carlo's runs resampled, in the goal's unit")
     measured_missed: list[str] = Field(default_factory=list, description="tried as the design: the goals missed by the "
                                        "Monte-Carlo that measured `measured` ('verification' where none was verified); "
                                        "none: it is the design")

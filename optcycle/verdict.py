@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .montecarlo import HOLD_STEPS
+from .montecarlo import ERRORS, HOLD_STEPS, INTERVAL_LEVEL, median_interval
 from .problem import Problem
 from .problem.sections import UNCERTAIN
 from .records import CornerRun, GoalFloor, Robustness, RobustnessStats
@@ -82,6 +82,19 @@ def measured_text(problem: Problem, mc: dict[str, Any], model: str, keys) -> str
                      if k in keys and value is not None)
 
 
+def interval_text(interval: Any, unit: str, goal: float) -> str:
+    """A measured median's sampling interval (:func:`optcycle.montecarlo.median_interval`) in words, and whether
+    the goal lies inside it (then the miss is within what another draw of the runs could give); empty without
+    one."""
+    if not interval:
+        return ""
+    lo, hi = interval
+    inside = ": the goal inside it, so the miss is within the Monte-Carlo's own sampling spread" if lo <= goal <= hi \
+        else ""
+    return (f" ({100 * INTERVAL_LEVEL:.0f} % interval {value_text(lo, unit)} to {value_text(hi, unit)} over its runs "
+            f"resampled{inside})")
+
+
 def floor_text(floor: dict[str, Any], goal: float) -> str:
     """A missed goal's floor (:mod:`optcycle.optimize.floor`) in words: a certificate where the jitter's floor NLP,
     or else the steady floor (the design's own prediction minimised over the plate and the gains), converged above
@@ -112,7 +125,8 @@ def floor_text(floor: dict[str, Any], goal: float) -> str:
     tried = ""
     if st.get("measured_missed"):
         tried = ("; not verified as the design" if st["measured_missed"] == ["verification"] else
-                 f"; tried as the design, its own Monte-Carlo measured at best {fmt(st['measured'])} and missed "
+                 f"; tried as the design, its own Monte-Carlo measured at best {fmt(st['measured'])}"
+                 f"{interval_text(st.get('measured_interval'), floor['unit'], goal)} and missed "
                  f"{', '.join(st['measured_missed'])}")
     if st["median"] > goal:
         binds = f", where {', '.join(st['binding'])} bind" if st["binding"] else ""
@@ -141,6 +155,9 @@ def verdict(problem: Problem, mc: dict[str, Any]) -> Robustness:
                 continue
             if _missed(value, goal, sense):
                 v, g = value_text(value, unit), value_text(goal, unit)
+                if key in ERRORS and mc.get("samples"):
+                    runs = [r for r in mc["samples"] if r["model"] == model]
+                    v += interval_text(median_interval(runs, key, mc["transient"], mc["seed"]), unit, goal)
                 why = f": {_worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
                 fl = floors.get(model, {}).get(key)
                 if fl is not None:
@@ -163,4 +180,4 @@ def verdict(problem: Problem, mc: dict[str, Any]) -> Robustness:
                       goals={} if goals is None else goals.model_dump())
 
 
-__all__ = ["floor_text", "hold_text", "measured", "measured_text", "missed_goals", "value_text", "verdict"]
+__all__ = ["floor_text", "hold_text", "interval_text", "measured", "measured_text", "missed_goals", "value_text", "verdict"]

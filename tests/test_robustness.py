@@ -300,3 +300,61 @@ def test_a_floor_just_above_the_goal_is_said_with_the_digits_that_tell_them_apar
     assert text.startswith("its floor is above the goal") and "is 0.5002 deg" in text
     assert "a median of 0.0256 deg" in text                   # far from the goal: three digits
     assert value_text(0.0010004, "m", 0.001) == "1.0004 mm" and value_text(0.5, "deg", 0.5) == "0.5 deg"
+
+
+def _runs(n: int, cycles: int, seed: int, scale: float = 1.0) -> list[dict]:
+    """``n`` synthetic runs, each with its own level of |theta| errors (rad) and |X| errors (m) over ``cycles``."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        level = scale * (1 + 0.5 * rng.standard_normal())
+        out.append({"model": "paper", "theta_err": np.abs(level * 0.01 * rng.standard_normal(cycles)).tolist(),
+                    "X_err": np.abs(level * 1e-3 * rng.standard_normal(cycles)).tolist()})
+    return out
+
+
+def test_a_medians_sampling_interval_holds_it_narrows_with_more_runs_and_repeats():
+    """The interval of a pooled median over the runs resampled contains the median itself, is the same for the same
+    runs, narrows as runs are added, and needs two runs."""
+    from optcycle.montecarlo import median_interval
+
+    runs = _runs(20, 150, 0)
+    lo, hi = median_interval(runs, "theta_err_deg", 30)
+    med = math.degrees(np.median(np.concatenate([r["theta_err"][30:] for r in runs])))
+    assert lo < med < hi
+    assert median_interval(runs, "theta_err_deg", 30) == (lo, hi)
+    lo4, hi4 = median_interval(_runs(80, 150, 0), "theta_err_deg", 30)
+    assert hi4 - lo4 < 0.75 * (hi - lo)
+    xlo, xhi = median_interval(runs, "X_err", 30)
+    assert 0 < xlo < np.median(np.concatenate([r["X_err"][30:] for r in runs])) < xhi < 1e-2   # in m
+    assert median_interval(runs[:1], "theta_err_deg", 30) is None
+
+
+def test_a_missed_error_goal_says_its_sampling_interval_and_whether_the_goal_is_inside():
+    """A median |theta - target| that misses its goal is said with its 90 % interval over the runs resampled; a goal
+    inside it is said to be within the Monte-Carlo's own sampling spread, and a floor's measured design likewise."""
+    from optcycle.montecarlo import median_interval
+    from optcycle.problem import load_problem
+    from optcycle.verdict import floor_text
+
+    pb = load_problem(ROOT / "problems" / "paper.yaml")
+    runs = _runs(20, 150, 1)
+    for r in runs:
+        r.update(survived=True, stopped=None, cycles=150, slips=[False] * 150, limits=[False] * 150, excursion=0.0)
+    st = summarise(runs, 150, 30)
+    lo, hi = median_interval(runs, "theta_err_deg", 30)
+    for goal, inside in ((0.5 * (st["theta_err_median_deg"] + lo), True), (0.5 * lo, False)):
+        unc = pb.uncertainty.model_copy(update={"goals": pb.uncertainty.goals.model_copy(update={
+            "theta_err_deg": goal, "X_err": 1.0})})
+        v = verdict(pb.model_copy(update={"uncertainty": unc}),
+                    {"runs": 20, "cycles": 150, "transient": 30, "seed": 0, "models": {"paper": st}, "samples": runs})
+        missed = [f for f in v.failures if f.startswith("median |theta - target|")]
+        assert len(missed) == 1 and "90 % interval" in missed[0] and "over its runs resampled" in missed[0]
+        assert ("within the Monte-Carlo's own sampling spread" in missed[0]) == inside
+    steady = {"median": 0.477, "status": "Solve_Succeeded", "radius": 0.95, "binding": [], "limits_broken": [],
+              "measured": 0.51, "measured_interval": [0.47, 0.55], "measured_missed": ["theta_err_deg"]}
+    floor = {"unit": "deg", "sd": 0.1, "median": 0.253, "status": "Solve_Succeeded", "plate": {}, "at_bounds": [],
+             "steady": steady}
+    text = floor_text(floor, 0.5)
+    assert "measured at best 0.51 deg (90 % interval 0.47 deg to 0.55 deg over its runs resampled: the goal inside" in text
+    assert text.endswith("so the goal is not shown out of reach")

@@ -70,7 +70,7 @@ class Verdicts:
         floor's own solution) as the design, verified and judged by its own Monte-Carlo: the first that meets every
         goal, as ``(result, Monte-Carlo, solution)``; ``None`` if none does (the cost's optimum stays the design,
         its floors said in the verdict, each with the smallest error its candidates measured in ``found``)."""
-        from ..montecarlo import monte_carlo
+        from ..montecarlo import median_interval, monte_carlo
         from ..verdict import measured, measured_text, missed_goals
 
         pb = self.problem
@@ -95,6 +95,9 @@ class Verdicts:
                 value, missed = measured(pb, mc2, trial.model, goal), missed_goals(pb, mc2, trial.model)
                 if not missed or steady.get("measured") is None or (value is not None and value < steady["measured"]):
                     steady["measured"], steady["measured_missed"] = value, missed
+                    drawn = [r for r in mc2["samples"] if r["model"] == trial.model]
+                    interval = median_interval(drawn, goal, mc2["transient"], mc2["seed"])
+                    steady["measured_interval"] = None if interval is None else list(interval)
                 if missed:
                     continue
                 if self.on_monte_carlo is not None:
