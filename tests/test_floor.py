@@ -8,7 +8,7 @@ import pytest
 
 import optcycle
 from optcycle.cycle import Cycle
-from optcycle.verdict import missed_goals, verdict
+from optcycle.verdict import measured, missed_goals, verdict
 from optcycle.optimize.floor import MEDIAN, FloorNLP
 from optcycle.result import Result
 from optcycle.simulator import Simulator
@@ -188,20 +188,33 @@ def test_the_steady_floor_at_a_committed_design_lowers_its_predicted_error_and_s
     lenient = {"survival": 0.0, "slip": 1.0, "X_err": 1.0, "excursion": 10.0, "limits": 1.0}   # theta alone judges
     # a short Monte-Carlo (6 runs, 30 cycles measured): the goals below sit a factor 4 from the floor either way
     short = unc.monte_carlo.model_copy(update={"runs": 6, "cycles": unc.monte_carlo.transient + 30})
-    # the candidates in turn: the design nearest the floor, then the floor's own solution
-    for goal, taken in ((4 * st["median"], near), (st["median"] / 4, None), (4 * st["median"], at)):
+    # the candidates in turn: the design nearest the floor, then the floor's own solution. With a goal they cannot
+    # meet, one is still the design where it misses nothing new and measures less than the optimum (here a
+    # committed figure of 100 deg), and none is where the optimum measured less (just above that goal).
+    def committed(theta_deg):
+        return {**mc, "models": {m: {**st_m, "theta_err_median_deg": theta_deg} for m, st_m in mc["models"].items()}}
+    cases = ((4 * st["median"], mc, near, True), (st["median"] / 4, committed(100.0), near, False),
+             (st["median"] / 4, committed(st["median"] / 4 * 1.0001), None, None), (4 * st["median"], mc, at, True))
+    for goal, mc_opt, taken, every in cases:
         pb = r.problem.model_copy(update={"uncertainty": unc.model_copy(update={
             "monte_carlo": short, "goals": unc.goals.model_copy(update={**lenient, "theta_err_deg": goal})})})
         found = {"theta_err_deg": {"steady": dict(st)}}
         candidates = [at] if taken is at else [near, at]
-        met = d.variant(pb)._floor_design({"theta_err_deg": candidates}, found, mc, r, "the committed design", cycles,
-                                          None, False, Jm)
+        met = d.variant(pb)._floor_design({"theta_err_deg": candidates}, found, mc_opt, r, "the committed design",
+                                          cycles, None, False, Jm)
         assert (met is not None) == (taken is not None)
         kept = found["theta_err_deg"]["steady"]
-        assert kept["measured_missed"] == ([] if taken is not None else ["theta_err_deg"]) and kept["measured"] > 0
+        assert kept["measured_missed"] == ([] if every else ["theta_err_deg"]) and kept["measured"] > 0
+        lo, hi = kept["measured_interval"]
+        assert lo <= kept["measured"] <= hi
         if taken is not None:
-            res, mc2, sol = met
-            assert sol is taken and res.verification.passed and not missed_goals(pb, mc2, res.model)
+            res, mc2, sol, all_met = met
+            assert all_met is every and res.verification.passed and (not missed_goals(pb, mc2, res.model)) is every
+            if every:
+                assert sol is taken
+            else:                                     # the candidate that measured least, below the optimum's
+                assert sol in (near, at) and measured(pb, mc2, res.model, "theta_err_deg") == kept["measured"] < 100
+            taken = sol
             what = "the steady floor" if taken is at else "the one nearest the steady floor"
             assert f"the design is {what} of theta_err_deg" in res.solver["start"]
             assert res.plate_params().floats() == pytest.approx(taken.plate.floats())

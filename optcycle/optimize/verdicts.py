@@ -1,6 +1,7 @@
 """The stages after a design (docs/model.md section 9), as methods of :class:`~optcycle.optimize.solve.Designer`:
 its verification and Monte-Carlo, and where the Monte-Carlo misses an error goal, the floors of that goal and the
-floor's designs, each judged by its own Monte-Carlo."""
+floor's designs, each judged by its own Monte-Carlo: one that meets every goal is the design, and where none does,
+one that misses no goal the cost's optimum meets and measures less than it."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ class Verdicts:
     def _judged(self, sol: Solution, final: Solution, final_nlp, gains, how: str, theta: float, theta_deg: float,
                 verify_cycles: int | None, progress, initial_run: bool) -> tuple[Result, Solution]:
         """The design verified and, with an uncertainty set, judged by its Monte-Carlo; where it misses an error
-        goal, the floors, and the floor's design where that meets every goal."""
+        goal, the floors, and a floor's design where that meets every goal or misses less (:meth:`_floor_design`)."""
         pb = self.problem
         self._say("verifying by simulation")
         result = self.result(final, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
@@ -38,10 +39,11 @@ class Verdicts:
             found, at_floor = self._floors(missed, theta, final, final_nlp, result.model) if missed else ({}, {})
             met = self._floor_design(at_floor, found, mc, result, how, verify_cycles or pb.simulation.cycles,
                                      progress, initial_run, self.joint_medians)
-            if met is not None:                       # the floor's design meets every goal: it is the design
-                result, mc, at = met
+            if met is not None:                       # a floor's design meets every goal, or misses less: the design
+                result, mc, at, every = met
                 at = self.joint.point_of(at)          # a map's warm start: the joint NLP's point
-                at.plate_solution, sol, found = getattr(sol, "plate_solution", None), at, {}
+                at.plate_solution, sol = getattr(sol, "plate_solution", None), at
+                found = {} if every else found
             mc = {**mc, "floors": {result.model: found}} if found else mc
             result = result.model_copy(update={"robustness": verdict(pb, mc)})
         return result, sol
@@ -68,15 +70,19 @@ class Verdicts:
                       initial_run: bool, nlp) -> tuple[Result, dict, Solution] | None:
         """Each steady floor's candidates (:meth:`_floors`: the design nearest it, :meth:`_window_design`, then the
         floor's own solution) as the design, verified and judged by its own Monte-Carlo: the first that meets every
-        goal, as ``(result, Monte-Carlo, solution)``; ``None`` if none does (the cost's optimum stays the design,
-        its floors said in the verdict, each with the smallest error its candidates measured in ``found``)."""
+        goal, as ``(result, Monte-Carlo, solution, True)``. Where none does, the one that misses no goal the cost's
+        optimum meets and measures the least of its floor's goal, below the optimum's, as ``(..., False)`` (its
+        floors said in the verdict); ``None`` where none is better (the cost's optimum stays the design). Each
+        floor keeps the smallest error its candidates measured in ``found``."""
         from ..montecarlo import median_interval, monte_carlo
         from ..verdict import measured, measured_text, missed_goals
 
         pb = self.problem
         figures = measured_text(pb, mc, result.model, FLOOR_GOALS)
-        before = (f"{how}; at the cost's optimum the Monte-Carlo missed {', '.join(missed_goals(pb, mc, result.model))} "
-                  f"({figures})")
+        base_missed = set(missed_goals(pb, mc, result.model))
+        before = f"{how}; at the cost's optimum the Monte-Carlo missed {', '.join(sorted(base_missed))} ({figures})"
+        judged = sorted(base_missed & set(FLOOR_GOALS))
+        better, least = None, {g: measured(pb, mc, result.model, g) for g in judged}
         for goal, candidates in designs.items():
             steady = found[goal]["steady"]
             for k, at in enumerate(candidates):
@@ -98,9 +104,15 @@ class Verdicts:
                     drawn = [r for r in mc2["samples"] if r["model"] == trial.model]
                     interval = median_interval(drawn, goal, mc2["transient"], mc2["seed"])
                     steady["measured_interval"] = None if interval is None else list(interval)
-                if missed:
+                if missed:                            # better: no new miss, none worse, its own goal less
+                    now = {g: measured(pb, mc2, trial.model, g) for g in judged}
+                    if (set(missed) <= base_missed and None not in now.values()
+                            and all(now[g] <= least[g] for g in judged) and now[goal] < least[goal]):
+                        better, least = (trial, mc2, at), now
                     continue
                 if self.on_monte_carlo is not None:
                     self.on_monte_carlo(mc2)
-                return trial, mc2, at
-        return None
+                return trial, mc2, at, True
+        if better is not None and self.on_monte_carlo is not None:
+            self.on_monte_carlo(better[1])
+        return None if better is None else (*better, False)
