@@ -229,6 +229,7 @@ def test_the_designer_hands_out_the_monte_carlo_it_judged(shipped, monkeypatch):
 def test_the_verdict_names_the_missed_goals(shipped, small_mc):
     bad = json.loads(json.dumps(small_mc))
     bad["models"]["paper"].update(survival=0.5, slip_share=0.2, X_err_median=0.00312)
+    del bad["samples"]                                 # figures set by hand: no runs to resample behind them
     rob = verdict(shipped.problem, bad)
     assert not rob.passed
     assert any("runs surviving every cycle 50 %" in f for f in rob.failures)
