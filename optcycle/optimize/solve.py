@@ -30,7 +30,8 @@ MAX_REFINEMENTS = 2
 @dataclass
 class Designer(JointStages, Verdicts):
     """A built NLP and simulator for one problem, reusable across targets (warm starts). The joint NLP's stages
-    (:class:`.jointstages.JointStages`) are its methods too."""
+    (:class:`.jointstages.JointStages`) and the verdict's (:class:`.verdicts.Verdicts`) are its methods too. It
+    never changes its problem nor replaces an NLP it built: a refinement gives a finer designer (:meth:`refined`)."""
 
     problem: Problem
     nlp: CycleNLP
