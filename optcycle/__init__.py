@@ -15,7 +15,7 @@ from __future__ import annotations
 __version__ = "0.2.0"
 
 _API = ("analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files", "export",
-        "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness",
+        "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "monte_carlo_mapper", "plot", "plot_robustness",
         "plot_simulation", "problem_warnings", "range_chains", "result_data", "result_warnings", "range_map", "robustness",
         "save_robustness", "simulate",
         "parse_target", "startup", "theta_grid", "transition", "transition_summary", "unreachable_modes", "verify",

@@ -44,7 +44,8 @@ def design(problem: Problem | str | Path | Mapping[str, Any] | None = None, thet
            X: float | None = None, *, model: str | None = None, open_loop: bool = False, nominal: bool = False,
            say: Callable[[str], None] | None = None, progress: Callable[[int], None] | None = None,
            mc_progress: Callable[[int, int], None] | None = None,
-           on_monte_carlo: Callable[[dict[str, Any]], None] | None = None) -> Result:
+           on_monte_carlo: Callable[[dict[str, Any]], None] | None = None, workers: int = 0,
+           scheduler: str | None = None) -> Result:
     """Design a stable cycle at ``theta_deg`` (deg) and ``X`` (m) and verify it by simulation.
 
     What it is doing: ``say`` gets the design's stages, ``progress(k)`` the verified cycles, ``mc_progress(i, n)``
@@ -67,14 +68,43 @@ def design(problem: Problem | str | Path | Mapping[str, Any] | None = None, thet
     pb = with_target(_problem(problem), theta_deg, X, model, open_loop)
     designer = Designer.build(pb, nominal=nominal)
     designer.say, designer.mc_progress, designer.on_monte_carlo = say, mc_progress, on_monte_carlo
+    designer.mapper = monte_carlo_mapper(workers, scheduler, mc_progress)
     return designer.design(progress=progress)
 
 
+def monte_carlo_mapper(workers: int = 0, scheduler: str | None = None,
+                       progress: Callable[[int, int], None] | None = None) -> Callable | None:
+    """The Monte-Carlo's runs on the Dask executor (:func:`optcycle.parallel.run`): ``workers`` local
+    single-threaded processes or the scheduler at ``scheduler``; ``None`` (the runs here, one after another) with
+    ``workers`` 0 and no scheduler. Each run is plain data to its worker (the result as JSON) and seeded by
+    ``(seed, run)``, so the figures are the same wherever the runs go. ``progress(i, n)`` as runs finish."""
+    if scheduler is None and workers == 0:
+        return None
+    from . import parallel
+    from .montecarlo import plain_tasks, run_one, run_plain
+
+    def mapper(fn: Callable, tasks: list) -> list:
+        if fn is not run_one:
+            raise ValueError("the Monte-Carlo's mapper runs montecarlo.run_one tasks only")
+        done = []
+
+        def finished(i: int, _: Any) -> None:
+            done.append(i)
+            if progress is not None:
+                progress(len(done), len(tasks))
+        return parallel.run(run_plain, plain_tasks(tasks), workers=workers, scheduler=scheduler,
+                            name="optcycle-monte-carlo", on_done=finished)
+    return mapper
+
+
 def robustness(result: Result | str | Path, runs: int | None = None, cycles: int | None = None,
-               seed: int | None = None, *, models: Sequence[str] | None = None, mapper=None, progress=None):
+               seed: int | None = None, *, models: Sequence[str] | None = None, mapper=None, progress=None,
+               workers: int = 0, scheduler: str | None = None):
     """The Monte-Carlo of a result against the uncertainty set of its problem (a nominal design too).
 
     ``models`` (default: the set's) runs the machines of other models, e.g. a ``paper`` design on ``rigid``.
+    The runs go here, one after another, or on Dask with ``workers`` local processes or the cluster at
+    ``scheduler`` (:func:`monte_carlo_mapper`; ``mapper`` overrides both).
     Returns ``(Robustness, samples)``: the typed figures and goals, and every run's cycles (plain data)."""
     from .montecarlo import monte_carlo
     from .verdict import verdict
@@ -82,6 +112,7 @@ def robustness(result: Result | str | Path, runs: int | None = None, cycles: int
     r = _result(result)
     if r.problem.uncertainty is None:
         raise ProblemError("robustness: the result's problem declares no uncertainty set (add `uncertainty:`)")
+    mapper = mapper or monte_carlo_mapper(workers, scheduler, progress)
     mc = monte_carlo(r, runs, cycles, seed, models=models, mapper=mapper, progress=progress)
     return verdict(r.problem, mc), mc
 
@@ -324,7 +355,7 @@ def transition_summary(tr: "Transition") -> str:
     return summary(tr)
 
 __all__ = ["Problem", "ProblemError", "Result", "ResultError", "analyze", "build_gallery", "check_figures", "default_problem_path", "design", "discard_partial_files",
-           "export", "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "plot", "plot_robustness", "result_data",
+           "export", "json_schema", "limit_sweep", "load_problem", "load_range", "load_result", "monte_carlo_mapper", "plot", "plot_robustness", "result_data",
            "plot_simulation", "problem_warnings", "range_chains", "result_warnings", "range_map", "robustness", "save_robustness", "simulate",
            "parse_target", "startup", "theta_grid", "transition", "transition_summary", "unreachable_modes", "verify",
            "with_target", "write_transition"]

@@ -61,6 +61,17 @@ def named_figures(args: argparse.Namespace) -> list[str] | None:
         raise CliError(f"{args.verb}: --figures: {exc}", EXIT_INPUT) from None
 
 
+def executor(args: argparse.Namespace, default: int) -> tuple[int, str | None]:
+    """``(workers, scheduler)`` from ``--workers`` (``default`` when not given; 0: in this process) and
+    ``--scheduler``: one of them, workers not negative (:class:`ProblemError` otherwise)."""
+    if args.workers is not None and args.scheduler is not None:
+        raise ProblemError("--workers and --scheduler: give one (--scheduler uses the cluster's own workers)")
+    workers = default if args.workers is None else args.workers
+    if workers < 0:
+        raise ProblemError(f"--workers = {workers}: must be >= 1 (or 0: in this process, no Dask)")
+    return workers, args.scheduler
+
+
 def interactive(args: argparse.Namespace) -> bool:
     """Progress goes to a terminal only, never into --json or --quiet output."""
     return not (args.json or getattr(args, "quiet", False)) and sys.stderr.isatty()

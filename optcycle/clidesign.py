@@ -11,7 +11,7 @@ from typing import Any
 from . import api, report
 from .api import Problem, ProblemError
 from .clicommon import (EXIT_INPUT, EXIT_INTERNAL, EXIT_NO_CYCLE, EXIT_OK, EXIT_UNVERIFIED, CliError, display, emit,
-                        interactive, load, named_figures, warn)
+                        executor, interactive, load, named_figures, warn)
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
@@ -20,6 +20,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from .progress import listening
 
     only = named_figures(args)                       # a bad name is bad input before any design
+    workers, scheduler = executor(args, 0)
     pb = load(args)
     warn(args, pb)
     out = Path(args.out) if args.out else Path("results") / pb.name
@@ -33,7 +34,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         try:
             result = api.design(pb, say=show.say, nominal=args.nominal,
                                 progress=lambda k: show.counted(k, cycles, "perturbed start, cycle"),
-                                mc_progress=lambda i, n: show.counted(i, n, "run"), on_monte_carlo=mc.append)
+                                mc_progress=lambda i, n: show.counted(i, n, "run"), on_monte_carlo=mc.append,
+                                workers=workers, scheduler=scheduler)
         except api.DesignError as exc:
             raise CliError(f"solve: no stable cycle: {exc}", EXIT_NO_CYCLE) from None
         wall = time.perf_counter() - t0
@@ -112,6 +114,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if v is not None and v < (1 if name == "runs" else 2):
             raise ProblemError(f"command-line option: --{name} = {v}: must be at least {1 if name == 'runs' else 2}")
+    workers, scheduler = executor(args, 0)
     unc = result.problem.uncertainty
     out = Path(args.out) if args.out else path.parent
     with display(args) as show:
@@ -119,7 +122,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
             show.stage(f"Monte-Carlo of {path}: {args.runs or unc.monte_carlo.runs} runs x "
                        f"{args.cycles or unc.monte_carlo.cycles} cycles")
         rob, mc = api.robustness(result, args.runs, args.cycles, args.seed, models=args.model,
-                                 progress=lambda i, n: show.counted(i, n, "run"))
+                                 progress=lambda i, n: show.counted(i, n, "run"), workers=workers,
+                                 scheduler=scheduler)
         files = [api.save_robustness(rob, out / "robustness.json", path)]
         if not args.no_plots:
             show.stage(f"writing figures to {out}")
@@ -134,11 +138,7 @@ def cmd_range(args: argparse.Namespace) -> int:
     pb = api.load_problem(args.problem)
     grid = api.theta_grid(args.theta)
     sweep = api.limit_sweep(args.limit)
-    if args.workers is not None and args.scheduler is not None:
-        raise ProblemError("--workers and --scheduler: give one (--scheduler uses the cluster's own workers)")
-    args.workers = 1 if args.workers is None else args.workers
-    if args.workers < 0:
-        raise ProblemError(f"--workers = {args.workers}: must be >= 1 (or 0: in this process, no Dask)")
+    args.workers, args.scheduler = executor(args, 1)
     out = Path(args.out) if args.out else Path("results") / pb.name / "range"
     loud = interactive(args)
     where = (f"the Dask scheduler at {args.scheduler}" if args.scheduler else

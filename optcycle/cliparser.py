@@ -48,6 +48,15 @@ def _inspect_verbs(verb, c) -> None:
     a.add_argument("--model", choices=["paper", "rigid"], default=None)
 
 
+def _executor_options(p: argparse.ArgumentParser, what: str, default: int) -> None:
+    """``--workers`` and ``--scheduler``: where ``what`` runs (``optcycle.parallel``)."""
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help=f"run {what} on N local Dask worker processes, one thread each (default {default}; 0: in "
+                        "this process, no Dask)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help=f"run {what} on the existing Dask scheduler at ADDRESS (e.g. tcp://host:8786) instead")
+
+
 def _design_verbs(sub, verb, c, figures_help: str) -> None:
     """solve, range, transition, gallery: designs (the range of targets, a move between two of them, every shipped problem)."""
     d = verb("solve", c.cmd_solve, "design a stable cycle, verify it by simulation, write cycle.json and figures")
@@ -61,6 +70,7 @@ def _design_verbs(sub, verb, c, figures_help: str) -> None:
     d.add_argument("--no-plots", action="store_true", help="write cycle.json only")
     d.add_argument("--svg", action="store_true", help="also write SVG figures")
     d.add_argument("--figures", default=None, metavar="NAME,...", help=figures_help)
+    _executor_options(d, "the Monte-Carlo's runs", 0)
     d.add_argument("--startup", action="store_true", help="also plan the start-up from the problem's initial: state "
                    "into the design (5, 10, 20, 30 cycles tried; `optcycle transition --from rest`), into OUT/startup/")
     r = verb("range", c.cmd_range, "map the controllable range: design and verify a cycle at every target inclination "
@@ -71,10 +81,7 @@ def _design_verbs(sub, verb, c, figures_help: str) -> None:
     r.add_argument("--limit", default=None, metavar="NAME=V1,V2,...",
                    help="sweep one limit of the problem's `limits`: accel (m/s^2), speed (m/s), stroke (m) or "
                         "apex (m), e.g. accel=100,200,400")
-    r.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local Dask worker processes, one thread each (default 1; 0: in this process, no Dask)")
-    r.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="use the existing Dask scheduler at ADDRESS (e.g. tcp://host:8786) instead of local workers")
+    _executor_options(r, "the map's chains", 1)
     r.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/<problem name>/range)")
     r.add_argument("--no-plots", action="store_true", help="write no figures")
     r.add_argument("--nominal", action="store_true", help="nominal designs (no scenario copies, no Monte-Carlo) "
@@ -129,6 +136,7 @@ def _result_verbs(sub, c, figures_help: str) -> None:
     rb.add_argument("--model", action="append", choices=["paper", "rigid"], default=None,
                     help="the machine's model (repeatable; default: the set's models), e.g. a paper design on rigid")
     rb.add_argument("--out", default=None, metavar="DIR", help="output folder (default: the result file's folder)")
+    _executor_options(rb, "the Monte-Carlo's runs", 0)
     rb.add_argument("--no-plots", action="store_true", help="write robustness.json only")
     rb.add_argument("--svg", action="store_true", help="also write SVG figures")
     rb.add_argument("--json", action="store_true", help="machine-readable output on stdout")

@@ -155,6 +155,29 @@ def run_one(result: Result, run: int, cycles: int, seed: int, model: str,
             "excursion": run_.excursion, "n_min": n_min}
 
 
+_RESULTS: dict[str, Result] = {}
+"""The results a process's plain-data runs (:func:`run_plain`) were given, validated once each, by their text."""
+
+
+def plain_tasks(tasks: Sequence[tuple]) -> list[dict[str, Any]]:
+    """:func:`run_one`'s argument tuples as plain data (the result as its JSON text, the rest as it is), the tasks
+    :func:`run_plain` takes on a worker."""
+    texts: dict[int, str] = {}
+    return [{"result": texts.setdefault(id(t[0]), t[0].model_dump_json()), "args": list(t[1:])} for t in tasks]
+
+
+def run_plain(task: dict[str, Any]) -> dict[str, Any]:
+    """:func:`run_one` of a plain-data task (:func:`plain_tasks`): the same run, wherever it runs."""
+    import hashlib
+
+    key = hashlib.sha256(task["result"].encode()).hexdigest()
+    if key not in _RESULTS:
+        if len(_RESULTS) > 4:
+            _RESULTS.clear()
+        _RESULTS[key] = Result.model_validate_json(task["result"])
+    return run_one(_RESULTS[key], *task["args"])
+
+
 def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> dict[str, Any]:
     """The figures of a set of runs: survival, slipping cycles, errors after the transient, the stage."""
     n = len(runs)
@@ -354,5 +377,5 @@ def basin(result: Result, offsets_deg: Sequence[float], offsets_degps: Sequence[
     return out
 
 
-__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "corners", "contracting", "disturbances", "draw", "flags", "machine", "median_interval", "monte_carlo",
+__all__ = ["BASIN_CLASSES", "Draw", "basin", "basin_cycles", "corners", "contracting", "disturbances", "draw", "flags", "machine", "median_interval", "monte_carlo", "plain_tasks", "run_plain",
            "run_one", "simulator_for", "summarise"]

@@ -1,8 +1,8 @@
 """Run independent tasks in parallel on ``dask.distributed``: a local cluster of single-threaded worker
 processes, or an existing scheduler, with unchanged code.
 
-This is the one executor of optcycle: the range map's continuation chains run on it, and so will the
-robustness Monte-Carlo. Its contract:
+This is the one executor of optcycle: the range map's continuation chains run on it, and the Monte-Carlo's
+runs (``montecarlo.run_plain``, through ``api.monte_carlo_mapper``). Its contract:
 
 - ``fn`` is a top-level function (workers import it by name) taking one task of plain data (dicts,
   lists, numbers, strings: a validated problem travels as its JSON dict, never as CasADi objects) and

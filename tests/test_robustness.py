@@ -359,3 +359,27 @@ def test_a_missed_error_goal_says_its_sampling_interval_and_whether_the_goal_is_
     text = floor_text(floor, 0.5)
     assert "measured at best 0.51 deg (90 % interval 0.47 deg to 0.55 deg over its runs resampled: the goal inside" in text
     assert text.endswith("so the goal is not shown out of reach")
+
+
+def test_the_monte_carlo_on_two_dask_workers_runs_the_same_runs_as_here(shipped):
+    """The runs are plain data to their workers and seeded by (seed, run): two local Dask workers give the figures,
+    the verdict and every run's cycles that one process gives, and the progress counts every run."""
+    import optcycle.api as api
+
+    assert api.monte_carlo_mapper(0, None) is None
+    here, mc_here = api.robustness(shipped, runs=3, cycles=12)
+    seen = []
+    there, mc_there = api.robustness(shipped, runs=3, cycles=12, workers=2, progress=lambda i, n: seen.append((i, n)))
+    assert there == here and mc_there["samples"] == mc_here["samples"] and mc_there["corners"] == mc_here["corners"]
+    assert seen == [(k, 7) for k in range(1, 8)]                # 3 drawn runs and the set's 4 corners
+
+
+@pytest.mark.parametrize("argv, says", [(["--workers", "-1"], "--workers = -1"),
+                                        (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "give one")])
+def test_bad_executor_options_are_one_line_and_exit_2(capsys, argv, says):
+    code = main(["robustness", str(ROOT / "results" / "paper" / "cycle.json"), "--no-plots", *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and says in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    code = main(["solve", "--no-plots", *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and says in err and len(err.strip().splitlines()) == 1
