@@ -5,7 +5,6 @@ one that misses no goal the cost's optimum meets and measures less than it."""
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..result import Result
@@ -67,7 +66,7 @@ class Verdicts:
         return found, designs
 
     def _floor_design(self, designs: dict, found: dict, mc: dict, result: Result, how: str, cycles: int, progress,
-                      initial_run: bool, nlp) -> tuple[Result, dict, Solution] | None:
+                      initial_run: bool, nlp) -> tuple[Result, dict, Solution, bool] | None:
         """Each steady floor's candidates (:meth:`_floors`: the design nearest it, :meth:`_window_design`, then the
         floor's own solution) as the design, verified and judged by its own Monte-Carlo: the first that meets every
         goal, as ``(result, Monte-Carlo, solution, True)``. Where none does, the one that misses no goal the cost's
