@@ -151,7 +151,6 @@ class JointNLP(JointPoints):
         m = len(self.rows)
         scales = np.array(des.scales.vector())
         co = self.coords = coordinates(pb, self.err_idx, self.jitter)
-        self.T, self.typ, self.Qe = co.T, co.typ, co.Qe
 
         V = self.vars = Layout()
         self.param_names = param_names(pb)

@@ -83,6 +83,21 @@ class JointPoints:
     """The numeric side of :class:`.joint.JointNLP` (its base): everything here reads the built NLP's layout
     (``vars``), its outputs and its copies, and builds nothing."""
 
+    @property
+    def T(self) -> np.ndarray:
+        """The typical sizes the covariances are measured in (its :class:`Coordinates`, ``coords``)."""
+        return self.coords.T
+
+    @property
+    def typ(self) -> np.ndarray:
+        """The design's scales the certificate is posed in."""
+        return self.coords.typ
+
+    @property
+    def Qe(self) -> np.ndarray:
+        """The start-up's weights in the ``T`` coordinates."""
+        return self.coords.Qe
+
     def start(self, plate, states: list[np.ndarray], qs: list[np.ndarray], K: np.ndarray | None = None,
               Ki: np.ndarray | None = None, approach: float = 1.0
               ) -> tuple[np.ndarray, Rounds, GainProblem, tuple[np.ndarray, np.ndarray]]:

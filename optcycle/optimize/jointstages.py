@@ -273,11 +273,14 @@ class JointStages:
         Returns ``(solution, NLP, text, designer)``: the designer and its joint NLP of the grid the design ends on
         (this one and ``J`` where it is not refined)."""
 
+        def nlp_of(d):                                # the designer's joint NLP of J's kind
+            return d._shot_nlp(J.model, J.shots) if J.shots else d._joint_nlp()
+
         def resolve(d, problem, at: Solution):
             f = d.refined(problem)
             self._say(f"the joint NLP again on {'/'.join(str(g.steps) for _, g in problem.discretisation)} "
                       "Runge-Kutta steps per interval")
-            finer = f._shot_nlp(J.model, J.shots) if J.shots else f._joint_nlp()
+            finer = nlp_of(f)
             try:
                 gp = robust.gain_problem(finer, at, finer.maps(at))
             except PhaseError:
@@ -291,7 +294,7 @@ class JointStages:
         sol, how, d = self._refine(sol, how, theta, resolve)
         if d is self:
             return sol, J, how, self
-        return sol, d._shot_nlp(J.model, J.shots) if J.shots else d._joint_nlp(), how, d
+        return sol, nlp_of(d), how, d
 
     def _continue_joint(self, warm: Solution, theta: float):
         """The joint NLP from a neighbour's joint design at another target (a range map's step): its rows
