@@ -117,7 +117,7 @@ class ShootingJacobian:
     def __init__(self, cycle: Cycle, directions: tuple[str, ...] = ()) -> None:
         self.tr = Transcription(cycle, grids(cycle.problem.discretisation), directions)
         self.fn = self.tr.function()
-        gaps = self.tr.out["gaps"]
+        gaps = ca.vertcat(self.tr.out["gaps"], self.tr.out["sensitivities"])
         self.gap_jac = ca.Function("gap_jac", [self.tr.s, self.tr.p, self.tr.w], [gaps, ca.jacobian(gaps, self.tr.w)])
 
     def close(self, rec: CycleRecord, iters: int = 20) -> np.ndarray:

@@ -11,7 +11,8 @@ The cycle map ``P(s; p)`` is written as a square system of shooting equations in
 - the flight: one RK4 step of length ``t_flight`` (exact: the flight field is ballistic), ending on
   the landing guard; then the collision map gives ``s_next``.
 
-``gaps(s, p, w) = 0`` closes the shooting gaps and the guards. The derivatives of ``s_next`` with
+``gaps(s, p, w) = 0`` closes the shooting gaps and the guards, ``sensitivities(s, p, w) = 0`` the lifted
+sensitivities' equations (the discrete variational equation, node to node). The derivatives of ``s_next`` with
 respect to ``s`` and the plate parameters *through* the closed shooting system, with the event times
 moving with the state (the implicit-function form of the saltation terms), are built by the chain
 rule from node to node: ``M = dP/ds`` (3 x 3) and ``B = dP/dp`` (3 x len(directions)).
@@ -39,7 +40,7 @@ SAMPLE_STAGES = (6, 9, 10)
 """Stages (c = 0.25, 0.6, 0.857) whose values sample the contact forces inside each step."""
 EVENT_LB = {"t_nmin": 1e-6, "t_liftoff": 1e-6, "t_flight": 1e-3}
 """Lower bounds of the event times, s."""
-OUTPUTS = (("gaps", "s_next", "M", "B", "dtau", "dt3", "dx3", "clearance", "heights", "gap_accel")
+OUTPUTS = (("gaps", "sensitivities", "s_next", "M", "B", "dtau", "dt3", "dx3", "clearance", "heights", "gap_accel")
            + tuple(f"{k}_{ph.name}" for ph in CONTACT for k in ("N", "f")) + EVENTS)
 
 
@@ -156,7 +157,7 @@ class Transcription:
             M, B, dtau, sens, sens_gaps, sens_rhs = ca.SX(3, 3), ca.SX(3, len(directions)), ca.SX(3, 3), [], [], []
         for i, phi in enumerate(sens):
             L.add(f"sens{i + 1}", phi)
-        out.update(gaps=ca.vertcat(*gaps, *guards, *sens_gaps), M=M, B=B, dtau=dtau)
+        out.update(gaps=ca.vertcat(*gaps, *guards), sensitivities=ca.vertcat(*sens_gaps), M=M, B=B, dtau=dtau)
         self.out = out
         self.w = L.x
         self.n_nodes = len(node_maps)

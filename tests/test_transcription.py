@@ -45,8 +45,10 @@ def test_initial_w_closes_the_gaps_at_the_simulated_orbit(paper_analysis, paper_
     tr = Transcription(paper_cycle, grids(paper_problem.discretisation))
     rec = paper_analysis.fixed_point.record
     w = tr.initial_w(rec)
-    gaps = np.asarray(tr.function()(s=rec.s0, p=rec.plate.vector(), w=w)["gaps"]).ravel()
+    out = tr.function()(s=rec.s0, p=rec.plate.vector(), w=w)
+    gaps, sens = (np.asarray(out[k]).ravel() for k in ("gaps", "sensitivities"))
     assert np.max(np.abs(gaps)) < 1e-7
+    assert sens.size and np.max(np.abs(sens)) < 1e-12         # the lifted sensitivities completed exactly
     for name in EVENTS:
         assert tr.layout.get(w, name)[0] == rec.events[name]
 
