@@ -178,17 +178,56 @@ def run_plain(task: dict[str, Any]) -> dict[str, Any]:
     return run_one(_RESULTS[key], *task["args"])
 
 
+@dataclass(frozen=True)
+class Goal:
+    """One Monte-Carlo goal: its key in ``uncertainty.goals``, in words, the figure of :func:`summarise` it judges,
+    the sense that meets it and the figure's unit as the texts give it; an error goal also names the per-cycle
+    error of a run's record whose pooled median the figure is, that median's 95th-percentile companion, and the
+    goal's unit from SI."""
+
+    key: str
+    what: str
+    figure: str
+    sense: str
+    unit: str
+    errors: str | None = None
+    p95: str | None = None
+    from_si: Callable[[float], float] = float
+
+
+GOALS = (
+    Goal("survival", "runs surviving every cycle", "survival", ">=", "%"),
+    Goal("slip", "cycles that slip", "slip_share", "<=", "%"),
+    Goal("theta_err_deg", "median |theta - target|", "theta_err_median_deg", "<=", "deg", "theta_err",
+         "theta_err_p95_deg", math.degrees),
+    Goal("X_err", "median |X - target|", "X_err_median", "<=", "m", "X_err", "X_err_p95"),
+    Goal("excursion", "the stage's largest excursion", "stage_excursion", "<=", "m"),
+    Goal("limits", "cycles that break a limit", "limit_share", "<=", "%"),
+)
+"""The goals of ``uncertainty.goals``, in the order the verdict gives them: the one table the figures
+(:func:`summarise`), their sampling intervals (:func:`median_interval`) and the verdict (:mod:`optcycle.verdict`)
+read."""
+ERRORS = {g.key: g for g in GOALS if g.errors}
+"""The error goals (a median over the runs' pooled cycles), by key."""
+
+
 def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> dict[str, Any]:
-    """The figures of a set of runs: survival, slipping cycles, errors after the transient, the stage."""
+    """The figures of a set of runs: survival, slipping cycles, errors after the transient (each error goal's
+    median and 95th percentile, :data:`GOALS`), the stage."""
     n = len(runs)
     survived = sum(r["survived"] for r in runs)
     all_cycles = sum(r["cycles"] for r in runs)
-    th = np.concatenate([np.asarray(r["theta_err"][transient:]) for r in runs]) if runs else np.zeros(0)
-    X = np.concatenate([np.asarray(r["X_err"][transient:]) for r in runs]) if runs else np.zeros(0)
     failed = [r for r in runs if not r["survived"]]
 
     def q(a: np.ndarray, p: float) -> float | None:
         return float(np.percentile(a, p)) if a.size else None
+
+    errors = {}
+    for g in ERRORS.values():
+        pooled = np.concatenate([np.asarray(r[g.errors][transient:]) for r in runs]) if runs else np.zeros(0)
+        for name, p in ((g.figure, 50), (g.p95, 95)):
+            v = q(pooled, p)
+            errors[name] = None if v is None else g.from_si(v)
 
     by_key = dict.fromkeys(sorted({k for r in runs for k in r.get("limits_checked", ())}), 0)
     for r in runs:
@@ -204,9 +243,7 @@ def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> di
         "slip_share": sum(sum(r["slips"]) for r in runs) / all_cycles if all_cycles else 0.0,
         "limit_share": sum(sum(r["limits"]) for r in runs) / all_cycles if all_cycles else 0.0,
         "limit_shares": {k: n / all_cycles if all_cycles else 0.0 for k, n in sorted(by_key.items())},
-        "theta_err_median_deg": None if q(th, 50) is None else math.degrees(q(th, 50)),
-        "theta_err_p95_deg": None if q(th, 95) is None else math.degrees(q(th, 95)),
-        "X_err_median": q(X, 50), "X_err_p95": q(X, 95),
+        **errors,
         "stage_excursion": max((r["excursion"] for r in runs), default=0.0),
         "mean_cycles_to_failure": (float(np.mean([r["cycles"] + (0 if r["survived"] else 1) for r in runs]))
                                    if runs else None),
@@ -216,8 +253,6 @@ def summarise(runs: Sequence[dict[str, Any]], cycles: int, transient: int) -> di
 
 INTERVAL_LEVEL, INTERVAL_RESAMPLES = 0.9, 1000
 """The sampling interval of a Monte-Carlo median (:func:`median_interval`): its level and the resamples drawn."""
-ERRORS = {"theta_err_deg": ("theta_err", math.degrees), "X_err": ("X_err", float)}
-"""The per-cycle errors each error goal's median is of, in a run's record, and the goal's unit from SI."""
 
 
 def median_interval(runs: Sequence[dict[str, Any]], goal: str, transient: int, seed: int = 0
@@ -226,8 +261,8 @@ def median_interval(runs: Sequence[dict[str, Any]], goal: str, transient: int, s
     the runs drawn: its :data:`INTERVAL_LEVEL` interval over :data:`INTERVAL_RESAMPLES` resamples of the runs with
     replacement (a bootstrap over runs, each run's cycles kept together, since a run's errors are correlated from
     cycle to cycle). Seeded, so the same runs give the same interval. ``None`` with fewer than two runs measured."""
-    key, unit = ERRORS[goal]
-    per_run = [np.asarray(r[key][transient:], float) for r in runs]
+    g = ERRORS[goal]
+    per_run = [np.asarray(r[g.errors][transient:], float) for r in runs]
     per_run = [e for e in per_run if e.size]
     if len(per_run) < 2:
         return None
@@ -235,7 +270,7 @@ def median_interval(runs: Sequence[dict[str, Any]], goal: str, transient: int, s
     picks = rng.integers(0, len(per_run), size=(INTERVAL_RESAMPLES, len(per_run)))
     medians = [np.median(np.concatenate([per_run[i] for i in pick])) for pick in picks]
     lo, hi = np.percentile(medians, [50 * (1 - INTERVAL_LEVEL), 50 * (1 + INTERVAL_LEVEL)])
-    return unit(float(lo)), unit(float(hi))
+    return g.from_si(float(lo)), g.from_si(float(hi))
 
 
 def monte_carlo(result: Result, runs: int | None = None, cycles: int | None = None, seed: int | None = None,

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .montecarlo import ERRORS, HOLD_STEPS, INTERVAL_LEVEL, median_interval
+from .montecarlo import ERRORS, GOALS, HOLD_STEPS, INTERVAL_LEVEL, median_interval
 from .problem import Problem
 from .problem.sections import UNCERTAIN
 from .records import CornerRun, GoalFloor, Robustness, RobustnessStats
@@ -28,13 +28,9 @@ def _worst_limits(shares: dict[str, float], n: int = 3) -> str:
 
 
 def _checks(goals: Any, st: dict[str, Any]) -> list[tuple[str, Any, float, str, str, str]]:
-    """``(what, value, goal, sense, unit, key)`` of every Monte-Carlo goal on one model's figures."""
-    return [("runs surviving every cycle", st["survival"], goals.survival, ">=", "%", "survival"),
-            ("cycles that slip", st["slip_share"], goals.slip, "<=", "%", "slip"),
-            ("median |theta - target|", st["theta_err_median_deg"], goals.theta_err_deg, "<=", "deg", "theta_err_deg"),
-            ("median |X - target|", st["X_err_median"], goals.X_err, "<=", "m", "X_err"),
-            ("the stage's largest excursion", st["stage_excursion"], goals.excursion, "<=", "m", "excursion"),
-            ("cycles that break a limit", st["limit_share"], goals.limits, "<=", "%", "limits")]
+    """``(what, value, goal, sense, unit, key)`` of every Monte-Carlo goal (:data:`.montecarlo.GOALS`) on one model's
+    figures."""
+    return [(g.what, st[g.figure], getattr(goals, g.key), g.sense, g.unit, g.key) for g in GOALS]
 
 
 def _missed(value: Any, goal: float, sense: str) -> bool:

@@ -211,3 +211,21 @@ def test_a_mode_out_of_reach_is_named_in_the_one_line_of_an_exit_4(tmp_path, cap
     assert code == 4 and err.count("\n") == 1
     assert "spectral radius 1.47; copies nominal, sc1: the multiplier +1 (|z| = 1) is out of reach of feedback on dx1, dy2 " \
            "(feedback.parameters); feedback on dx2 would reach it (written to" in err
+
+
+def test_every_monte_carlo_goal_is_one_row_of_the_goals_table():
+    """`montecarlo.GOALS` holds each goal of `uncertainty.goals` once, and each row's figures are what `summarise`
+    computes and the result file keeps: a goal added to the problem file without its row fails here."""
+    from optcycle import montecarlo
+    from optcycle.problem.sections import GoalsSpec
+    from optcycle.records import RobustnessStats
+
+    keys = [g.key for g in montecarlo.GOALS]
+    assert sorted(keys) == sorted(GoalsSpec.model_fields) and len(set(keys)) == len(keys)
+    run = {"survived": True, "cycles": 4, "slips": [0, 1, 0, 0], "limits": [0] * 4, "excursion": 0.01,
+           "theta_err": [0.1, 0.02, 0.01, 0.03], "X_err": [0.5, 0.001, 0.002, 0.003], "stopped": None}
+    st = montecarlo.summarise([run], 4, 1)
+    figures = [g.figure for g in montecarlo.GOALS] + [g.p95 for g in montecarlo.ERRORS.values()]
+    assert set(figures) <= set(st) & set(RobustnessStats.model_fields)
+    assert st["theta_err_median_deg"] == pytest.approx(np.degrees(0.02))       # after the transient, in degrees
+    assert st["X_err_median"] == pytest.approx(0.002) and st["slip_share"] == pytest.approx(0.25)
