@@ -71,12 +71,19 @@ def test_what_a_view_may_not_change_is_in_the_structure_key(paper_problem):
     with nothing a view may change (limits, bounds, the gain bound, friction, target)."""
     free = paper_problem.with_changes(limits={**paper_problem.limits.model_dump(), "accel": 99.0}, bounds={},
                                       object={**paper_problem.object.model_dump(), "mu": 0.5},
-                                      feedback={**paper_problem.feedback.model_dump(), "max_correction": 0.01})
+                                      feedback={**paper_problem.feedback.model_dump(), "max_correction": 0.01},
+                                      design={**paper_problem.design.model_dump(), "nonnormality": 0.5,
+                                              "friction_margin": 0.2, "multistarts": 3})
     assert free.structure() == paper_problem.structure()
     paper_problem.same_structure(free)
     baked = {"object": {**paper_problem.object.model_dump(), "rc": 0.9 * paper_problem.object.rc},
              "model": "rigid", "stage": {**paper_problem.stage.model_dump(), "closed": False},
-             "discretisation": {"roll": {"nodes": 2, "steps": 8}, "hop": {"nodes": 1, "steps": 4}}}
+             "discretisation": {"roll": {"nodes": 2, "steps": 8}, "hop": {"nodes": 1, "steps": 4}},
+             "design": {**paper_problem.design.model_dump(), "tol": 1e-6},          # IPOPT's, built into the solver
+             "limits": {**paper_problem.limits.model_dump(), "n_min": 0.2}}          # the guard N = n_min
+    declared = paper_problem.with_changes(limits={**paper_problem.limits.model_dump(), "jerk": 1e5})
+    with pytest.raises(ValueError, match="differs from 'paper' in limits"):    # a limit more is a parameter more
+        paper_problem.same_structure(declared)
     for key, value in baked.items():
         other = paper_problem.with_changes(**{key: value})
         assert structure_key(other) != structure_key(paper_problem)

@@ -86,10 +86,13 @@ class Problem(Frozen):
         return tuple(k for k in self.plate_family.names if k in self.bounds)
 
     def structure(self) -> dict[str, Any]:
-        """What a built NLP bakes into its expressions, so that a view for another problem (``view``) must share it:
-        the model, the object's physics (its friction is a parameter), the plate family, the feedback's parameters and
-        integral action, the stage, the uncertainty set (its goals and the Monte-Carlo's size apart), the objective and
-        the discretisation. Limits, bounds, plate values, the gain bound, target and initial state are not in it."""
+        """What a built NLP bakes into its expressions and its solver, so that a view for another problem (``view``)
+        must share it: the model, the object's physics (its friction is a parameter), the plate family, the feedback's
+        parameters and integral action, the stage, the uncertainty set (its goals and the Monte-Carlo's size apart),
+        the design settings (the regularisation weights and the friction margin are parameters, the multistarts the
+        designer's), the normal force below which the friction cone is not checked and which limits are declared,
+        and the discretisation. The limits' values, bounds, plate values, the gain bound, target and initial state
+        are not in it."""
         d = self.model_dump(mode="json")
         obj = {k: v for k, v in d["object"].items() if k != "mu"}
         fb = None if d["feedback"] is None else {k: v for k, v in d["feedback"].items() if k != "max_correction"}
@@ -97,8 +100,10 @@ class Problem(Frozen):
         if unc is not None:
             unc = {**{k: v for k, v in unc.items() if k != "goals"},
                    "monte_carlo": {"transient": unc["monte_carlo"]["transient"]}}
+        design = {k: v for k, v in d["design"].items() if k not in PARAMETRIC_DESIGN}
+        limits = {"n_min": d["limits"]["n_min"], "declared": sorted(k for k, v in d["limits"].items() if v is not None)}
         return {"model": d["model"], "object": obj, "plate.family": d["plate"]["family"], "feedback": fb,
-                "stage": d["stage"], "uncertainty": unc, "design.objective": d["design"]["objective"],
+                "stage": d["stage"], "uncertainty": unc, "design": design, "limits": limits,
                 "discretisation": d["discretisation"]}
 
     def same_structure(self, other: "Problem") -> None:
@@ -117,6 +122,11 @@ class Problem(Frozen):
             return Problem.model_validate(data)
         except ValidationError as exc:
             raise ProblemError(describe_validation_error(exc, Problem)) from None
+
+
+PARAMETRIC_DESIGN = ("nonnormality", "gain_weight", "friction_margin", "multistarts")
+"""Design settings an NLP takes as parameters (the weights; the friction margin through the enforced ``mu``) or that
+only the designer reads (the multistarts): a view may change them (:meth:`Problem.structure`)."""
 
 
 # --- the rules across sections (Problem._names_of_the_family raises the first) ---------------------------
