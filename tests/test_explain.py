@@ -250,7 +250,7 @@ def test_the_structural_families_are_the_cycles_own_equations_and_never_binding(
 
     nlp = CycleNLP(paper_problem, robust=False)
     fams = {f.name: f for f in nlp.families}
-    assert {"shooting", "periodicity", "target"} <= {n for n, f in fams.items() if f.structural}
+    assert {"shooting", "sensitivities", "periodicity", "target"} <= {n for n, f in fams.items() if f.structural}
     assert "stage_closed" in fams and not fams["stage_closed"].structural
     for f in fams.values():
         if f.structural:

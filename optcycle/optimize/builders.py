@@ -50,43 +50,39 @@ def parameter_values(problem: Problem, theta: float, weights: tuple[float, float
 class Family:
     """A named family of constraints: rows ``[start, stop)`` of ``g``, the problem-file key, and whether it is
     structural: an equation that holds at every solution (the orbit, its derivatives, a covariance), never a limit
-    that binds (:func:`.explain.active` does not report it); and whether it is lifted: the lifted sensitivities'
-    equations, whose second derivatives are the third derivatives of a Runge-Kutta step (:func:`lagrangian_hessian`
-    may leave them out)."""
+    that binds (:func:`.explain.active` does not report it)."""
 
     name: str
     start: int
     stop: int
     key: str
     structural: bool = False
-    lifted: bool = False
 
 
 class Constraints:
     """Named constraint families, assembled into ``lbg <= g <= ubg``."""
 
     def __init__(self) -> None:
-        self.items: list[tuple[str, ca.SX, Any, Any, str, bool, bool]] = []
+        self.items: list[tuple[str, ca.SX, Any, Any, str, bool]] = []
 
-    def eq(self, name: str, expr: ca.SX, key: str = "", structural: bool = True, lifted: bool = False) -> None:
+    def eq(self, name: str, expr: ca.SX, key: str = "", structural: bool = True) -> None:
         """An equality family; structural (:class:`Family`) unless it is a requirement of the problem's own that
-        a design may have to pay for (``structural=False``: the closed stage, a transition's arrival); ``lifted``
-        for the lifted sensitivities' equations."""
-        self.items.append((name, ca.vec(expr), 0.0, 0.0, key, structural, lifted))
+        a design may have to pay for (``structural=False``: the closed stage, a transition's arrival)."""
+        self.items.append((name, ca.vec(expr), 0.0, 0.0, key, structural))
 
     def ineq(self, name: str, expr: ca.SX, lb: Any, ub: Any, key: str = "") -> None:
-        self.items.append((name, ca.vec(expr), lb, ub, key, False, False))
+        self.items.append((name, ca.vec(expr), lb, ub, key, False))
 
     def build(self) -> tuple[ca.SX, np.ndarray, np.ndarray, list[Family]]:
         exprs, lbs, ubs, index, i = [], [], [], [], 0
-        for name, e, lb, ub, key, structural, lifted in self.items:
+        for name, e, lb, ub, key, structural in self.items:
             n = e.numel()
             if n == 0:
                 continue
             exprs.append(e)
             lbs.append(np.broadcast_to(np.asarray(lb, float), (n,)))
             ubs.append(np.broadcast_to(np.asarray(ub, float), (n,)))
-            index.append(Family(name, i, i + n, key, structural, lifted))
+            index.append(Family(name, i, i + n, key, structural))
             i += n
         return ca.vertcat(*exprs), np.concatenate(lbs), np.concatenate(ubs), index
 
@@ -101,21 +97,6 @@ def violated(nlp: Any, g: np.ndarray, tol: float = 1e-7) -> list[tuple[Family, f
         if worst > tol:
             out.append((fam, worst))
     return out
-
-
-def lagrangian_hessian(nlp: dict[str, Any], families: Sequence[Family]) -> ca.Function:
-    """IPOPT's Hessian of the Lagrangian (``hess_lag``: the upper triangle of ``d2/dx2 (lam_f f + lam_g' g)``)
-    without the second-order terms of the lifted families (:attr:`Family.lifted`).
-
-    A lifted sensitivity is a Runge-Kutta step's Jacobian times its predecessor's, so those terms are the steps'
-    third derivatives: most of an exact Hessian's instructions. Without them the Newton step's matrix is an
-    approximation, as a Gauss-Newton one is; the KKT conditions IPOPT stops on, its tolerance and so the solution
-    are the exact problem's."""
-    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
-    kept = [i for fam in families if not fam.lifted for i in range(fam.start, fam.stop)]
-    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
-    H = ca.hessian(lam_f * f + ca.dot(lam_g[kept], g[kept]), x)[0]
-    return ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"], ["hess"])
 
 
 def plate_variables(V: Layout, problem: Problem) -> ca.SX:
@@ -174,10 +155,11 @@ def closed_loop(M: ca.SX, B: ca.SX, K: ca.SX, K_i: ca.SX | None, err_idx: list[i
 
 
 def dynamics(C: Constraints, out: dict[str, ca.SX], s: ca.SX, theta_target: ca.SX | None, pre: str = "") -> None:
-    """Shooting gaps and guards, periodicity ``P(s) = s`` (zero drift), the target ``(theta*, 0)`` (a copy
-    without integral action has its fixed point where the parameter error puts it: ``theta_target`` None)."""
+    """Shooting gaps and guards, the lifted sensitivities' equations, periodicity ``P(s) = s`` (zero drift), the
+    target ``(theta*, 0)`` (a copy without integral action has its fixed point where the parameter error puts it:
+    ``theta_target`` None)."""
     C.eq(f"{pre}shooting", out["gaps"])
-    C.eq(f"{pre}sensitivities", out["sensitivities"], lifted=True)
+    C.eq(f"{pre}sensitivities", out["sensitivities"])
     C.eq(f"{pre}periodicity", out["s_next"] - s)
     if theta_target is not None:
         C.eq(f"{pre}target", ca.vertcat(s[0] - theta_target, s[2]), "target.theta_deg")
