@@ -91,10 +91,11 @@ def interval_text(interval: Any, unit: str, goal: float) -> str:
             f"resampled{inside})")
 
 
-def floor_text(floor: dict[str, Any], goal: float) -> str:
+def floor_text(floor: dict[str, Any], goal: float, design: float | None = None) -> str:
     """A missed goal's floor (:mod:`optcycle.optimize.floor`) in words: a certificate where the jitter's floor NLP,
     or else the steady floor (the design's own prediction minimised over the plate and the gains), converged above
-    the goal, else what they found."""
+    the goal, else what they found. ``design``: the design's own figure; where the floor's best measured candidate
+    measured exactly that, it is the design, and its figure is not said twice."""
     def fmt(v: float) -> str:
         return value_text(v, floor["unit"], goal)
 
@@ -119,9 +120,12 @@ def floor_text(floor: dict[str, Any], goal: float) -> str:
         return (f"its steady floor breaks a limit ({', '.join(st['limits_broken'][:3])} beyond mean + 3 sd at a "
                 f"predicted median of {fmt(st['median'])}; {jitter}), so the goal is not shown out of reach")
     tried = ""
-    if st.get("measured_missed"):
-        tried = ("; not verified as the design" if st["measured_missed"] == ["verification"] else
-                 f"; tried as the design, its own Monte-Carlo measured at best {fmt(st['measured'])}"
+    if st.get("measured_missed") == ["verification"]:
+        tried = "; not verified as the design"
+    elif st.get("measured_missed") and design is not None and st.get("measured") == design:
+        tried = "; this design is the one nearest it that the Monte-Carlo measured least"
+    elif st.get("measured_missed"):
+        tried = (f"; tried as the design, its own Monte-Carlo measured at best {fmt(st['measured'])}"
                  f"{interval_text(st.get('measured_interval'), floor['unit'], goal)} and missed "
                  f"{', '.join(st['measured_missed'])}")
     if st["median"] > goal:
@@ -157,7 +161,7 @@ def verdict(problem: Problem, mc: dict[str, Any]) -> Robustness:
                 why = f": {_worst_limits(st.get('limit_shares', {}))}" if key == "limits" else ""
                 fl = floors.get(model, {}).get(key)
                 if fl is not None:
-                    why += f"; {floor_text(fl, goal)}"
+                    why += f"; {floor_text(fl, goal, value)}"
                 failures.append(f"{tag}{what} {v}, goal {sense} {g} (uncertainty.goals.{key}){why}")
     holds = mc.get("corners_hold", {})
     for c in mc.get("corners", []):

@@ -359,6 +359,10 @@ def test_a_missed_error_goal_says_its_sampling_interval_and_whether_the_goal_is_
     text = floor_text(floor, 0.5)
     assert "measured at best 0.51 deg (90 % interval 0.47 deg to 0.55 deg over its runs resampled: the goal inside" in text
     assert text.endswith("so the goal is not shown out of reach")
+    assert floor_text(floor, 0.5, 0.52) == text                   # another design: the candidate's figure said
+    mine = floor_text(floor, 0.5, 0.51)                            # the candidate is the design: said once, in the verdict
+    assert "0.51" not in mine and "this design is the one nearest it that the Monte-Carlo measured least" in mine
+    assert mine.endswith("so the goal is not shown out of reach")
 
 
 def test_the_monte_carlo_on_two_dask_workers_runs_the_same_runs_as_here(shipped):
