@@ -40,12 +40,11 @@ def result_warnings(result: Result | str | Path) -> list[str]:
 
 
 def unreachable_modes(result: Result | str | Path) -> list[str]:
-    """The modes of a design that no gain on its feedback parameters can move, as its design says (one line each,
-    naming the copies, the multiplier and the plate parameters that would reach it); empty when none. What makes a
-    target's best cycle unstable where the feedback cannot help (at 0 deg with ``dx1, dy2``, say)."""
-    from .optimize.robust import unreachable_in
-
-    return unreachable_in(str(_result(result).solver.get("start", "")))
+    """The modes of a design that no gain on its feedback parameters can move, as the gain NLP of its robust plate
+    found them (``solver.unreachable``: one line each, naming the copies, the multiplier and the plate parameters
+    that would reach it); empty when none. What makes a target's best cycle unstable where the feedback cannot help
+    (at 0 deg with ``dx1, dy2``, say)."""
+    return [str(u) for u in _result(result).solver.get("unreachable", [])]
 
 
 def problem_warnings(problem: Problem | str | Path | Mapping[str, Any] | None) -> list[str]:

@@ -360,6 +360,7 @@ def test_the_joint_nlp_is_not_tried_where_a_mode_is_out_of_reach_of_the_feedback
 
     def result(self, final, how, *args, **kwargs):
         calls.append(("result", how))
+        assert kwargs["unreachable"] == ([said] if out_of_reach else [])      # kept as the result's record
         raise Stop
 
     monkeypatch.setattr(Designer, "solve", lambda self, theta, warm=None, fallback=True: (seq, "start"))

@@ -193,17 +193,17 @@ def test_the_largest_share_of_the_set_that_holds_is_bisected_on_the_corner_runs(
 def test_a_mode_out_of_reach_is_named_in_the_one_line_of_an_exit_4(tmp_path, capsys, monkeypatch):
     """A design whose best cycle is unstable because a mode is out of reach of the declared feedback (rigid 0 deg
     with dx1, dy2, measured 2026-12-18): the exit-4 line names the mode, the copies and the parameter that would reach
-    it, as the design's text says it (robust.unreachable_in reads back what robust writes). The design is stubbed: the
-    committed paper design with an unstable radius and that text."""
+    it, as the result records it (``solver.unreachable``, read back from the written file). The design is stubbed:
+    the committed paper design with an unstable radius and that record."""
     import optcycle
     from optcycle import api
     from optcycle.cli import main
-    from optcycle.optimize.robust import _unreachable_text, unreachable_in
+    from optcycle.optimize.robust import _unreachable_text
 
     said = "copies nominal, sc1: " + _unreachable_text(1.0 + 0j, ("dx1", "dy2"), ["dx2"])
-    assert unreachable_in(f"gains by the H2 NLP (no stabilising gain found); {said}; the joint NLP did not solve") == [said]
     r = optcycle.load_result(ROOT / "results" / "paper" / "cycle.json")
-    bad = r.model_copy(update={"spectral_radius": 1.47, "solver": {**r.solver, "start": f"a start; {said}; more"}})
+    assert api.unreachable_modes(r) == []
+    bad = r.model_copy(update={"spectral_radius": 1.47, "solver": {**r.solver, "unreachable": [said]}})
     assert api.unreachable_modes(bad) == [said]
     monkeypatch.setattr(api, "design", lambda *a, **k: bad)
     code = main(["solve", "--no-plots", "--quiet", "--out", str(tmp_path)])
@@ -211,6 +211,7 @@ def test_a_mode_out_of_reach_is_named_in_the_one_line_of_an_exit_4(tmp_path, cap
     assert code == 4 and err.count("\n") == 1
     assert "spectral radius 1.47; copies nominal, sc1: the multiplier +1 (|z| = 1) is out of reach of feedback on dx1, dy2 " \
            "(feedback.parameters); feedback on dx2 would reach it (written to" in err
+    assert api.unreachable_modes(tmp_path / "cycle.json") == [said]          # the written file keeps it
 
 
 def test_every_monte_carlo_goal_is_one_row_of_the_goals_table():

@@ -17,7 +17,6 @@ The joint NLP (:mod:`.joint`) then chooses plate and gains together, started fro
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 
@@ -161,17 +160,6 @@ def _unreachable_text(lam: complex, params: tuple[str, ...], reach: list[str]) -
                                        "; no other plate parameter with bounds reaches it either"))
 
 
-UNREACHABLE = re.compile(r"cop(?:y|ies) [^:;]+: the multiplier \S+ \(\|z\| = [^)]+\) is out of reach of feedback on "
-                         r"[^;()]+ \(feedback\.parameters\); (?:feedback on [^;()]+ would reach it|no other plate "
-                         r"parameter with bounds reaches it either)")
-"""What :func:`unreachable` says of each mode, as it stands in a design's text (``Result.solver["start"]``)."""
-
-
-def unreachable_in(text: str) -> list[str]:
-    """The modes out of reach of the feedback that a design's text names (:data:`UNREACHABLE`), in order."""
-    return UNREACHABLE.findall(text)
-
-
 def unreachable(nlp: CycleNLP, sol: Solution, gp: GainProblem) -> list[str]:
     """The slow modes (``|z| >= rho_max``) of each copy's augmented map that no gain on the declared feedback
     parameters can move (PBH rank test), and which other plate parameters with design bounds would reach them
@@ -244,4 +232,4 @@ def gain_text(info: dict) -> str:
 
 
 __all__ = ["BACKOFF_ROUNDS", "PBH_TOL", "backed_off", "gain_problem", "gain_text", "gains_for", "gains_of", "limited_quantities",
-           "linearise_copy", "unreachable", "unreachable_in"]
+           "linearise_copy", "unreachable"]

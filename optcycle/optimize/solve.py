@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -186,14 +186,16 @@ class Designer(JointStages, Verdicts):
                   fallback: bool, initial_run: bool) -> tuple[Result, Solution]:
         """:meth:`design_with_solution` on this designer's grid: the design (:meth:`_designing`), then its verdict
         by the designer of the grid it ended on (:meth:`_judged`)."""
-        d, sol, final, final_nlp, gains, how = self._designing(theta, warm, fallback)
-        return d._judged(sol, final, final_nlp, gains, how, theta, theta_deg, verify_cycles, progress, initial_run)
+        d, sol, final, final_nlp, gains, how, unreachable = self._designing(theta, warm, fallback)
+        return d._judged(sol, final, final_nlp, gains, how, theta, theta_deg, verify_cycles, progress, initial_run,
+                         unreachable)
 
     def _designing(self, theta: float, warm: Solution | None, fallback: bool):
-        """The design at ``theta`` (rad): ``(designer, solution, final, NLP, gains, text)``, the designer that of
-        the grid the design ended on (this one, or one it refined to, :meth:`refined`); ``solution`` the plate
-        NLP's where it has one."""
-        d, continued = self, None
+        """The design at ``theta`` (rad): ``(designer, solution, final, NLP, gains, text, unreachable)``, the
+        designer that of the grid the design ended on (this one, or one it refined to, :meth:`refined`);
+        ``solution`` the plate NLP's where it has one; ``unreachable`` the modes the robust plate's gain NLP found out
+        of reach of the feedback (:func:`.robust.unreachable`)."""
+        d, continued, unreachable = self, None, []
         if warm is not None and self.joint is not None and warm.x.size == self.joint.lbx.size:
             continued = self._continue_joint(warm, theta)      # a neighbour's joint design: continue it
             warm = getattr(warm, "plate_solution", None)       # else the plate NLP from the neighbour's plate
@@ -212,9 +214,9 @@ class Designer(JointStages, Verdicts):
                 sol, how, d = self._refine(sol, how, theta)
                 gains, final, final_nlp = None, sol, d.nlp
                 if d.nlp.plate_only:
-                    sol, gains, how, out_of_reach = d._gains(sol, how, theta)
+                    sol, gains, how, unreachable = d._gains(sol, how, theta)
                     final = sol
-                    if d._rescuable(True) and out_of_reach:
+                    if d._rescuable(True) and unreachable:
                         how += ("; the joint NLP not tried: its certificate needs every copy's modes below "
                                 "design.rho_max, and no gain on the feedback parameters moves the one named")
                     elif d._rescuable(True):
@@ -225,7 +227,7 @@ class Designer(JointStages, Verdicts):
         if final_nlp is not d.nlp:
             final.plate_solution = sol            # the joint design is the warm start; the plate NLP's beside it
             sol = final
-        return d, sol, final, final_nlp, gains, how
+        return d, sol, final, final_nlp, gains, how, unreachable
 
     def _gains(self, sol: Solution, how: str, theta: float):
         """The gains of a robust plate (the H2 NLP); where their predicted spreads break a limit's chance
@@ -290,10 +292,11 @@ class Designer(JointStages, Verdicts):
     # --- result -----------------------------------------------------------------------------
     def result(self, sol: Solution, how: str, theta_deg: float, cycles: int, progress=None,
                gains: tuple[np.ndarray, np.ndarray | None] | None = None, initial_run: bool = True,
-               nlp: Any = None) -> Result:
+               nlp: Any = None, unreachable: Sequence[str] = ()) -> Result:
         """The result of a solution: verified, with its checks, what binds, its multipliers. ``gains`` (K, K_i)
         designed after the NLP (the robust plate's) replace the NLP's own; ``nlp`` the NLP ``sol`` is a point of
-        (default: the designer's own; the joint NLP's)."""
+        (default: the designer's own; the joint NLP's); ``unreachable`` the modes out of reach of the feedback, kept
+        as ``solver.unreachable`` where there are any."""
         pb, nlp = self.problem, (self.nlp if nlp is None else nlp)
         p = sol.plate
         s = np.asarray(sol.values["s"], float)
@@ -331,7 +334,8 @@ class Designer(JointStages, Verdicts):
             plate_travel=travel,
             multipliers=complex_list(ev_all), spectral_radius=float(np.max(np.abs(designed))),
             monodromy=np.asarray(M_claim).tolist(),
-            solver={"status": sol.status, "iterations": sol.iterations, "start": how, "objective": pb.design.objective},
+            solver={"status": sol.status, "iterations": sol.iterations, "start": how, "objective": pb.design.objective,
+                    **({"unreachable": list(unreachable)} if unreachable else {})},
             verification=ver, objective=pb.design.objective, bound=bound,
             active=[BindingOut(name=b.name, key=b.key, what=b.what) for b in explain.active(nlp, sol)],
             problem=pb.model_copy(update={"model": nlp.cycle.model, "feedback": pb.feedback if law is not None else None,

@@ -5,6 +5,8 @@ one that misses no goal the cost's optimum meets and measures less than it."""
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from ..result import Result
@@ -19,13 +21,15 @@ class Verdicts:
     settings and the joint stages' ``_joint_nlp``, ``_steady_floor`` and ``_window_design``."""
 
     def _judged(self, sol: Solution, final: Solution, final_nlp, gains, how: str, theta: float, theta_deg: float,
-                verify_cycles: int | None, progress, initial_run: bool) -> tuple[Result, Solution]:
+                verify_cycles: int | None, progress, initial_run: bool, unreachable: Sequence[str] = ()
+                ) -> tuple[Result, Solution]:
         """The design verified and, with an uncertainty set, judged by its Monte-Carlo; where it misses an error
-        goal, the floors, and a floor's design where that meets every goal or misses less (:meth:`_floor_design`)."""
+        goal, the floors, and a floor's design where that meets every goal or misses less (:meth:`_floor_design`).
+        ``unreachable``: the modes out of reach of the feedback (the result's ``solver.unreachable``)."""
         pb = self.problem
         self._say("verifying by simulation")
         result = self.result(final, how, theta_deg, verify_cycles or pb.simulation.cycles, progress, gains,
-                             initial_run, nlp=final_nlp)
+                             initial_run, nlp=final_nlp, unreachable=unreachable)
         if self.monte_carlo and pb.uncertainty is not None and result.verification.passed:
             from ..montecarlo import monte_carlo
             from ..verdict import missed_goals, verdict
