@@ -321,11 +321,14 @@ class JointStages:
     def _from_nominal(self, theta: float, exc: DesignError, before: str | None = None):
         """No robust plate: the nominal design, each copy's orbit at the target with its own corrected
         parameters, gains for every copy, then the joint NLP from there (elastic: the most robust cycle it can
-        hold, the chance constraints it cannot named); where the joint NLP does not solve, the nominal design with
-        the gains of every copy where they hold every copy (or its own gains where the joint NLP has no start).
-        Raises ``exc`` where there is no nominal design, or no gain of it that holds every copy. ``before``: the
-        design's text so far, where a sequential design exists that the joint NLP did not solve from (``exc`` says
-        why); ``None``: there is no robust plate (``exc`` says why)."""
+        hold, the chance constraints it cannot named); where the joint NLP does not solve and there is no robust
+        plate, the nominal design with the gains of every copy where they hold every copy (or its own gains where
+        the joint NLP has no start). Raises ``exc`` where there is no nominal design, or no gain of it that holds
+        every copy, or where the joint NLP does not solve from it either and a sequential design exists: the robust
+        plate holds every copy at the target and the nominal plate only its own (``paper.yaml`` with a heavy disk at
+        5 deg kept the nominal design, and 18 of 20 runs fell). ``before``: the design's text so far, where a
+        sequential design exists that the joint NLP did not solve from (``exc`` says why); ``None``: there is no
+        robust plate (``exc`` says why)."""
         self._say(f"{'no robust plate' if before is None else exc.message}: the nominal design first, then the joint "
                   "NLP from it")
         nominal = type(self).build(self.problem, self.nlp.model, nominal=True)
@@ -347,6 +350,8 @@ class JointStages:
                 qs.append(np.asarray(q_j, float))
             x0, rows, gp, found = J.start(plate, states, qs)
         except (PhaseError, np.linalg.LinAlgError) as err:
+            if before is not None:
+                raise exc from None                       # the sequential design stays
             sol, gains, how, _ = nominal._gains(nsol, head, theta)
             return sol, nominal.nlp, gains, how + (f"; the joint NLP had no start from the nominal design ({err}): "
                                                    "kept the nominal design")
@@ -354,8 +359,8 @@ class JointStages:
         head += ": from the nominal design, every copy at the target with its own corrections, gains by the H2 NLP " \
                 "on every copy"
         if best is None:
-            if max(predicted(gp, *found)["radii"]) >= 1.0:
-                raise exc                                 # those gains do not hold every copy: nothing better
+            if before is not None or max(predicted(gp, *found)["radii"]) >= 1.0:
+                raise exc                                 # the sequential design stays, or nothing better
             return nsol, nominal.nlp, found, head + (f"; the joint NLP from there did not solve ({text}): kept the "
                                                      "nominal design with those gains")
         return self._corner_safe(J, best, gains, head + text, theta)
