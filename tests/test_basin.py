@@ -1,5 +1,5 @@
 """basin.png's judgement of the committed paper design (results/paper/cycle.json): each start judged by where it
-goes, after enough cycles for the designed rate (:func:`optcycle.montecarlo.basin`)."""
+goes, after enough cycles for the designed rate (:func:`optcycle.basin.basin`)."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ BASIN_NEAR_DEGPS = np.array([-15.0, 0.0, 15.0])
 def test_basin_runs_long_enough_for_the_designed_rate(result):
     """The cycle count follows the design: its linearisation's prediction M^k (d0, 0) of every start is within
     the settle tolerance by then (which a fixed dozen cycles is not), more for a slower loop, capped."""
-    from optcycle.montecarlo import BASIN_CAP, BASIN_SETTLE, basin_cycles
+    from optcycle.basin import BASIN_CAP, BASIN_SETTLE, basin_cycles
 
     k = basin_cycles(result, BASIN_NEAR_DEG, BASIN_NEAR_DEGPS)
     M, scales = np.array(result.monodromy), np.array(result.problem.design.scales.vector())
@@ -47,7 +47,7 @@ def test_basin_runs_long_enough_for_the_designed_rate(result):
 
 
 def test_contraction_tells_a_converging_start_from_one_that_stays_away():
-    from optcycle.montecarlo import contracting
+    from optcycle.basin import contracting
 
     k = np.arange(40)
     rho = 0.88
@@ -61,7 +61,7 @@ def test_basin_near_the_fixed_point_converges(result):
     """On the committed paper design (its +2 deg, +2 mm perturbed start converges, its Monte-Carlo keeps
     every run up) the starts within +-2 deg and +-15 deg/s of s* converge: judged after enough cycles for
     the designed rate, not after a fixed dozen."""
-    from optcycle.montecarlo import basin
+    from optcycle.basin import basin
 
     grid = basin(result, BASIN_NEAR_DEG, BASIN_NEAR_DEGPS)
     assert grid.shape == (3, 5)

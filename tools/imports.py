@@ -39,7 +39,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("io", ("records", "result", "report", "progress", "transitionfile")),
     ("transcription", ("transcription", "rk8", "layout")),
     ("sim", ("simulator", "simrecords", "integrate", "analysis")),
-    ("verify", ("verification", "montecarlo", "verdict")),
+    ("verify", ("verification", "montecarlo", "basin", "verdict")),
     ("design", ("optimize",)),
     ("sweep", ("continuation", "rangepoint", "ranges", "parallel", "transitions")),
     ("plots", ("plots",)),

@@ -12,14 +12,14 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from ..montecarlo import BASIN_CLASSES, BASIN_SETTLE
+from ..basin import BASIN_CLASSES, BASIN_SETTLE
 from ..result import Result
 from .common import RUN_COLOURS, new_figure, save
 
 SIZE_ROBUSTNESS = (11.0, 8.0)
 SIZE_BASIN = (7.5, 6.0)
 BASIN_COLOURS = ("#2b8a3e", "#f2c94c", "#8fd19e", "#9aa5b1", "#c2401f")
-"""Colours of the basin's outcomes (``montecarlo.BASIN_CLASSES``)."""
+"""Colours of the basin's outcomes (``basin.BASIN_CLASSES``)."""
 
 
 def _bands(ax, series: list[np.ndarray], scale: float, colour: str, label: str) -> None:
@@ -104,7 +104,7 @@ BASIN_DEGPS = np.linspace(-60.0, 60.0, 9)      # and of dtheta, deg/s
 def write(result: Result, mc: dict[str, Any], out_dir: str | Path, svg: bool = False) -> list[Path]:
     """``robustness.png`` of the Monte-Carlo ``mc`` and ``basin.png`` (the standard grid, simulated here) into
     ``out_dir``: what ``optcycle robustness`` and the gallery write."""
-    from ..montecarlo import basin as simulate_basin, basin_cycles
+    from ..basin import basin as simulate_basin, basin_cycles
 
     out = Path(out_dir)
     cycles = basin_cycles(result, BASIN_DEG, BASIN_DEGPS)
