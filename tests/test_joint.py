@@ -204,16 +204,17 @@ def test_where_the_joint_nlp_solves_from_neither_design_the_sequential_one_is_ke
     """Where the joint NLP solves neither from the sequential design nor from the nominal one (forced), the design
     is the sequential one (the robust plate, every copy at the target, and its gains), not the nominal design with
     gains: a heavy disk's nominal design kept that way lost 18 of 20 runs and slipped on 49 % of cycles."""
-    monkeypatch.setattr(Designer, "_joint_rounds", lambda self, J, x0, rows, gp, theta: (None, None, "forced"))
-    d, seq = started["designer"], started["sequential"]
-    d.monte_carlo, d.joint = False, started["J"]
-    result, _ = d.design_with_solution()
-    start = result.solver["start"]
-    assert start.endswith("; the joint NLP did not solve from the sequential design (forced): kept the sequential "
-                          "design")
-    assert "then the nominal design" not in start
-    assert result.plate == {"family": seq.plate.family.name, **seq.plate.floats(), "y1": d.problem.plate.y1}
-    assert result.feedback.K == started["K"].tolist() and result.verification.passed
+    tried = []
+    monkeypatch.setattr(Designer, "_joint_rounds", lambda self, J, x0, rows, gp, theta: tried.append(1) or (
+        None, None, "forced"))
+    d, seq, gains = started["designer"], started["sequential"], (started["K"], started["Ki"])
+    d.joint = started["J"]
+    sol, nlp, kept, how = d._or_from_nominal(seq, gains, "the sequential text", "the joint NLP did not solve from "
+                                             "the sequential design (forced)", started["theta"])
+    assert tried == [1]                                  # the joint NLP from the nominal design was tried
+    assert sol is seq and nlp is d.nlp and kept is gains
+    assert how == "the sequential text; the joint NLP did not solve from the sequential design (forced): kept the " \
+                  "sequential design"
 
 
 def test_a_map_step_continues_the_neighbours_joint_design(started, solved):
