@@ -168,14 +168,12 @@ def plain_tasks(tasks: Sequence[tuple]) -> list[dict[str, Any]]:
 
 def run_plain(task: dict[str, Any]) -> dict[str, Any]:
     """:func:`run_one` of a plain-data task (:func:`plain_tasks`): the same run, wherever it runs."""
-    import hashlib
-
-    key = hashlib.sha256(task["result"].encode()).hexdigest()
-    if key not in _RESULTS:
+    text = task["result"]
+    if text not in _RESULTS:
         if len(_RESULTS) > 4:
             _RESULTS.clear()
-        _RESULTS[key] = Result.model_validate_json(task["result"])
-    return run_one(_RESULTS[key], *task["args"])
+        _RESULTS[text] = Result.model_validate_json(text)
+    return run_one(_RESULTS[text], *task["args"])
 
 
 @dataclass(frozen=True)
